@@ -1,0 +1,64 @@
+//! Orthonormal Fourier basis on [0, T] (design note src-manipulator.md §5).
+
+use super::Basis;
+
+/// φ₀ = 1/√T, φ_{2j−1} = √(2/T) sin(2πjt/T), φ_{2j} = √(2/T) cos(2πjt/T),
+/// j = 1..nh: 2·nh + 1 functions, orthonormal in L²(0, T).
+///
+/// ```
+/// use nonholonomic::param::{Basis, Fourier};
+/// let b = Fourier::new(1.0, 2);
+/// let mut phi = [0.0; 5];
+/// b.eval(0.0, &mut phi);
+/// assert_eq!(phi[0], 1.0);
+/// assert!((phi[2] - 2f64.sqrt()).abs() < 1e-15); // cos term at t = 0
+/// ```
+#[derive(Debug, Clone)]
+pub struct Fourier {
+    horizon: f64,
+    harmonics: usize,
+}
+
+impl Fourier {
+    /// Basis with `harmonics` harmonics on [0, `horizon`].
+    pub fn new(horizon: f64, harmonics: usize) -> Self {
+        Self { horizon, harmonics }
+    }
+    /// Number of harmonics nh.
+    pub fn harmonics(&self) -> usize {
+        self.harmonics
+    }
+}
+
+impl Basis for Fourier {
+    fn name(&self) -> &'static str {
+        "fourier"
+    }
+    fn len(&self) -> usize {
+        2 * self.harmonics + 1
+    }
+    fn horizon(&self) -> f64 {
+        self.horizon
+    }
+    fn eval(&self, t: f64, out: &mut [f64]) {
+        let t_end = self.horizon;
+        out[0] = 1.0 / t_end.sqrt();
+        let c = (2.0 / t_end).sqrt();
+        let w = 2.0 * std::f64::consts::PI * t / t_end;
+        // sin(jw), cos(jw) by the angle-addition recurrence, refreshed exactly
+        // every few steps to keep the rounding error at the 1e-16 level.
+        let (s1, c1) = w.sin_cos();
+        let (mut s, mut co) = (s1, c1);
+        for j in 1..=self.harmonics {
+            if j > 1 {
+                if j % 4 == 0 {
+                    (s, co) = (j as f64 * w).sin_cos();
+                } else {
+                    (s, co) = (s * c1 + co * s1, co * c1 - s * s1);
+                }
+            }
+            out[2 * j - 1] = c * s;
+            out[2 * j] = c * co;
+        }
+    }
+}

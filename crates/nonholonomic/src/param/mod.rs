@@ -1,0 +1,227 @@
+//! Control parametrizations u(t) = Φ(t) λ on [0, T] (the Galerkin view of
+//! seed 001, eq. (14)).
+//!
+//! Every basis here is **orthonormal in L²(0, T)**, so the control energy
+//! ∫₀ᵀ |u|² dt equals |λ|² and the Galerkin Gramian J Jᵀ is the projection of
+//! the function-space Gramian M of eq. (7) onto the span of the basis.
+//! Each input uses the same scalar basis; λ is stored input by input:
+//! λ = [coefficients of u₁, coefficients of u₂, ...].
+
+mod fourier;
+mod legendre;
+mod piecewise;
+
+pub use fourier::Fourier;
+pub use legendre::Legendre;
+pub use piecewise::{PiecewiseConstant, PiecewiseLinear};
+
+use std::sync::Arc;
+
+use crate::error::{Error, Result};
+
+/// A scalar orthonormal basis φ₀ … φ_{p−1} of functions on [0, T].
+pub trait Basis: Send + Sync + std::fmt::Debug {
+    /// Short name, e.g. `"fourier"`.
+    fn name(&self) -> &'static str;
+    /// Number p of basis functions.
+    fn len(&self) -> usize;
+    /// Whether the basis is empty (never, for a valid basis).
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// The horizon T.
+    fn horizon(&self) -> f64;
+    /// Values φ₀(t) … φ_{p−1}(t) into `out`.
+    fn eval(&self, t: f64, out: &mut [f64]);
+    /// Interior times where the basis functions are not smooth; integrators
+    /// stop there so their error control stays valid.
+    fn breakpoints(&self) -> Vec<f64> {
+        Vec::new()
+    }
+}
+
+/// Which basis, with its size: the user-facing description of a parametrization.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "basis", rename_all = "kebab-case")]
+pub enum BasisSpec {
+    /// Orthonormal Fourier basis with `harmonics` harmonics (2·nh + 1 functions).
+    Fourier {
+        /// Number of harmonics nh.
+        harmonics: usize,
+    },
+    /// Orthonormal shifted Legendre polynomials of degree 0..=`degree`.
+    Legendre {
+        /// Highest degree.
+        degree: usize,
+    },
+    /// Piecewise constant on `segments` equal intervals.
+    PiecewiseConstant {
+        /// Number of intervals.
+        segments: usize,
+    },
+    /// Continuous piecewise linear on `segments` equal intervals (orthonormalized hats).
+    PiecewiseLinear {
+        /// Number of intervals.
+        segments: usize,
+    },
+}
+
+impl BasisSpec {
+    /// Build the basis on [0, `horizon`].
+    pub fn build(&self, horizon: f64) -> Result<Arc<dyn Basis>> {
+        crate::error::check_positive("horizon", horizon)?;
+        let nonzero = |what: &str, v: usize| {
+            if v == 0 {
+                Err(Error::InvalidOption {
+                    what: what.into(),
+                    reason: "must be at least 1".into(),
+                })
+            } else {
+                Ok(())
+            }
+        };
+        Ok(match *self {
+            BasisSpec::Fourier { harmonics } => {
+                nonzero("number of harmonics", harmonics)?;
+                Arc::new(Fourier::new(horizon, harmonics))
+            }
+            BasisSpec::Legendre { degree } => Arc::new(Legendre::new(horizon, degree)),
+            BasisSpec::PiecewiseConstant { segments } => {
+                nonzero("number of segments", segments)?;
+                Arc::new(PiecewiseConstant::new(horizon, segments))
+            }
+            BasisSpec::PiecewiseLinear { segments } => {
+                nonzero("number of segments", segments)?;
+                Arc::new(PiecewiseLinear::new(horizon, segments))
+            }
+        })
+    }
+}
+
+/// A control parametrization: `nu` inputs, each expanded in the same basis.
+#[derive(Debug, Clone)]
+pub struct Parametrization {
+    basis: Arc<dyn Basis>,
+    nu: usize,
+}
+
+impl Parametrization {
+    /// `nu` inputs in `basis`.
+    pub fn new(basis: Arc<dyn Basis>, nu: usize) -> Self {
+        Self { basis, nu }
+    }
+    /// The scalar basis.
+    pub fn basis(&self) -> &dyn Basis {
+        &*self.basis
+    }
+    /// Number of inputs.
+    pub fn nu(&self) -> usize {
+        self.nu
+    }
+    /// The horizon T.
+    pub fn horizon(&self) -> f64 {
+        self.basis.horizon()
+    }
+    /// Total number of parameters m·p.
+    pub fn n_params(&self) -> usize {
+        self.nu * self.basis.len()
+    }
+    /// u(t) for parameters λ, into `u` (needs `phi` scratch of the basis length).
+    pub fn eval(&self, t: f64, lambda: &[f64], phi: &mut [f64], u: &mut [f64]) {
+        self.basis.eval(t, phi);
+        let p = phi.len();
+        for (j, uj) in u.iter_mut().enumerate() {
+            *uj = lambda[j * p..(j + 1) * p]
+                .iter()
+                .zip(phi.iter())
+                .map(|(l, f)| l * f)
+                .sum();
+        }
+    }
+    /// Control energy ∫₀ᵀ |u|² dt = |λ|² (orthonormal basis).
+    pub fn energy(&self, lambda: &[f64]) -> f64 {
+        lambda.iter().map(|l| l * l).sum()
+    }
+    /// Coefficients split per input.
+    pub fn split(&self, lambda: &[f64]) -> Vec<Vec<f64>> {
+        lambda
+            .chunks(self.basis.len())
+            .map(<[f64]>::to_vec)
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Gram matrix ∫ φᵢ φⱼ dt by composite Gauss–Legendre quadrature on a fine grid.
+    fn gram(b: &dyn Basis) -> Vec<Vec<f64>> {
+        let p = b.len();
+        let t_end = b.horizon();
+        // 5-point Gauss–Legendre nodes and weights on [-1, 1].
+        let xg = [
+            0.0,
+            -0.538_469_310_105_683_1,
+            0.538_469_310_105_683_1,
+            -0.906_179_845_938_664,
+            0.906_179_845_938_664,
+        ];
+        let wg = [
+            0.568_888_888_888_888_9,
+            0.478_628_670_499_366_5,
+            0.478_628_670_499_366_5,
+            0.236_926_885_056_189_1,
+            0.236_926_885_056_189_1,
+        ];
+        // Cells aligned with every breakpoint candidate (multiples of T/240).
+        let cells = 240;
+        let h = t_end / cells as f64;
+        let mut g = vec![vec![0.0; p]; p];
+        let mut phi = vec![0.0; p];
+        for c in 0..cells {
+            for (x, w) in xg.iter().zip(wg) {
+                let t = (c as f64 + 0.5 * (x + 1.0)) * h;
+                b.eval(t, &mut phi);
+                for i in 0..p {
+                    for j in 0..p {
+                        g[i][j] += 0.5 * h * w * phi[i] * phi[j];
+                    }
+                }
+            }
+        }
+        g
+    }
+
+    #[test]
+    fn every_basis_is_orthonormal() {
+        let specs = [
+            BasisSpec::Fourier { harmonics: 3 },
+            BasisSpec::Legendre { degree: 6 },
+            BasisSpec::PiecewiseConstant { segments: 8 },
+            BasisSpec::PiecewiseLinear { segments: 6 },
+        ];
+        for spec in specs {
+            let b = spec.build(1.7).expect("valid basis");
+            let g = gram(&*b);
+            for (i, row) in g.iter().enumerate() {
+                for (j, v) in row.iter().enumerate() {
+                    let want = if i == j { 1.0 } else { 0.0 };
+                    assert!((v - want).abs() < 1e-9, "{spec:?}: G[{i}][{j}] = {v}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn invalid_sizes_are_errors() {
+        assert!(BasisSpec::Fourier { harmonics: 0 }.build(1.0).is_err());
+        assert!(
+            BasisSpec::PiecewiseConstant { segments: 0 }
+                .build(1.0)
+                .is_err()
+        );
+        assert!(BasisSpec::Fourier { harmonics: 2 }.build(0.0).is_err());
+        assert!(BasisSpec::Fourier { harmonics: 2 }.build(f64::NAN).is_err());
+    }
+}

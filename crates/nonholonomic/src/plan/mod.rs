@@ -1,0 +1,216 @@
+//! Motion planning by the Jacobian pseudoinverse algorithm of the endogenous
+//! configuration space approach (seed 001, eqs. (10)–(14)).
+//!
+//! A [`Task`] asks for a control steering the system from `start` to `goal` in
+//! time T. [`plan`] iterates λ ← λ − γ J⁺(λ)(K(λ) − q_d) on the end-point map
+//! K of a [`Parametrization`] (the Galerkin form of eq. (11) with the
+//! pseudoinverse (14)), with a singularity-robust damped variant, a guard
+//! against starting at a singular control, verification of the end point by an
+//! independent tighter integration, and an optional refinement toward minimum
+//! control energy in the null space of J.
+
+mod endpoint;
+mod newton;
+mod refine;
+
+pub use endpoint::{EndpointMap, singular_values};
+pub use newton::plan;
+
+use serde::Serialize;
+
+use crate::sim::IntegratorOptions;
+
+/// A point-to-point motion planning task.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Task {
+    /// Name, e.g. `"T01"`.
+    pub name: String,
+    /// Start state q₀.
+    pub start: Vec<f64>,
+    /// Goal state q_d.
+    pub goal: Vec<f64>,
+    /// Horizon T > 0.
+    pub horizon: f64,
+}
+
+/// The update rule of the iteration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// λ ← λ − γ J⁺ e (Moore–Penrose; eq. (14)); falls back to a damped step
+    /// for an iteration whose full step does not reduce the error.
+    Pseudoinverse,
+    /// Singularity-robust damped least squares λ ← λ − Jᵀ(JJᵀ + μ²I)⁻¹ e with
+    /// adaptive damping μ (divided by 10 after a successful step, multiplied by
+    /// 10 after a failed one).
+    Damped,
+}
+
+/// The initial control.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub enum InitialGuess {
+    /// Straight line in the directly actuated coordinates
+    /// ([`crate::system::ControlAffine::direct_input`]) plus a loop: input 2k
+    /// gets `loop_amplitude` on its first sine, input 2k+1 on its first cosine
+    /// (design note src-manipulator.md §6).
+    Default {
+        /// Amplitude of the loop (2 in the design note).
+        loop_amplitude: f64,
+    },
+    /// The zero control.
+    Zero,
+    /// Given coefficients.
+    Given(Vec<f64>),
+}
+
+/// Options of [`plan`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PlannerOptions {
+    /// Stop when ‖K(λ) − q_d‖ ≤ `tol` (default 1e-10).
+    pub tol: f64,
+    /// Largest number of iterations (default 100).
+    pub max_iter: usize,
+    /// Step length γ ∈ (0, 1] (default 1).
+    pub gamma: f64,
+    /// Update rule.
+    pub method: Method,
+    /// Reach angle goals literally instead of modulo 2π.
+    pub lift_angles: bool,
+    /// A control is treated as singular when σ_min(J)/σ_max(J) < `singular_tol`
+    /// (default 1e-6, i.e. 1e-12 on the Gramian JJᵀ).
+    pub singular_tol: f64,
+    /// Size δ of the perturbation applied to a singular start (default 0.5, in
+    /// the L² norm of the control).
+    pub perturbation: f64,
+    /// Refine the solution toward minimum control energy while keeping the goal.
+    pub refine_energy: bool,
+    /// Re-integrate the result with 100× tighter tolerances and report that end
+    /// point (default true).
+    pub verify: bool,
+    /// Integrator tolerances of the iteration.
+    pub integrator: IntegratorOptions,
+    /// Initial control.
+    pub guess: InitialGuess,
+}
+
+impl Default for PlannerOptions {
+    fn default() -> Self {
+        Self {
+            tol: 1e-10,
+            max_iter: 100,
+            gamma: 1.0,
+            method: Method::Pseudoinverse,
+            lift_angles: false,
+            singular_tol: 1e-6,
+            perturbation: 0.5,
+            refine_energy: false,
+            verify: true,
+            integrator: IntegratorOptions::default(),
+            guess: InitialGuess::Default {
+                loop_amplitude: 2.0,
+            },
+        }
+    }
+}
+
+/// How a planning run ended. Only `Converged` reached the goal within `tol`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlanStatus {
+    /// ‖K − q_d‖ ≤ tol, confirmed by the verification integration.
+    Converged,
+    /// The iteration limit was reached.
+    MaxIterations,
+    /// No step (even heavily damped) reduced the error.
+    Stalled,
+    /// The control stayed singular (σ_min/σ_max below `singular_tol`) after
+    /// the allowed perturbations.
+    Singular,
+    /// The error or the state became non-finite, or the integrator failed.
+    Diverged,
+}
+
+impl PlanStatus {
+    /// Whether the goal was reached.
+    pub fn is_success(self) -> bool {
+        self == PlanStatus::Converged
+    }
+}
+
+/// One iteration of the planner.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct IterationRecord {
+    /// Error ‖e‖ before the step.
+    pub error: f64,
+    /// σ_min(J)/σ_max(J) at the iterate.
+    pub sigma_ratio: f64,
+    /// ‖Δλ‖ of the accepted step.
+    pub step_norm: f64,
+    /// Damping μ of the accepted step (0 for a pure pseudoinverse step).
+    pub damping: f64,
+}
+
+/// A start at (or near) a singular control and what was done about it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SingularStart {
+    /// σ_min(J)/σ_max(J) at the initial control.
+    pub sigma_ratio: f64,
+    /// Number of perturbations applied.
+    pub perturbations: usize,
+    /// σ_min(J)/σ_max(J) after them.
+    pub sigma_ratio_after: f64,
+}
+
+/// Result of the minimum-energy refinement.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EnergyRefinement {
+    /// Energy of the pseudoinverse solution.
+    pub energy_before: f64,
+    /// Energy after refinement.
+    pub energy_after: f64,
+    /// Refinement iterations.
+    pub iterations: usize,
+    /// ‖(I − J⁺J) λ‖ / ‖λ‖ at the end: 0 at a stationary point of the energy
+    /// on the goal manifold.
+    pub null_space_residual: f64,
+}
+
+/// Independent re-integration of the final control.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Verification {
+    /// Relative tolerance of the re-integration.
+    pub rtol: f64,
+    /// ‖K_iteration − K_verification‖: the integration error of the iteration.
+    pub discrepancy: f64,
+}
+
+/// The outcome of [`plan`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PlanReport {
+    /// How the run ended.
+    pub status: PlanStatus,
+    /// A sentence on the outcome.
+    pub message: String,
+    /// Iterations of the main loop (refinement counted separately).
+    pub iterations: usize,
+    /// The (best) control coefficients found.
+    pub lambda: Vec<f64>,
+    /// K(λ): the end point of the continuous system (verified when enabled).
+    pub final_state: Vec<f64>,
+    /// ‖K(λ) − q_d‖ (angles modulo 2π unless lifted).
+    pub endpoint_error: f64,
+    /// σ_min(J) at the result.
+    pub sigma_min: f64,
+    /// σ_max(J) at the result.
+    pub sigma_max: f64,
+    /// ∫|u|² dt = |λ|².
+    pub control_energy: f64,
+    /// Set when the start was a singular control.
+    pub singular_start: Option<SingularStart>,
+    /// Set when refinement was asked for.
+    pub refinement: Option<EnergyRefinement>,
+    /// Set when verification was enabled.
+    pub verification: Option<Verification>,
+    /// Per-iteration history.
+    pub history: Vec<IterationRecord>,
+}

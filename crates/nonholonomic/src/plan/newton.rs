@@ -1,0 +1,561 @@
+//! The Jacobian pseudoinverse iteration and its singularity-robust variant.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::refine::refine_energy;
+use super::{
+    EndpointMap, InitialGuess, IterationRecord, Method, PlanReport, PlanStatus, PlannerOptions,
+    SingularStart, Task, Verification,
+};
+use crate::error::{Error, Result, check_positive, check_vector};
+use crate::param::Parametrization;
+use crate::sim;
+use crate::system::{ControlAffine, state_error};
+
+/// Most perturbations tried on a singular start before reporting `Singular`.
+const MAX_PERTURBATIONS: usize = 8;
+/// Most damping increases tried in one iteration before reporting `Stalled`.
+const MAX_DAMPING_TRIES: usize = 14;
+
+/// Plan a motion for `task` with controls in `param` (see the module docs).
+///
+/// Returns `Err` only for invalid input; every outcome of the iteration,
+/// including failure to converge, is a [`PlanReport`] with its [`PlanStatus`].
+pub fn plan<M: ControlAffine + ?Sized>(
+    sys: &M,
+    task: &Task,
+    param: &Parametrization,
+    opts: &PlannerOptions,
+) -> Result<PlanReport> {
+    validate(sys, task, param, opts)?;
+    let lambda = initial_guess(sys, task, param, &opts.guess)?;
+    let mut solver = Solver {
+        map: EndpointMap::new(sys, param, &task.start, opts.integrator)?,
+        goal: task.goal.clone(),
+        opts: opts.clone(),
+        history: Vec::new(),
+        iterations: 0,
+    };
+    solver.run(lambda)
+}
+
+fn validate<M: ControlAffine + ?Sized>(
+    sys: &M,
+    task: &Task,
+    param: &Parametrization,
+    opts: &PlannerOptions,
+) -> Result<()> {
+    check_vector("start state", &task.start, sys.nx())?;
+    check_vector("goal state", &task.goal, sys.nx())?;
+    check_positive("horizon", task.horizon)?;
+    if (task.horizon - param.horizon()).abs() > 1e-12 * task.horizon {
+        return Err(Error::InvalidOption {
+            what: "horizon".into(),
+            reason: format!(
+                "the task's horizon {} differs from the control basis horizon {}",
+                task.horizon,
+                param.horizon()
+            ),
+        });
+    }
+    check_positive("tolerance", opts.tol)?;
+    check_positive("integrator rtol", opts.integrator.rtol)?;
+    check_positive("integrator atol", opts.integrator.atol)?;
+    check_positive("perturbation", opts.perturbation)?;
+    if !(opts.gamma > 0.0 && opts.gamma <= 1.0) {
+        return Err(Error::InvalidOption {
+            what: "step length gamma".into(),
+            reason: format!("{} must be in (0, 1]", opts.gamma),
+        });
+    }
+    if !(opts.singular_tol > 0.0 && opts.singular_tol < 1.0) {
+        return Err(Error::InvalidOption {
+            what: "singular tolerance".into(),
+            reason: format!("{} must be in (0, 1)", opts.singular_tol),
+        });
+    }
+    if opts.max_iter == 0 {
+        return Err(Error::InvalidOption {
+            what: "maximum number of iterations".into(),
+            reason: "must be at least 1".into(),
+        });
+    }
+    Ok(())
+}
+
+/// The initial control coefficients for `guess`.
+pub(crate) fn initial_guess<M: ControlAffine + ?Sized>(
+    sys: &M,
+    task: &Task,
+    param: &Parametrization,
+    guess: &InitialGuess,
+) -> Result<Vec<f64>> {
+    let p = param.basis().len();
+    let mut lambda = vec![0.0; param.n_params()];
+    match guess {
+        InitialGuess::Zero => {}
+        InitialGuess::Given(l) => {
+            check_vector("initial control coefficients", l, param.n_params())?;
+            lambda.clone_from(l);
+        }
+        InitialGuess::Default { loop_amplitude } => {
+            // Project the straight line uⱼ = Δqₖ / T and the loop onto the basis
+            // by Gauss–Legendre quadrature (exact for the Fourier basis).
+            let t_end = param.horizon();
+            let mut target = vec![vec![0.0; p]; sys.nu()];
+            let mut phi = vec![0.0; p];
+            let (nodes, weights) = gauss_legendre_8();
+            let cells = 64;
+            for c in 0..cells {
+                for (x, w) in nodes.iter().zip(weights) {
+                    let t = (c as f64 + 0.5 * (x + 1.0)) * t_end / cells as f64;
+                    let wt = 0.5 * w * t_end / cells as f64;
+                    param.basis().eval(t, &mut phi);
+                    let arg = 2.0 * std::f64::consts::PI * t / t_end;
+                    let amp = loop_amplitude * (2.0 / t_end).sqrt();
+                    for (j, tj) in target.iter_mut().enumerate() {
+                        let mut u = sys
+                            .direct_input(j)
+                            .map_or(0.0, |k| (task.goal[k] - task.start[k]) / t_end);
+                        u += if j % 2 == 0 {
+                            amp * arg.sin()
+                        } else {
+                            amp * arg.cos()
+                        };
+                        for (tk, f) in tj.iter_mut().zip(&phi) {
+                            *tk += wt * u * f;
+                        }
+                    }
+                }
+            }
+            for (j, tj) in target.iter().enumerate() {
+                lambda[j * p..(j + 1) * p].copy_from_slice(tj);
+            }
+        }
+    }
+    Ok(lambda)
+}
+
+fn gauss_legendre_8() -> ([f64; 8], [f64; 8]) {
+    let x = [
+        -0.960_289_856_497_536_3,
+        -0.796_666_477_413_626_7,
+        -0.525_532_409_916_329,
+        -0.183_434_642_495_649_8,
+        0.183_434_642_495_649_8,
+        0.525_532_409_916_329,
+        0.796_666_477_413_626_7,
+        0.960_289_856_497_536_3,
+    ];
+    let w = [
+        0.101_228_536_290_376_3,
+        0.222_381_034_453_374_5,
+        0.313_706_645_877_887_3,
+        0.362_683_783_378_362,
+        0.362_683_783_378_362,
+        0.313_706_645_877_887_3,
+        0.222_381_034_453_374_5,
+        0.101_228_536_290_376_3,
+    ];
+    (x, w)
+}
+
+/// A deterministic unit vector of dimension `dim` (SplitMix64, seed `seed`),
+/// used to perturb singular starts reproducibly.
+pub(crate) fn unit_direction(dim: usize, seed: u64) -> Vec<f64> {
+    let mut s = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut next = || {
+        s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = s;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let v: Vec<f64> = (0..dim).map(|_| next()).collect();
+    let norm = v
+        .iter()
+        .map(|x| x * x)
+        .sum::<f64>()
+        .sqrt()
+        .max(f64::MIN_POSITIVE);
+    v.into_iter().map(|x| x / norm).collect()
+}
+
+pub(crate) fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// An evaluated iterate: λ, K(λ), J(λ) and the error e = K − q_d.
+#[derive(Clone)]
+pub(crate) struct Iterate {
+    pub lambda: Vec<f64>,
+    pub endpoint: Vec<f64>,
+    pub jacobian: DMatrix<f64>,
+    pub error: Vec<f64>,
+}
+
+impl Iterate {
+    pub fn error_norm(&self) -> f64 {
+        norm(&self.error)
+    }
+    /// Singular values of J, decreasing.
+    pub fn sigmas(&self) -> Vec<f64> {
+        super::singular_values(&self.jacobian)
+    }
+    pub fn sigma_ratio(&self) -> f64 {
+        let s = self.sigmas();
+        match (s.first(), s.last()) {
+            (Some(&max), Some(&min)) if max > 0.0 => min / max,
+            _ => 0.0,
+        }
+    }
+}
+
+/// The step Jᵀ(JJᵀ + μ²I)⁻¹ e computed from the SVD of J (μ = 0: J⁺ e with
+/// singular values below `cutoff`·σ_max dropped).
+pub(crate) fn damped_step(j: &DMatrix<f64>, e: &[f64], mu: f64, cutoff: f64) -> Vec<f64> {
+    let svd = j.clone().svd(true, true);
+    let (Some(u), Some(vt)) = (svd.u, svd.v_t) else {
+        return vec![0.0; j.ncols()];
+    };
+    let s = &svd.singular_values;
+    let smax = s.iter().copied().fold(0.0, f64::max);
+    let ue = u.transpose() * DVector::from_column_slice(e);
+    let mut w = DVector::zeros(s.len());
+    for i in 0..s.len() {
+        let si = s[i];
+        w[i] = if mu > 0.0 {
+            si / (si * si + mu * mu) * ue[i]
+        } else if si > cutoff * smax {
+            ue[i] / si
+        } else {
+            0.0
+        };
+    }
+    (vt.transpose() * w).as_slice().to_vec()
+}
+
+pub(crate) struct Solver<'a, M: ?Sized> {
+    pub map: EndpointMap<'a, M>,
+    pub goal: Vec<f64>,
+    pub opts: PlannerOptions,
+    pub history: Vec<IterationRecord>,
+    pub iterations: usize,
+}
+
+/// How a loop ended.
+pub(crate) enum Outcome {
+    Done(Iterate),
+    Failed(PlanStatus, String, Option<Iterate>),
+}
+
+impl<M: ControlAffine + ?Sized> Solver<'_, M> {
+    pub fn evaluate(&self, lambda: Vec<f64>) -> Result<Iterate> {
+        let (endpoint, jacobian) = self.map.eval_jacobian(&lambda)?;
+        let error = state_error(
+            self.map.system(),
+            &endpoint,
+            &self.goal,
+            self.opts.lift_angles,
+        );
+        if error.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Integration {
+                t: self.map.param().horizon(),
+                reason: "the end point is not finite".into(),
+            });
+        }
+        Ok(Iterate {
+            lambda,
+            endpoint,
+            jacobian,
+            error,
+        })
+    }
+
+    fn run(&mut self, lambda: Vec<f64>) -> Result<PlanReport> {
+        let mut it = match self.evaluate(lambda.clone()) {
+            Ok(it) => it,
+            Err(e @ Error::Integration { .. }) => {
+                return Ok(self.report(
+                    PlanStatus::Diverged,
+                    format!("the initial control cannot be integrated: {e}"),
+                    None,
+                    &lambda,
+                    None,
+                    None,
+                    None,
+                ));
+            }
+            Err(e) => return Err(e),
+        };
+        let singular_start = match self.desingularize(&mut it) {
+            Ok(s) => s,
+            Err(msg) => {
+                return Ok(self.report(
+                    PlanStatus::Singular,
+                    msg,
+                    Some(&it),
+                    &lambda,
+                    None,
+                    None,
+                    None,
+                ));
+            }
+        };
+        let max_iter = self.opts.max_iter;
+        let mut it = match self.newton_loop(it, max_iter) {
+            Outcome::Done(it) => it,
+            Outcome::Failed(status, msg, best) => {
+                return Ok(self.report(
+                    status,
+                    msg,
+                    best.as_ref(),
+                    &lambda,
+                    singular_start,
+                    None,
+                    None,
+                ));
+            }
+        };
+        let mut refinement = None;
+        if self.opts.refine_energy {
+            let (refined, summary) = refine_energy(self, it);
+            refinement = Some(summary);
+            it = match self.newton_loop(refined, max_iter) {
+                Outcome::Done(it) => it,
+                Outcome::Failed(status, msg, best) => {
+                    return Ok(self.report(
+                        status,
+                        msg,
+                        best.as_ref(),
+                        &lambda,
+                        singular_start,
+                        refinement,
+                        None,
+                    ));
+                }
+            };
+        }
+        let verification = Verification {
+            rtol: self.map.options().tightened(1e-2).rtol,
+            discrepancy: 0.0,
+        };
+        Ok(self.report(
+            PlanStatus::Converged,
+            format!("reached the goal within {:e}", self.opts.tol),
+            Some(&it),
+            &lambda,
+            singular_start,
+            refinement,
+            self.opts.verify.then_some(verification),
+        ))
+    }
+
+    /// Perturb a singular start by δ·v (v a deterministic unit vector, δ =
+    /// `perturbation`) until σ_min/σ_max ≥ `singular_tol`, instead of taking a
+    /// 1/σ step.
+    fn desingularize(
+        &self,
+        it: &mut Iterate,
+    ) -> std::result::Result<Option<SingularStart>, String> {
+        let ratio = it.sigma_ratio();
+        if ratio >= self.opts.singular_tol {
+            return Ok(None);
+        }
+        let base = it.lambda.clone();
+        for k in 1..=MAX_PERTURBATIONS {
+            let v = unit_direction(base.len(), k as u64);
+            let trial: Vec<f64> = base
+                .iter()
+                .zip(&v)
+                .map(|(l, d)| l + self.opts.perturbation * d)
+                .collect();
+            if let Ok(t) = self.evaluate(trial) {
+                let after = t.sigma_ratio();
+                if after >= self.opts.singular_tol {
+                    *it = t;
+                    return Ok(Some(SingularStart {
+                        sigma_ratio: ratio,
+                        perturbations: k,
+                        sigma_ratio_after: after,
+                    }));
+                }
+            }
+        }
+        Err(format!(
+            "the initial control is singular (sigma_min/sigma_max = {ratio:.3e}) and {MAX_PERTURBATIONS} \
+             perturbations of size {} did not make it regular; try another initial guess or a larger --perturbation",
+            self.opts.perturbation
+        ))
+    }
+
+    /// Iterate until ‖e‖ ≤ tol (verified) or a failure.
+    pub fn newton_loop(&mut self, mut it: Iterate, max_iter: usize) -> Outcome {
+        let tol = self.opts.tol;
+        let mut mu = 0.0_f64;
+        loop {
+            let en = it.error_norm();
+            if en <= tol {
+                match self.verify(&mut it) {
+                    Ok(true) => return Outcome::Done(it),
+                    Ok(false) => continue,
+                    Err(msg) => return Outcome::Failed(PlanStatus::Stalled, msg, Some(it)),
+                }
+            }
+            if self.iterations >= max_iter {
+                return Outcome::Failed(
+                    PlanStatus::MaxIterations,
+                    format!("{max_iter} iterations did not reach the goal (error {en:.3e})"),
+                    Some(it),
+                );
+            }
+            self.iterations += 1;
+            let sig = it.sigmas();
+            let smax = sig.first().copied().unwrap_or(0.0);
+            let ratio = it.sigma_ratio();
+            if smax == 0.0 {
+                return Outcome::Failed(
+                    PlanStatus::Singular,
+                    "the Jacobian vanishes".into(),
+                    Some(it),
+                );
+            }
+            let gamma = self.opts.gamma;
+            let try_step = |solver: &Self, mu: f64| -> Option<(Iterate, f64)> {
+                let d = damped_step(&it.jacobian, &it.error, mu, solver.opts.singular_tol);
+                let trial: Vec<f64> = it
+                    .lambda
+                    .iter()
+                    .zip(&d)
+                    .map(|(l, s)| l - gamma * s)
+                    .collect();
+                let t = solver.evaluate(trial).ok()?;
+                (t.error_norm() < en).then(|| (t, gamma * norm(&d)))
+            };
+            // The pure pseudoinverse step first (unless the control is nearly
+            // singular), then damped steps with growing μ.
+            let mut accepted = None;
+            let pure_ok =
+                self.opts.method == Method::Pseudoinverse && ratio >= self.opts.singular_tol;
+            if pure_ok {
+                accepted = try_step(self, 0.0).map(|(t, s)| (t, s, 0.0));
+            }
+            if accepted.is_none() {
+                mu = if mu > 0.0 { mu } else { 1e-3 * smax };
+                for _ in 0..MAX_DAMPING_TRIES {
+                    if let Some((t, s)) = try_step(self, mu) {
+                        accepted = Some((t, s, mu));
+                        mu /= 10.0;
+                        break;
+                    }
+                    mu *= 10.0;
+                }
+            } else {
+                mu = 0.0;
+            }
+            match accepted {
+                Some((t, step_norm, damping)) => {
+                    self.history.push(IterationRecord {
+                        error: en,
+                        sigma_ratio: ratio,
+                        step_norm,
+                        damping,
+                    });
+                    if mu < 1e-12 * smax {
+                        mu = 0.0;
+                    }
+                    it = t;
+                }
+                None => {
+                    return Outcome::Failed(
+                        PlanStatus::Stalled,
+                        format!(
+                            "no step reduced the error {en:.3e} (sigma_min/sigma_max = {ratio:.3e}); the goal may be \
+                             unreachable in this basis, or the tolerance below the integration accuracy"
+                        ),
+                        Some(it),
+                    );
+                }
+            }
+        }
+    }
+
+    /// Re-integrate the iterate with 100× tighter tolerances. `Ok(true)`: the
+    /// verified end point meets `tol` and replaces the iterate's; `Ok(false)`:
+    /// it does not, the working tolerances were tightened and the iterate
+    /// re-evaluated; `Err`: nothing tighter is possible.
+    fn verify(&mut self, it: &mut Iterate) -> std::result::Result<bool, String> {
+        if !self.opts.verify {
+            return Ok(true);
+        }
+        let work = *self.map.options();
+        let tight = work.tightened(1e-2);
+        let sys = self.map.system();
+        let k = sim::endpoint(sys, self.map.param(), &it.lambda, self.map.start(), &tight)
+            .map_err(|e| format!("verification failed: {e}"))?;
+        let e = state_error(sys, &k, &self.goal, self.opts.lift_angles);
+        if norm(&e) <= self.opts.tol {
+            it.endpoint = k;
+            it.error = e;
+            return Ok(true);
+        }
+        if work.rtol <= 1e-14 {
+            return Err(format!(
+                "the error {:.3e} cannot be verified below the tolerance {:e} at integration tolerance {:e}",
+                norm(&e),
+                self.opts.tol,
+                tight.rtol
+            ));
+        }
+        self.map.set_options(tight);
+        *it = self
+            .evaluate(it.lambda.clone())
+            .map_err(|e| e.to_string())?;
+        Ok(false)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn report(
+        &self,
+        status: PlanStatus,
+        message: String,
+        it: Option<&Iterate>,
+        initial: &[f64],
+        singular_start: Option<SingularStart>,
+        refinement: Option<super::EnergyRefinement>,
+        verification: Option<Verification>,
+    ) -> PlanReport {
+        let sys = self.map.system();
+        let (lambda, final_state, endpoint_error, sigmas) = match it {
+            Some(it) => (
+                it.lambda.clone(),
+                it.endpoint.clone(),
+                it.error_norm(),
+                it.sigmas(),
+            ),
+            None => (initial.to_vec(), Vec::new(), f64::NAN, Vec::new()),
+        };
+        let verification = verification.and_then(|mut v| {
+            let it = it?;
+            let k = self.map.eval(&it.lambda).ok()?;
+            v.discrepancy = norm(&state_error(sys, &k, &it.endpoint, true));
+            Some(v)
+        });
+        PlanReport {
+            status,
+            message,
+            iterations: self.iterations,
+            control_energy: self.map.param().energy(&lambda),
+            lambda,
+            final_state,
+            endpoint_error,
+            sigma_min: sigmas.last().copied().unwrap_or(f64::NAN),
+            sigma_max: sigmas.first().copied().unwrap_or(f64::NAN),
+            singular_start,
+            refinement,
+            verification,
+            history: self.history.clone(),
+        }
+    }
+}

@@ -1,0 +1,160 @@
+//! The augmented right-hand sides integrated by [`super::flow`].
+
+use std::cell::{Cell, RefCell};
+
+use crate::param::Parametrization;
+use crate::system::{ControlAffine, Evaluator};
+
+/// What is integrated alongside the state q.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// q only.
+    State,
+    /// q and the sensitivity S = ∂q/∂λ: S' = A S + G Φᵤ, S(0) = 0, with
+    /// A = ∂(f + Gu)/∂q and Φᵤ = ∂u/∂λ (the linear approximation (5)).
+    Sensitivity,
+    /// q and W(t) = ∫₀ᵗ Φ(t,s) B(s) B(s)ᵀ Φ(t,s)ᵀ ds: W' = A W + W Aᵀ + B Bᵀ,
+    /// W(0) = 0, so that W(T) is the Gramian M of eq. (7), B = G(q(t)).
+    Gramian,
+    /// q and the fundamental matrix X(t) = Φ(t, 0): X' = A X, X(0) = I.
+    Fundamental,
+}
+
+pub(super) struct Augmented<'a, M: ?Sized> {
+    ev: Evaluator<'a, M>,
+    param: &'a Parametrization,
+    lambda: &'a [f64],
+    mode: Mode,
+    window: Cell<(f64, f64)>,
+    scratch: RefCell<Scratch>,
+}
+
+struct Scratch {
+    phi: Vec<f64>,
+    u: Vec<f64>,
+    a: Vec<f64>,
+    g: Vec<f64>,
+}
+
+impl<'a, M: ControlAffine + ?Sized> Augmented<'a, M> {
+    pub(super) fn new(
+        sys: &'a M,
+        param: &'a Parametrization,
+        lambda: &'a [f64],
+        mode: Mode,
+    ) -> Self {
+        let (n, m) = (sys.nx(), sys.nu());
+        Self {
+            ev: Evaluator::new(sys),
+            param,
+            lambda,
+            mode,
+            window: Cell::new((0.0, param.horizon())),
+            scratch: RefCell::new(Scratch {
+                phi: vec![0.0; param.basis().len()],
+                u: vec![0.0; m],
+                a: vec![0.0; n * n],
+                g: vec![0.0; n * m],
+            }),
+        }
+    }
+
+    fn extra(&self) -> usize {
+        let n = self.ev.system().nx();
+        match self.mode {
+            Mode::State => 0,
+            Mode::Sensitivity => n * self.param.n_params(),
+            Mode::Gramian | Mode::Fundamental => n * n,
+        }
+    }
+
+    pub(super) fn initial(&self, q0: &[f64]) -> Vec<f64> {
+        let n = q0.len();
+        let mut y = vec![0.0; n + self.extra()];
+        y[..n].copy_from_slice(q0);
+        if self.mode == Mode::Fundamental {
+            for i in 0..n {
+                y[n + i * n + i] = 1.0;
+            }
+        }
+        y
+    }
+
+    /// Restrict control evaluation to [t0, t1]: at a breakpoint the integrator
+    /// then sees the one-sided limit of the current segment.
+    pub(super) fn set_window(&self, t0: f64, t1: f64) {
+        self.window.set((t0, t1));
+    }
+}
+
+impl<M: ControlAffine + ?Sized> Augmented<'_, M> {
+    /// The augmented right-hand side at time t.
+    pub(super) fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
+        let sys = self.ev.system();
+        let (n, m) = (sys.nx(), sys.nu());
+        let mut s = self.scratch.borrow_mut();
+        let Scratch { phi, u, a, g } = &mut *s;
+        let (w0, w1) = self.window.get();
+        let eps = 1e-13 * self.param.horizon();
+        let te = if w1 - w0 > 4.0 * eps {
+            t.clamp(w0 + eps, w1 - eps)
+        } else {
+            t
+        };
+        self.param.eval(te, self.lambda, phi, u);
+        let q = &y[..n];
+        self.ev.velocity(q, u, &mut dy[..n], Some(g));
+        if self.mode == Mode::State {
+            return;
+        }
+        self.ev.velocity_jacobian(q, u, a);
+        let x = &y[n..];
+        let dx = &mut dy[n..];
+        match self.mode {
+            Mode::State => {}
+            Mode::Sensitivity => {
+                let p = self.param.n_params();
+                let pb = phi.len();
+                for i in 0..n {
+                    let row = &mut dx[i * p..(i + 1) * p];
+                    row.iter_mut().for_each(|v| *v = 0.0);
+                    for k in 0..n {
+                        let aik = a[i * n + k];
+                        if aik != 0.0 {
+                            for (r, xv) in row.iter_mut().zip(&x[k * p..(k + 1) * p]) {
+                                *r += aik * xv;
+                            }
+                        }
+                    }
+                    for j in 0..m {
+                        let gij = g[i * m + j];
+                        for (r, f) in row[j * pb..(j + 1) * pb].iter_mut().zip(phi.iter()) {
+                            *r += gij * f;
+                        }
+                    }
+                }
+            }
+            Mode::Gramian => {
+                for i in 0..n {
+                    for j in 0..n {
+                        let mut v = 0.0;
+                        for k in 0..n {
+                            v += a[i * n + k] * x[k * n + j] + x[i * n + k] * a[j * n + k];
+                        }
+                        for l in 0..m {
+                            v += g[i * m + l] * g[j * m + l];
+                        }
+                        dx[i * n + j] = v;
+                    }
+                }
+            }
+            Mode::Fundamental => {
+                for i in 0..n {
+                    for j in 0..n {
+                        dx[i * n + j] = (0..n).map(|k| a[i * n + k] * x[k * n + j]).sum();
+                    }
+                }
+            }
+        }
+    }
+}

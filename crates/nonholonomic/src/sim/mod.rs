@@ -1,0 +1,253 @@
+//! Integration of a control-affine system under a parametrized control, with
+//! the forward sensitivity ∂q(T)/∂λ and the controllability Gramian.
+//!
+//! All integration uses the Dormand–Prince 8(5,3) method ([`Dop853`]) with
+//! error control on the whole (augmented) state, restarted at the control's
+//! breakpoints so that the error estimate stays valid there. The
+//! default tolerances rtol = atol = 1e-12 make the end point that of the
+//! continuous system to ≈1e-12, not only of a fixed discretisation (see the
+//! design note src-manipulator.md §4 for how a fixed rule fakes convergence near
+//! singular controls).
+
+mod augmented;
+mod dop853;
+mod dop853_tableau;
+
+pub use augmented::Mode;
+pub use dop853::{Dop853, Stats, StepFailure};
+
+use nalgebra::DMatrix;
+
+use crate::error::{Error, Result, check_finite, check_vector};
+use crate::param::Parametrization;
+use crate::system::ControlAffine;
+use augmented::Augmented;
+
+/// Tolerances of the adaptive integrator.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct IntegratorOptions {
+    /// Relative tolerance.
+    pub rtol: f64,
+    /// Absolute tolerance.
+    pub atol: f64,
+    /// Largest number of steps per integration segment.
+    pub max_steps: u32,
+}
+
+impl Default for IntegratorOptions {
+    fn default() -> Self {
+        Self {
+            rtol: 1e-12,
+            atol: 1e-12,
+            max_steps: 200_000,
+        }
+    }
+}
+
+impl IntegratorOptions {
+    /// The same options with both tolerances multiplied by `factor`, floored at
+    /// 1e-15 (the limit of double precision).
+    pub fn tightened(&self, factor: f64) -> Self {
+        Self {
+            rtol: (self.rtol * factor).max(1e-15),
+            atol: (self.atol * factor).max(1e-15),
+            max_steps: self.max_steps,
+        }
+    }
+}
+
+/// A sampled trajectory: times, states and controls.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct Trajectory {
+    /// Sample times.
+    pub t: Vec<f64>,
+    /// States q(tₖ).
+    pub q: Vec<Vec<f64>>,
+    /// Controls u(tₖ).
+    pub u: Vec<Vec<f64>>,
+}
+
+impl Trajectory {
+    /// The final state.
+    pub fn final_state(&self) -> &[f64] {
+        self.q.last().map_or(&[], Vec::as_slice)
+    }
+}
+
+/// Result of an integration in one of the [`Mode`]s.
+#[derive(Debug, Clone)]
+pub struct Flow {
+    /// q(T).
+    pub state: Vec<f64>,
+    /// ∂q(T)/∂λ (n × m·p) in [`Mode::Sensitivity`].
+    pub jacobian: Option<DMatrix<f64>>,
+    /// The Gramian M of eq. (7) in [`Mode::Gramian`].
+    pub gramian: Option<DMatrix<f64>>,
+    /// The fundamental matrix Φ(T, 0) in [`Mode::Fundamental`].
+    pub fundamental: Option<DMatrix<f64>>,
+    /// Right-hand-side evaluations used.
+    pub evaluations: u64,
+}
+
+fn validate<M: ControlAffine + ?Sized>(
+    sys: &M,
+    param: &Parametrization,
+    lambda: &[f64],
+    q0: &[f64],
+) -> Result<()> {
+    check_vector("start state", q0, sys.nx())?;
+    check_vector("control coefficients", lambda, param.n_params())?;
+    if param.nu() != sys.nu() {
+        return Err(Error::Dimension {
+            what: "control parametrization inputs".into(),
+            expected: sys.nu(),
+            got: param.nu(),
+        });
+    }
+    Ok(())
+}
+
+/// Integrate from `q0` over [0, T] under u = Φλ, in `mode`.
+pub fn flow<M: ControlAffine + ?Sized>(
+    sys: &M,
+    param: &Parametrization,
+    lambda: &[f64],
+    q0: &[f64],
+    mode: Mode,
+    opts: &IntegratorOptions,
+) -> Result<Flow> {
+    validate(sys, param, lambda, q0)?;
+    let n = sys.nx();
+    let aug = Augmented::new(sys, param, lambda, mode);
+    let mut y = aug.initial(q0);
+    let mut ig = Dop853::new(y.len());
+    let mut evaluations = 0u64;
+    let grid = segment_grid(param, &[]);
+    for w in grid.windows(2) {
+        evaluations += integrate_segment(&aug, &mut ig, w[0], w[1], &mut y, opts)?;
+    }
+    check_finite("integrated state", &y).map_err(|_| Error::Integration {
+        t: param.horizon(),
+        reason: "the state became non-finite".into(),
+    })?;
+    let state = y.as_slice()[..n].to_vec();
+    let tail = |cols: usize| DMatrix::from_row_slice(n, cols, &y[n..n + n * cols]);
+    Ok(Flow {
+        state,
+        jacobian: (mode == Mode::Sensitivity).then(|| tail(param.n_params())),
+        gramian: (mode == Mode::Gramian).then(|| tail(n)),
+        fundamental: (mode == Mode::Fundamental).then(|| tail(n)),
+        evaluations,
+    })
+}
+
+/// The end point q(T) of the system from `q0` under u = Φλ.
+pub fn endpoint<M: ControlAffine + ?Sized>(
+    sys: &M,
+    param: &Parametrization,
+    lambda: &[f64],
+    q0: &[f64],
+    opts: &IntegratorOptions,
+) -> Result<Vec<f64>> {
+    flow(sys, param, lambda, q0, Mode::State, opts).map(|f| f.state)
+}
+
+/// Simulate and sample the trajectory at `samples + 1` equally spaced times
+/// (each sample is an exact stop of the integrator, not an interpolation).
+pub fn simulate<M: ControlAffine + ?Sized>(
+    sys: &M,
+    param: &Parametrization,
+    lambda: &[f64],
+    q0: &[f64],
+    samples: usize,
+    opts: &IntegratorOptions,
+) -> Result<Trajectory> {
+    validate(sys, param, lambda, q0)?;
+    let samples = samples.max(1);
+    let t_end = param.horizon();
+    let outputs: Vec<f64> = (0..=samples)
+        .map(|k| t_end * k as f64 / samples as f64)
+        .collect();
+    let grid = segment_grid(param, &outputs);
+    let aug = Augmented::new(sys, param, lambda, Mode::State);
+    let mut y = aug.initial(q0);
+    let mut ig = Dop853::new(y.len());
+    let mut traj = Trajectory::default();
+    let mut phi = vec![0.0; param.basis().len()];
+    let mut push = |t: f64, q: &[f64], traj: &mut Trajectory| {
+        let mut u = vec![0.0; sys.nu()];
+        param.eval(t, lambda, &mut phi, &mut u);
+        traj.t.push(t);
+        traj.q.push(q.to_vec());
+        traj.u.push(u);
+    };
+    push(0.0, q0, &mut traj);
+    let mut next_out = 1;
+    for w in grid.windows(2) {
+        integrate_segment(&aug, &mut ig, w[0], w[1], &mut y, opts)?;
+        if next_out < outputs.len() && (w[1] - outputs[next_out]).abs() <= 1e-12 * t_end {
+            push(outputs[next_out], &y, &mut traj);
+            next_out += 1;
+        }
+    }
+    Ok(traj)
+}
+
+/// Sorted, deduplicated times 0 = t₀ < … < T: the basis breakpoints and `extra`.
+fn segment_grid(param: &Parametrization, extra: &[f64]) -> Vec<f64> {
+    let t_end = param.horizon();
+    let mut g: Vec<f64> = std::iter::once(0.0)
+        .chain(param.basis().breakpoints())
+        .chain(extra.iter().copied())
+        .chain(std::iter::once(t_end))
+        .filter(|t| (0.0..=t_end).contains(t))
+        .collect();
+    g.sort_by(f64::total_cmp);
+    g.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * t_end);
+    if let Some(last) = g.last_mut() {
+        *last = t_end;
+    }
+    g
+}
+
+fn integrate_segment<M: ControlAffine + ?Sized>(
+    aug: &Augmented<'_, M>,
+    ig: &mut Dop853,
+    t0: f64,
+    t1: f64,
+    y: &mut [f64],
+    opts: &IntegratorOptions,
+) -> Result<u64> {
+    aug.set_window(t0, t1);
+    let stats = ig
+        .integrate(
+            |t, y, dy| aug.rhs(t, y, dy),
+            t0,
+            t1,
+            y,
+            opts.rtol,
+            opts.atol,
+            opts.max_steps,
+        )
+        .map_err(|e| match e {
+            StepFailure::TooManySteps { t } => Error::Integration {
+                t,
+                reason: format!(
+                    "more than {} steps were needed; the control may be too large",
+                    opts.max_steps
+                ),
+            },
+            StepFailure::StepSizeUnderflow { t } => Error::Integration {
+                t,
+                reason: "the step size underflowed (the solution may blow up)".into(),
+            },
+            StepFailure::NonFinite { t } => Error::Integration {
+                t,
+                reason: "the state became non-finite".into(),
+            },
+        })?;
+    Ok(stats.evaluations)
+}
+
+#[cfg(test)]
+mod tests;
