@@ -1,1 +1,12 @@
-//! placeholder
+//! Models for `nonholonomic`: the SRC free-floating space manipulator of seed
+//! 001 (Tchoń, Respondek, Ratajczak 2018) in its forms (27), (29), (30), and
+//! reference systems with known answers (unicycle, kinematic car, Brockett
+//! integrator, chained form), with a registry by name and the planning task
+//! set T01–T12.
+
+pub mod reference;
+pub mod registry;
+pub mod src_manipulator;
+
+pub use registry::{Model, ModelError, build, models};
+pub use src_manipulator::{SrcForm, SrcManipulator, SrcParams};

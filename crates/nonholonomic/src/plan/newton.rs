@@ -9,7 +9,7 @@ use super::{
 };
 use crate::error::{Error, Result, check_positive, check_vector};
 use crate::param::Parametrization;
-use crate::sim;
+use crate::sim::{self, IntegratorOptions};
 use crate::system::{ControlAffine, state_error};
 
 /// Most perturbations tried on a singular start before reporting `Singular`.
@@ -35,6 +35,8 @@ pub fn plan<M: ControlAffine + ?Sized>(
         opts: opts.clone(),
         history: Vec::new(),
         iterations: 0,
+        base: opts.integrator,
+        verification: None,
     };
     solver.run(lambda)
 }
@@ -186,12 +188,69 @@ pub(crate) fn norm(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
-/// An evaluated iterate: λ, K(λ), J(λ) and the error e = K − q_d.
+/// A thin SVD J = U Σ Vᵀ, computed once per matrix and reused for every step.
+#[derive(Clone)]
+pub(crate) struct Svd {
+    u: DMatrix<f64>,
+    s: Vec<f64>,
+    vt: DMatrix<f64>,
+}
+
+impl Svd {
+    pub fn new(j: &DMatrix<f64>) -> Self {
+        let svd = j.clone().svd(true, true);
+        let k = svd.singular_values.len();
+        let u = svd.u.unwrap_or_else(|| DMatrix::zeros(j.nrows(), k));
+        let vt = svd.v_t.unwrap_or_else(|| DMatrix::zeros(k, j.ncols()));
+        Self {
+            u,
+            s: svd.singular_values.iter().copied().collect(),
+            vt,
+        }
+    }
+    /// Singular values, decreasing.
+    pub fn sigmas(&self) -> Vec<f64> {
+        let mut s = self.s.clone();
+        s.sort_by(|a, b| b.total_cmp(a));
+        s
+    }
+    pub fn max(&self) -> f64 {
+        self.s.iter().copied().fold(0.0, f64::max)
+    }
+    /// σ_min/σ_max (0 for a zero matrix).
+    pub fn ratio(&self) -> f64 {
+        let max = self.max();
+        let min = self.s.iter().copied().fold(f64::INFINITY, f64::min);
+        if max > 0.0 { min / max } else { 0.0 }
+    }
+    /// Jᵀ(JJᵀ + μ²I)⁻¹ e (μ = 0: J⁺ e with singular values below
+    /// `cutoff`·σ_max dropped).
+    pub fn solve(&self, e: &[f64], mu: f64, cutoff: f64) -> Vec<f64> {
+        let smax = self.max();
+        let ue = self.u.transpose() * DVector::from_column_slice(e);
+        let w = DVector::from_iterator(
+            self.s.len(),
+            self.s.iter().enumerate().map(|(i, &si)| {
+                if mu > 0.0 {
+                    si / (si * si + mu * mu) * ue[i]
+                } else if si > cutoff * smax {
+                    ue[i] / si
+                } else {
+                    0.0
+                }
+            }),
+        );
+        (self.vt.transpose() * w).as_slice().to_vec()
+    }
+}
+
+/// An evaluated iterate: λ, K(λ), J(λ) with its SVD, and the error e = K − q_d.
 #[derive(Clone)]
 pub(crate) struct Iterate {
     pub lambda: Vec<f64>,
     pub endpoint: Vec<f64>,
     pub jacobian: DMatrix<f64>,
+    pub svd: Svd,
     pub error: Vec<f64>,
 }
 
@@ -199,41 +258,9 @@ impl Iterate {
     pub fn error_norm(&self) -> f64 {
         norm(&self.error)
     }
-    /// Singular values of J, decreasing.
-    pub fn sigmas(&self) -> Vec<f64> {
-        super::singular_values(&self.jacobian)
-    }
     pub fn sigma_ratio(&self) -> f64 {
-        let s = self.sigmas();
-        match (s.first(), s.last()) {
-            (Some(&max), Some(&min)) if max > 0.0 => min / max,
-            _ => 0.0,
-        }
+        self.svd.ratio()
     }
-}
-
-/// The step Jᵀ(JJᵀ + μ²I)⁻¹ e computed from the SVD of J (μ = 0: J⁺ e with
-/// singular values below `cutoff`·σ_max dropped).
-pub(crate) fn damped_step(j: &DMatrix<f64>, e: &[f64], mu: f64, cutoff: f64) -> Vec<f64> {
-    let svd = j.clone().svd(true, true);
-    let (Some(u), Some(vt)) = (svd.u, svd.v_t) else {
-        return vec![0.0; j.ncols()];
-    };
-    let s = &svd.singular_values;
-    let smax = s.iter().copied().fold(0.0, f64::max);
-    let ue = u.transpose() * DVector::from_column_slice(e);
-    let mut w = DVector::zeros(s.len());
-    for i in 0..s.len() {
-        let si = s[i];
-        w[i] = if mu > 0.0 {
-            si / (si * si + mu * mu) * ue[i]
-        } else if si > cutoff * smax {
-            ue[i] / si
-        } else {
-            0.0
-        };
-    }
-    (vt.transpose() * w).as_slice().to_vec()
 }
 
 pub(crate) struct Solver<'a, M: ?Sized> {
@@ -242,6 +269,9 @@ pub(crate) struct Solver<'a, M: ?Sized> {
     pub opts: PlannerOptions,
     pub history: Vec<IterationRecord>,
     pub iterations: usize,
+    /// Full-accuracy integrator options (tightened if verification fails).
+    pub base: IntegratorOptions,
+    pub verification: Option<Verification>,
 }
 
 /// How a loop ended.
@@ -268,12 +298,15 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         Ok(Iterate {
             lambda,
             endpoint,
+            svd: Svd::new(&jacobian),
             jacobian,
             error,
         })
     }
 
     fn run(&mut self, lambda: Vec<f64>) -> Result<PlanReport> {
+        // The first iterates are far from the goal: integrate them loosely.
+        self.map.set_options(self.working_options(f64::INFINITY));
         let mut it = match self.evaluate(lambda.clone()) {
             Ok(it) => it,
             Err(e @ Error::Integration { .. }) => {
@@ -338,7 +371,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             };
         }
         let verification = Verification {
-            rtol: self.map.options().tightened(1e-2).rtol,
+            rtol: 0.0,
             discrepancy: 0.0,
         };
         Ok(self.report(
@@ -390,13 +423,59 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         ))
     }
 
+    /// Integrator tolerances for an iterate with error `err` (inexact Newton,
+    /// in the spirit of Dembo–Eisenstat–Steihaug): while the error is large
+    /// the end point and Jacobian need not be accurate to 1e-12, so the
+    /// tolerance is 1e-2·‖e‖², clamped to [`integrator.rtol`, 1e-6]. The goal
+    /// test and the verification always use the full accuracy.
+    fn working_options(&self, err: f64) -> IntegratorOptions {
+        let base = self.base_integrator();
+        let tol = (1e-2 * err * err).clamp(base.rtol, 1e-6_f64.max(base.rtol));
+        let scale = tol / base.rtol;
+        IntegratorOptions {
+            rtol: base.rtol * scale,
+            atol: base.atol * scale,
+            max_steps: base.max_steps,
+        }
+    }
+
+    fn base_integrator(&self) -> IntegratorOptions {
+        self.base
+    }
+
+    /// Re-evaluate `it` with the integrator options `opts` when they differ
+    /// from the current ones.
+    fn reevaluate(&mut self, it: Iterate, opts: IntegratorOptions) -> Result<Iterate> {
+        if *self.map.options() == opts {
+            return Ok(it);
+        }
+        self.map.set_options(opts);
+        self.evaluate(it.lambda)
+    }
+
     /// Iterate until ‖e‖ ≤ tol (verified) or a failure.
     pub fn newton_loop(&mut self, mut it: Iterate, max_iter: usize) -> Outcome {
         let tol = self.opts.tol;
         let mut mu = 0.0_f64;
+        // Full pseudoinverse steps that increase the error (by < 100×) are
+        // accepted a few times per run: Gauss–Newton is not monotone, and
+        // forcing monotonicity turns 6 quadratic steps into 20 damped ones.
+        let mut nonmonotone_left = 5usize;
         loop {
             let en = it.error_norm();
             if en <= tol {
+                let full = self.base_integrator();
+                if *self.map.options() != full {
+                    match self.reevaluate(it.clone(), full) {
+                        Ok(t) => {
+                            it = t;
+                            continue;
+                        }
+                        Err(e) => {
+                            return Outcome::Failed(PlanStatus::Diverged, e.to_string(), Some(it));
+                        }
+                    }
+                }
                 match self.verify(&mut it) {
                     Ok(true) => return Outcome::Done(it),
                     Ok(false) => continue,
@@ -410,9 +489,12 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                     Some(it),
                 );
             }
+            // The step uses the Jacobian of the current iterate; the trial is
+            // integrated at the accuracy its smaller error calls for.
+            let work = self.working_options(en);
+            self.map.set_options(work);
             self.iterations += 1;
-            let sig = it.sigmas();
-            let smax = sig.first().copied().unwrap_or(0.0);
+            let smax = it.svd.max();
             let ratio = it.sigma_ratio();
             if smax == 0.0 {
                 return Outcome::Failed(
@@ -422,8 +504,8 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 );
             }
             let gamma = self.opts.gamma;
-            let try_step = |solver: &Self, mu: f64| -> Option<(Iterate, f64)> {
-                let d = damped_step(&it.jacobian, &it.error, mu, solver.opts.singular_tol);
+            let try_step = |solver: &Self, mu: f64, accept_up_to: f64| -> Option<(Iterate, f64)> {
+                let d = it.svd.solve(&it.error, mu, solver.opts.singular_tol);
                 let trial: Vec<f64> = it
                     .lambda
                     .iter()
@@ -431,7 +513,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                     .map(|(l, s)| l - gamma * s)
                     .collect();
                 let t = solver.evaluate(trial).ok()?;
-                (t.error_norm() < en).then(|| (t, gamma * norm(&d)))
+                (t.error_norm() < accept_up_to).then(|| (t, gamma * norm(&d)))
             };
             // The pure pseudoinverse step first (unless the control is nearly
             // singular), then damped steps with growing μ.
@@ -439,12 +521,18 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             let pure_ok =
                 self.opts.method == Method::Pseudoinverse && ratio >= self.opts.singular_tol;
             if pure_ok {
-                accepted = try_step(self, 0.0).map(|(t, s)| (t, s, 0.0));
+                let bound = if nonmonotone_left > 0 { 100.0 * en } else { en };
+                accepted = try_step(self, 0.0, bound).map(|(t, s)| (t, s, 0.0));
+                if let Some((t, _, _)) = &accepted
+                    && t.error_norm() >= en
+                {
+                    nonmonotone_left -= 1;
+                }
             }
             if accepted.is_none() {
                 mu = if mu > 0.0 { mu } else { 1e-3 * smax };
                 for _ in 0..MAX_DAMPING_TRIES {
-                    if let Some((t, s)) = try_step(self, mu) {
+                    if let Some((t, s)) = try_step(self, mu, en) {
                         accepted = Some((t, s, mu));
                         mu /= 10.0;
                         break;
@@ -496,6 +584,10 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             .map_err(|e| format!("verification failed: {e}"))?;
         let e = state_error(sys, &k, &self.goal, self.opts.lift_angles);
         if norm(&e) <= self.opts.tol {
+            self.verification = Some(Verification {
+                rtol: tight.rtol,
+                discrepancy: norm(&state_error(sys, &k, &it.endpoint, true)),
+            });
             it.endpoint = k;
             it.error = e;
             return Ok(true);
@@ -508,6 +600,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 tight.rtol
             ));
         }
+        self.base = tight;
         self.map.set_options(tight);
         *it = self
             .evaluate(it.lambda.clone())
@@ -526,22 +619,16 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         refinement: Option<super::EnergyRefinement>,
         verification: Option<Verification>,
     ) -> PlanReport {
-        let sys = self.map.system();
         let (lambda, final_state, endpoint_error, sigmas) = match it {
             Some(it) => (
                 it.lambda.clone(),
                 it.endpoint.clone(),
                 it.error_norm(),
-                it.sigmas(),
+                it.svd.sigmas(),
             ),
             None => (initial.to_vec(), Vec::new(), f64::NAN, Vec::new()),
         };
-        let verification = verification.and_then(|mut v| {
-            let it = it?;
-            let k = self.map.eval(&it.lambda).ok()?;
-            v.discrepancy = norm(&state_error(sys, &k, &it.endpoint, true));
-            Some(v)
-        });
+        let verification = verification.and(self.verification.clone());
         PlanReport {
             status,
             message,

@@ -8,7 +8,7 @@
 //! line search on the exact penalty |λ|² + ρ‖e‖₁, ρ = 4‖ν‖∞ + 1e-8.
 
 use super::EnergyRefinement;
-use super::newton::{Iterate, Solver, damped_step, norm};
+use super::newton::{Iterate, Solver, Svd, norm};
 use crate::system::ControlAffine;
 
 const MAX_REFINE: usize = 300;
@@ -19,7 +19,7 @@ fn null_residual(it: &Iterate, cutoff: f64) -> f64 {
     let jl: Vec<f64> = (&it.jacobian * nalgebra::DVector::from_column_slice(&it.lambda))
         .as_slice()
         .to_vec();
-    let proj = damped_step(&it.jacobian, &jl, 0.0, cutoff);
+    let proj = it.svd.solve(&jl, 0.0, cutoff);
     let r: Vec<f64> = it.lambda.iter().zip(&proj).map(|(l, p)| l - p).collect();
     norm(&r) / norm(&it.lambda).max(f64::MIN_POSITIVE)
 }
@@ -38,14 +38,13 @@ pub(super) fn refine_energy<M: ControlAffine + ?Sized>(
             .as_slice()
             .to_vec();
         let rhs: Vec<f64> = jl.iter().zip(&it.error).map(|(a, e)| a - e).collect();
-        let target = damped_step(&it.jacobian, &rhs, 0.0, cutoff);
+        let target = it.svd.solve(&rhs, 0.0, cutoff);
         let d: Vec<f64> = target.iter().zip(&it.lambda).map(|(m, l)| m - l).collect();
         if norm(&d) <= 1e-12 * norm(&it.lambda).max(1.0) {
             break;
         }
         // Multipliers ν = (J⁺)ᵀ λ, for the penalty weight.
-        let jt = it.jacobian.transpose();
-        let nu = damped_step(&jt, &it.lambda, 0.0, cutoff);
+        let nu = Svd::new(&it.jacobian.transpose()).solve(&it.lambda, 0.0, cutoff);
         let rho = 4.0 * nu.iter().fold(0.0_f64, |a, v| a.max(v.abs())) + 1e-8;
         let merit = |t: &Iterate| energy(t) + rho * t.error.iter().map(|v| v.abs()).sum::<f64>();
         let m0 = merit(&it);

@@ -103,13 +103,13 @@ impl<M: ControlAffine + ?Sized> Augmented<'_, M> {
         };
         self.param.eval(te, self.lambda, phi, u);
         let q = &y[..n];
-        self.ev.velocity(q, u, &mut dy[..n], Some(g));
+        let (dq, dx) = dy.split_at_mut(n);
         if self.mode == Mode::State {
+            self.ev.velocity(q, u, dq, None);
             return;
         }
-        self.ev.velocity_jacobian(q, u, a);
+        self.ev.velocity_and_jacobian(q, u, Some(dq), Some(g), a);
         let x = &y[n..];
-        let dx = &mut dy[n..];
         match self.mode {
             Mode::State => {}
             Mode::Sensitivity => {

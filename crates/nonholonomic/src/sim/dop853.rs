@@ -50,18 +50,25 @@ pub struct Stats {
 /// Scratch space of the integrator for states of one dimension.
 #[derive(Debug, Clone)]
 pub struct Dop853 {
-    k: Vec<Vec<f64>>,
+    /// Stage derivatives k₁ … k₁₃, stored row after row (13 × dim).
+    k: Vec<f64>,
     ystage: Vec<f64>,
     ynew: Vec<f64>,
+    inc: Vec<f64>,
+    err5: Vec<f64>,
+    dim: usize,
 }
 
 impl Dop853 {
     /// Integrator for states of dimension `dim`.
     pub fn new(dim: usize) -> Self {
         Self {
-            k: vec![vec![0.0; dim]; 13],
+            k: vec![0.0; 13 * dim],
             ystage: vec![0.0; dim],
             ynew: vec![0.0; dim],
+            inc: vec![0.0; dim],
+            err5: vec![0.0; dim],
+            dim,
         }
     }
 
@@ -81,6 +88,9 @@ impl Dop853 {
         F: FnMut(f64, &[f64], &mut [f64]),
     {
         let n = y.len();
+        if n != self.dim {
+            *self = Self::new(n);
+        }
         let mut stats = Stats::default();
         if t1 == t0 {
             return Ok(stats);
@@ -88,7 +98,7 @@ impl Dop853 {
         let dir = (t1 - t0).signum();
         let h_max = (t1 - t0).abs();
         let mut t = t0;
-        f(t, y, &mut self.k[0]);
+        f(t, y, &mut self.k[..n]);
         stats.evaluations += 1;
         let mut h = self.initial_step(&mut f, t, y, dir, h_max, rtol, atol);
         stats.evaluations += 1;
@@ -105,35 +115,43 @@ impl Dop853 {
                 h = t1 - t;
                 last = true;
             }
-            // Stages 2..=12.
+            // Stages 2..=12: yₛ = y + h Σⱼ aₛⱼ kⱼ, as contiguous axpy's.
             for s in 1..12 {
-                let row = &A[s - 1];
-                for i in 0..n {
-                    let mut acc = 0.0;
-                    for (j, a) in row.iter().enumerate().take(s) {
-                        if *a != 0.0 {
-                            acc += a * self.k[j][i];
+                self.ystage.copy_from_slice(y);
+                for (j, a) in A[s - 1].iter().enumerate().take(s) {
+                    if *a != 0.0 {
+                        let ha = h * a;
+                        let kj = &self.k[j * n..(j + 1) * n];
+                        for (ys, kv) in self.ystage.iter_mut().zip(kj) {
+                            *ys += ha * kv;
                         }
                     }
-                    self.ystage[i] = y[i] + h * acc;
                 }
-                f(t + C[s] * h, &self.ystage, &mut self.k[s]);
+                let (_, rest) = self.k.split_at_mut(s * n);
+                f(t + C[s] * h, &self.ystage, &mut rest[..n]);
             }
             stats.evaluations += 11;
-            // 8th-order solution and the two error estimates.
-            let (mut err, mut err2) = (0.0, 0.0);
-            for i in 0..n {
-                let mut inc = 0.0;
-                let mut e5 = 0.0;
-                for j in 0..12 {
-                    let kj = self.k[j][i];
-                    inc += B[j] * kj;
-                    e5 += E[j] * kj;
+            // 8th-order increment Σ bⱼkⱼ and 5th-order error Σ eⱼkⱼ.
+            self.inc.iter_mut().for_each(|v| *v = 0.0);
+            self.err5.iter_mut().for_each(|v| *v = 0.0);
+            for j in 0..12 {
+                let kj = &self.k[j * n..(j + 1) * n];
+                let (b, e) = (B[j], E[j]);
+                for ((iv, ev), kv) in self.inc.iter_mut().zip(self.err5.iter_mut()).zip(kj) {
+                    *iv += b * kv;
+                    *ev += e * kv;
                 }
-                let e3 =
-                    inc - BHH[0] * self.k[0][i] - BHH[1] * self.k[8][i] - BHH[2] * self.k[11][i];
+            }
+            let (mut err, mut err2) = (0.0, 0.0);
+            let k1 = &self.k[..n];
+            let k9 = &self.k[8 * n..9 * n];
+            let k12 = &self.k[11 * n..12 * n];
+            for i in 0..n {
+                let inc = self.inc[i];
+                let e3 = inc - BHH[0] * k1[i] - BHH[1] * k9[i] - BHH[2] * k12[i];
                 self.ynew[i] = y[i] + h * inc;
                 let sc = atol + rtol * y[i].abs().max(self.ynew[i].abs());
+                let e5 = self.err5[i];
                 err += (e5 / sc) * (e5 / sc);
                 err2 += (e3 / sc) * (e3 / sc);
             }
@@ -151,9 +169,10 @@ impl Dop853 {
             if err <= 1.0 {
                 stats.accepted += 1;
                 // FSAL: k₁ of the next step is f(t + h, y_new).
-                f(t + h, &self.ynew, &mut self.k[12]);
+                let (head, tail) = self.k.split_at_mut(12 * n);
+                f(t + h, &self.ynew, tail);
+                head[..n].copy_from_slice(tail);
                 stats.evaluations += 1;
-                self.k.swap(0, 12);
                 y.copy_from_slice(&self.ynew);
                 t += h;
                 if last {
@@ -195,7 +214,8 @@ impl Dop853 {
     {
         let n = y.len() as f64;
         let (mut dnf, mut dny) = (0.0, 0.0);
-        for (yi, fi) in y.iter().zip(&self.k[0]) {
+        let dim = y.len();
+        for (yi, fi) in y.iter().zip(&self.k[..dim]) {
             let sk = atol + rtol * yi.abs();
             dnf += (fi / sk) * (fi / sk);
             dny += (yi / sk) * (yi / sk);
@@ -207,13 +227,14 @@ impl Dop853 {
         };
         h = h.min(h_max) * dir;
         for (i, ys) in self.ystage.iter_mut().enumerate() {
-            *ys = y[i] + h * self.k[0][i];
+            *ys = y[i] + h * self.k[i];
         }
-        f(t + h, &self.ystage, &mut self.k[1]);
+        let (k1, rest) = self.k.split_at_mut(dim);
+        f(t + h, &self.ystage, &mut rest[..dim]);
         let mut der2 = 0.0;
         for (i, yi) in y.iter().enumerate() {
             let sk = atol + rtol * yi.abs();
-            let d = (self.k[1][i] - self.k[0][i]) / sk;
+            let d = (rest[i] - k1[i]) / sk;
             der2 += d * d;
         }
         let der2 = der2.sqrt() / h.abs();

@@ -61,10 +61,31 @@ impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
 
     /// A = ∂(f + G u)/∂q at (q, u), row-major n × n, by forward-mode AD.
     pub fn velocity_jacobian(&self, q: &[f64], u: &[f64], a: &mut [f64]) {
+        self.velocity_and_jacobian(q, u, None, None, a);
+    }
+
+    /// q' = f + G u, G and A = ∂(f + G u)/∂q in one sweep: one forward-mode
+    /// pass per coordinate the fields depend on ([`ControlAffine::depends_on`]),
+    /// whose real parts also give the velocity.
+    pub fn velocity_and_jacobian(
+        &self,
+        q: &[f64],
+        u: &[f64],
+        v_out: Option<&mut [f64]>,
+        g_out: Option<&mut [f64]>,
+        a: &mut [f64],
+    ) {
         let (n, m) = (self.sys.nx(), self.sys.nu());
         let mut s = self.scratch.borrow_mut();
-        let Scratch { qd, fd, gd, .. } = &mut *s;
+        let Scratch { f, g, qd, fd, gd } = &mut *s;
+        let mut have_values = false;
         for k in 0..n {
+            if !self.sys.depends_on(k) {
+                for i in 0..n {
+                    a[i * n + k] = 0.0;
+                }
+                continue;
+            }
             for (i, v) in qd.iter_mut().enumerate() {
                 *v = Dual64::new(q[i], if i == k { 1.0 } else { 0.0 });
             }
@@ -76,6 +97,25 @@ impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
                 }
                 a[i * n + k] = d;
             }
+            if !have_values {
+                f.iter_mut().zip(fd.iter()).for_each(|(x, d)| *x = d.re);
+                g.iter_mut().zip(gd.iter()).for_each(|(x, d)| *x = d.re);
+                have_values = true;
+            }
+        }
+        if v_out.is_none() && g_out.is_none() {
+            return;
+        }
+        if !have_values {
+            self.sys.fields(q, f, g);
+        }
+        if let Some(out) = v_out {
+            for (i, o) in out.iter_mut().enumerate() {
+                *o = f[i] + (0..m).map(|j| g[i * m + j] * u[j]).sum::<f64>();
+            }
+        }
+        if let Some(go) = g_out {
+            go.copy_from_slice(g);
         }
     }
 }

@@ -65,6 +65,13 @@ pub trait ControlAffine: Sync {
     fn input_names(&self) -> Vec<String> {
         (1..=self.nu()).map(|i| format!("u{i}")).collect()
     }
+    /// Whether f or G may depend on coordinate `i` (default: yes). A model
+    /// that declares `false` for coordinates its fields do not read saves one
+    /// forward-mode pass per such coordinate in every Jacobian; the
+    /// declaration is checked against AD in each model's tests.
+    fn depends_on(&self, _i: usize) -> bool {
+        true
+    }
     /// The coordinate that input `j` drives directly (qₖ' = uⱼ), if any; used
     /// by the default initial guess of the planners (a straight line in those
     /// coordinates).

@@ -1,0 +1,475 @@
+//! Built-in models by name, with their parameters and default tasks.
+
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+
+use nonholonomic::plan::Task;
+use nonholonomic::system::{ControlAffine, Scalar};
+use thiserror::Error;
+
+use crate::reference::{Brockett, ChainedForm, KinematicCar, Unicycle};
+use crate::src_manipulator::{SrcForm, SrcManipulator, SrcParams};
+
+/// Errors in choosing or parametrizing a built-in model.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ModelError {
+    /// No model of that name.
+    #[error("unknown model '{name}'; known models: {known}")]
+    UnknownModel {
+        /// The name given.
+        name: String,
+        /// The names available.
+        known: String,
+    },
+    /// No parameter of that name.
+    #[error("model '{model}' has no parameter '{name}'; its parameters are: {known}")]
+    UnknownParameter {
+        /// The model.
+        model: String,
+        /// The name given.
+        name: String,
+        /// The parameters available.
+        known: String,
+    },
+    /// A parameter value outside its range.
+    #[error("parameter '{name}' = {value} is invalid: {reason}")]
+    InvalidParameter {
+        /// The parameter.
+        name: String,
+        /// The value given.
+        value: f64,
+        /// Why and how to fix it.
+        reason: String,
+    },
+    /// No built-in task of that name.
+    #[error("unknown task '{name}'; known tasks: {known}")]
+    UnknownTask {
+        /// The name given.
+        name: String,
+        /// The tasks available.
+        known: String,
+    },
+}
+
+/// A parameter of a model: name, default, description.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ParamInfo {
+    /// Name used with `--param name=value`.
+    pub name: &'static str,
+    /// Default value.
+    pub default: f64,
+    /// What it is, with units.
+    pub description: &'static str,
+    /// Whether it must be > 0.
+    #[serde(skip)]
+    pub positive: bool,
+}
+
+/// Description of a built-in model.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ModelInfo {
+    /// Name used with `--model`.
+    pub name: &'static str,
+    /// One-line description.
+    pub description: &'static str,
+    /// Parameters.
+    pub params: Vec<ParamInfo>,
+}
+
+const fn param(
+    name: &'static str,
+    default: f64,
+    description: &'static str,
+    positive: bool,
+) -> ParamInfo {
+    ParamInfo {
+        name,
+        default,
+        description,
+        positive,
+    }
+}
+
+fn src_params() -> Vec<ParamInfo> {
+    let d = SrcParams::default();
+    vec![
+        param("m1", d.m1, "mass of link 1 [kg]", true),
+        param("m2", d.m2, "mass of link 2 [kg]", true),
+        param("l1", d.l1, "length of link 1 [m]", true),
+        param("d1", d.d1, "joint 1 to centre of mass of link 1 [m]", true),
+        param("d2", d.d2, "joint 2 to centre of mass of link 2 [m]", true),
+        param("M", d.base_mass, "mass of the base [kg]", true),
+        param(
+            "I",
+            d.base_inertia,
+            "moment of inertia of the base [kg m^2]",
+            true,
+        ),
+        param(
+            "p3",
+            d.p3,
+            "angular momentum [kg m^2/s] (0: driftless)",
+            false,
+        ),
+    ]
+}
+
+/// Every built-in model.
+pub fn models() -> Vec<ModelInfo> {
+    vec![
+        ModelInfo {
+            name: "src-manipulator",
+            description: "SRC free-floating space manipulator, form (27): q = (theta1, theta2, phi), s = joint velocities",
+            params: src_params(),
+        },
+        ModelInfo {
+            name: "src-manipulator-29",
+            description: "SRC manipulator, form (29): absolute angles (varphi, psi, phi), w = (varphi', psi')",
+            params: src_params(),
+        },
+        ModelInfo {
+            name: "src-manipulator-30",
+            description: "SRC manipulator, form (30): (alpha, beta, gamma), gamma' = p3 - u2 D cos(alpha)",
+            params: src_params(),
+        },
+        ModelInfo {
+            name: "unicycle",
+            description: "unicycle x' = v cos(theta), y' = v sin(theta), theta' = omega",
+            params: vec![],
+        },
+        ModelInfo {
+            name: "kinematic-car",
+            description: "kinematic car (x, y, theta, steer), theta' = v tan(steer)/L",
+            params: vec![param("L", 1.0, "wheelbase [m]", true)],
+        },
+        ModelInfo {
+            name: "brockett",
+            description: "Brockett integrator x' = u1, y' = u2, z' = x u2 - y u1",
+            params: vec![],
+        },
+        ModelInfo {
+            name: "chained-form",
+            description: "4-state chained form q1' = u1, q2' = u2, q3' = q2 u1, q4' = q3 u1",
+            params: vec![],
+        },
+    ]
+}
+
+/// A built-in model, ready to evaluate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Model {
+    /// The SRC manipulator in one of its forms.
+    Src(SrcManipulator),
+    /// The unicycle.
+    Unicycle(Unicycle),
+    /// The kinematic car.
+    Car(KinematicCar),
+    /// Brockett's integrator.
+    Brockett(Brockett),
+    /// The 4-state chained form.
+    Chained(ChainedForm),
+}
+
+macro_rules! dispatch {
+    ($self:ident, $m:ident => $e:expr) => {
+        match $self {
+            Model::Src($m) => $e,
+            Model::Unicycle($m) => $e,
+            Model::Car($m) => $e,
+            Model::Brockett($m) => $e,
+            Model::Chained($m) => $e,
+        }
+    };
+}
+
+impl ControlAffine for Model {
+    fn nx(&self) -> usize {
+        dispatch!(self, m => m.nx())
+    }
+    fn nu(&self) -> usize {
+        dispatch!(self, m => m.nu())
+    }
+    fn fields<S: Scalar>(&self, q: &[S], f: &mut [S], g: &mut [S]) {
+        dispatch!(self, m => m.fields(q, f, g))
+    }
+    fn is_angle(&self, i: usize) -> bool {
+        dispatch!(self, m => m.is_angle(i))
+    }
+    fn depends_on(&self, i: usize) -> bool {
+        dispatch!(self, m => m.depends_on(i))
+    }
+    fn is_driftless(&self) -> bool {
+        dispatch!(self, m => m.is_driftless())
+    }
+    fn state_names(&self) -> Vec<String> {
+        dispatch!(self, m => m.state_names())
+    }
+    fn input_names(&self) -> Vec<String> {
+        dispatch!(self, m => m.input_names())
+    }
+    fn direct_input(&self, j: usize) -> Option<usize> {
+        dispatch!(self, m => m.direct_input(j))
+    }
+}
+
+/// The model `name` with parameters `overrides` (`name=value` pairs).
+///
+/// ```
+/// use nonholonomic_models::registry::build;
+/// use nonholonomic::system::ControlAffine;
+/// let m = build("src-manipulator", &[("p3".into(), 0.2)])?;
+/// assert_eq!(m.nx(), 3);
+/// assert!(build("src-manipulator", &[("p4".into(), 0.2)]).is_err());
+/// # Ok::<(), nonholonomic_models::registry::ModelError>(())
+/// ```
+pub fn build(name: &str, overrides: &[(String, f64)]) -> Result<Model, ModelError> {
+    let all = models();
+    let info = all
+        .iter()
+        .find(|m| m.name == name)
+        .ok_or_else(|| ModelError::UnknownModel {
+            name: name.to_string(),
+            known: all.iter().map(|m| m.name).collect::<Vec<_>>().join(", "),
+        })?;
+    let mut values: Vec<f64> = info.params.iter().map(|p| p.default).collect();
+    for (key, value) in overrides {
+        let idx = info
+            .params
+            .iter()
+            .position(|p| p.name == key)
+            .ok_or_else(|| ModelError::UnknownParameter {
+                model: name.to_string(),
+                name: key.clone(),
+                known: if info.params.is_empty() {
+                    "(none)".to_string()
+                } else {
+                    info.params
+                        .iter()
+                        .map(|p| p.name)
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                },
+            })?;
+        let p = &info.params[idx];
+        if !value.is_finite() || (p.positive && *value <= 0.0) {
+            return Err(ModelError::InvalidParameter {
+                name: key.clone(),
+                value: *value,
+                reason: if p.positive {
+                    "give a finite number > 0".into()
+                } else {
+                    "give a finite number".into()
+                },
+            });
+        }
+        values[idx] = *value;
+    }
+    let src = |form| {
+        let params = SrcParams {
+            m1: values[0],
+            m2: values[1],
+            l1: values[2],
+            d1: values[3],
+            d2: values[4],
+            base_mass: values[5],
+            base_inertia: values[6],
+            p3: values[7],
+        };
+        Model::Src(SrcManipulator::new(params, form))
+    };
+    Ok(match name {
+        "src-manipulator" => src(SrcForm::Relative),
+        "src-manipulator-29" => src(SrcForm::Absolute),
+        "src-manipulator-30" => src(SrcForm::Reduced),
+        "unicycle" => Model::Unicycle(Unicycle),
+        "kinematic-car" => Model::Car(KinematicCar {
+            wheelbase: values[0],
+        }),
+        "brockett" => Model::Brockett(Brockett),
+        _ => Model::Chained(ChainedForm),
+    })
+}
+
+/// A built-in task: the model it is posed on, its parameters and the task.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BuiltinTask {
+    /// Model name.
+    pub model: &'static str,
+    /// Parameter overrides of the task (e.g. p₃).
+    pub params: Vec<(String, f64)>,
+    /// The task.
+    pub task: Task,
+    /// What the task exercises.
+    pub feature: &'static str,
+}
+
+fn task(name: &str, start: [f64; 3], goal: [f64; 3]) -> Task {
+    Task {
+        name: name.to_string(),
+        start: start.to_vec(),
+        goal: goal.to_vec(),
+        horizon: 1.0,
+    }
+}
+
+/// The SRC planning task set T01–T12 (design note §6), T = 1 s.
+pub fn src_tasks() -> Vec<BuiltinTask> {
+    let rows: [(&str, f64, [f64; 3], [f64; 3], &str); 12] = [
+        (
+            "T01",
+            0.0,
+            [0.0, FRAC_PI_2, 0.0],
+            [FRAC_PI_2, FRAC_PI_4, -1.07],
+            "",
+        ),
+        (
+            "T02",
+            0.0,
+            [0.0, FRAC_PI_2, 0.0],
+            [0.0, FRAC_PI_2, 0.2],
+            "pure base reorientation",
+        ),
+        (
+            "T03",
+            0.0,
+            [0.0, 0.5, 0.0],
+            [0.3, -0.5, -0.14],
+            "crosses theta2 = 0",
+        ),
+        (
+            "T04",
+            0.0,
+            [0.0, 2.6, 0.0],
+            [-0.4, 3.7, 0.52],
+            "crosses theta2 = pi",
+        ),
+        (
+            "T05",
+            0.0,
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, -0.81],
+            "start and goal on S",
+        ),
+        (
+            "T06",
+            0.0,
+            [0.0, 0.3, 0.0],
+            [2.0, -2.5, -1.05],
+            "large, crosses 0",
+        ),
+        (
+            "T07",
+            0.2,
+            [0.0, FRAC_PI_2, 0.0],
+            [FRAC_PI_2, FRAC_PI_4, -0.91],
+            "",
+        ),
+        (
+            "T08",
+            0.2,
+            [0.0, FRAC_PI_2, 0.0],
+            [0.0, FRAC_PI_2, 0.0],
+            "return against the drift",
+        ),
+        ("T09", 0.2, [0.0, 0.5, 0.0], [0.3, -0.5, 0.1], "crosses 0"),
+        (
+            "T10",
+            -0.3,
+            [0.0, 2.6, 0.2],
+            [-0.4, 3.7, 0.06],
+            "crosses pi",
+        ),
+        (
+            "T11",
+            0.2,
+            [0.0, PI, 0.0],
+            [0.8, PI, -0.11],
+            "start and goal on S",
+        ),
+        (
+            "T12",
+            0.5,
+            [1.0, 1.0, 1.0],
+            [-1.0, -1.0, 3.68],
+            "large, crosses 0",
+        ),
+    ];
+    rows.iter()
+        .map(|&(name, p3, start, goal, feature)| BuiltinTask {
+            model: "src-manipulator",
+            params: vec![("p3".to_string(), p3)],
+            task: task(name, start, goal),
+            feature,
+        })
+        .collect()
+}
+
+/// Tasks on the reference models: sideways and parallel-parking motions.
+pub fn reference_tasks() -> Vec<BuiltinTask> {
+    let t = |model, name: &str, start: Vec<f64>, goal: Vec<f64>, feature| BuiltinTask {
+        model,
+        params: vec![],
+        task: Task {
+            name: name.to_string(),
+            start,
+            goal,
+            horizon: 1.0,
+        },
+        feature,
+    };
+    vec![
+        t(
+            "unicycle",
+            "unicycle-sideways",
+            vec![0.0; 3],
+            vec![0.0, 1.0, 0.0],
+            "sideways step",
+        ),
+        t(
+            "kinematic-car",
+            "car-parallel-park",
+            vec![0.0; 4],
+            vec![0.0, 1.0, 0.0, 0.0],
+            "parallel parking",
+        ),
+        t(
+            "brockett",
+            "brockett-lift",
+            vec![0.0; 3],
+            vec![0.0, 0.0, 1.0],
+            "pure bracket direction",
+        ),
+        t(
+            "chained-form",
+            "chained-lift",
+            vec![0.0; 4],
+            vec![0.0, 0.0, 0.0, 1.0],
+            "second-order bracket direction",
+        ),
+    ]
+}
+
+/// Every built-in task, by name.
+pub fn builtin_task(name: &str) -> Result<BuiltinTask, ModelError> {
+    let all: Vec<BuiltinTask> = src_tasks().into_iter().chain(reference_tasks()).collect();
+    let known = all
+        .iter()
+        .map(|t| t.task.name.clone())
+        .collect::<Vec<_>>()
+        .join(", ");
+    all.into_iter()
+        .find(|t| t.task.name.eq_ignore_ascii_case(name))
+        .ok_or(ModelError::UnknownTask {
+            name: name.to_string(),
+            known,
+        })
+}
+
+/// The default task of a model: T01 for the SRC manipulator forms (mapped into
+/// the form's coordinates is not done: T01 is posed in form (27)), the
+/// reference task for the others.
+pub fn default_task(model: &str) -> Option<BuiltinTask> {
+    match model {
+        "src-manipulator" => src_tasks().into_iter().next(),
+        _ => reference_tasks().into_iter().find(|t| t.model == model),
+    }
+}

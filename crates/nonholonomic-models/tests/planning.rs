@@ -1,0 +1,317 @@
+//! Planning on every built-in task, checked by an independent integrator.
+
+use nonholonomic::param::{BasisSpec, Parametrization};
+use nonholonomic::plan::{EndpointMap, InitialGuess, Method, PlanStatus, PlannerOptions, plan};
+use nonholonomic::sim::IntegratorOptions;
+use nonholonomic::system::{ControlAffine, Evaluator, state_error};
+use nonholonomic_models::registry::{BuiltinTask, build, models, reference_tasks, src_tasks};
+use nonholonomic_models::{SrcForm, SrcManipulator, SrcParams};
+
+fn fourier(nh: usize, t: f64, nu: usize) -> Parametrization {
+    Parametrization::new(
+        BasisSpec::Fourier { harmonics: nh }
+            .build(t)
+            .expect("basis"),
+        nu,
+    )
+}
+
+/// Classical fixed-step RK4 with `steps` steps: an integrator independent of
+/// the library's adaptive DOP853, for re-checking end points.
+fn rk4_endpoint<M: ControlAffine>(
+    m: &M,
+    p: &Parametrization,
+    lambda: &[f64],
+    q0: &[f64],
+    steps: usize,
+) -> Vec<f64> {
+    let ev = Evaluator::new(m);
+    let n = m.nx();
+    let h = p.horizon() / steps as f64;
+    let mut phi = vec![0.0; p.basis().len()];
+    let mut u = vec![0.0; m.nu()];
+    let mut f = |t: f64, q: &[f64], out: &mut [f64]| {
+        p.eval(t, lambda, &mut phi, &mut u);
+        ev.velocity(q, &u, out, None);
+    };
+    let mut q = q0.to_vec();
+    let (mut k1, mut k2, mut k3, mut k4, mut tmp) = (
+        vec![0.0; n],
+        vec![0.0; n],
+        vec![0.0; n],
+        vec![0.0; n],
+        vec![0.0; n],
+    );
+    for s in 0..steps {
+        let t = s as f64 * h;
+        f(t, &q, &mut k1);
+        tmp.iter_mut()
+            .enumerate()
+            .for_each(|(i, v)| *v = q[i] + 0.5 * h * k1[i]);
+        f(t + 0.5 * h, &tmp, &mut k2);
+        tmp.iter_mut()
+            .enumerate()
+            .for_each(|(i, v)| *v = q[i] + 0.5 * h * k2[i]);
+        f(t + 0.5 * h, &tmp, &mut k3);
+        tmp.iter_mut()
+            .enumerate()
+            .for_each(|(i, v)| *v = q[i] + h * k3[i]);
+        f(t + h, &tmp, &mut k4);
+        for i in 0..n {
+            q[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+    }
+    q
+}
+
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+fn check_task(bt: &BuiltinTask, nh: usize, opts: &PlannerOptions) -> (usize, f64) {
+    let m = build(bt.model, &bt.params).expect("model");
+    let p = fourier(nh, bt.task.horizon, m.nu());
+    let r = plan(&m, &bt.task, &p, opts).expect("valid input");
+    assert_eq!(
+        r.status,
+        PlanStatus::Converged,
+        "{}: {}",
+        bt.task.name,
+        r.message
+    );
+    assert!(
+        r.endpoint_error <= 1e-10,
+        "{}: error {:e}",
+        bt.task.name,
+        r.endpoint_error
+    );
+    let k = rk4_endpoint(&m, &p, &r.lambda, &bt.task.start, 20_000);
+    let e = norm(&state_error(&m, &k, &bt.task.goal, false));
+    assert!(
+        e <= 1e-9,
+        "{}: independent RK4 re-check error {e:e}",
+        bt.task.name
+    );
+    assert!((r.control_energy - norm(&r.lambda).powi(2)).abs() < 1e-9 * r.control_energy.max(1.0));
+    (r.iterations, r.control_energy)
+}
+
+#[test]
+fn every_src_task_converges_and_is_confirmed_independently() {
+    for bt in src_tasks() {
+        let (it, _) = check_task(&bt, 2, &PlannerOptions::default());
+        assert!(it <= 12, "{}: {it} iterations", bt.task.name);
+    }
+}
+
+#[test]
+fn src_tasks_converge_with_the_damped_method_and_more_harmonics() {
+    let opts = PlannerOptions {
+        method: Method::Damped,
+        ..PlannerOptions::default()
+    };
+    for bt in src_tasks().iter().step_by(3) {
+        check_task(bt, 4, &opts);
+    }
+}
+
+#[test]
+fn reference_tasks_converge() {
+    for bt in reference_tasks() {
+        check_task(&bt, 2, &PlannerOptions::default());
+    }
+}
+
+#[test]
+fn energy_refinement_keeps_the_goal_and_lowers_the_energy() {
+    for bt in src_tasks().iter().take(4) {
+        let base = check_task(bt, 2, &PlannerOptions::default()).1;
+        let opts = PlannerOptions {
+            refine_energy: true,
+            ..PlannerOptions::default()
+        };
+        let m = build(bt.model, &bt.params).expect("model");
+        let p = fourier(2, 1.0, 2);
+        let r = plan(&m, &bt.task, &p, &opts).expect("valid");
+        assert_eq!(r.status, PlanStatus::Converged, "{}", r.message);
+        let refinement = r.refinement.expect("refined");
+        assert!(
+            refinement.energy_after < base,
+            "{}: {} vs {base}",
+            bt.task.name,
+            refinement.energy_after
+        );
+        assert!(
+            refinement.null_space_residual < 1e-6,
+            "{}: {:e}",
+            bt.task.name,
+            refinement.null_space_residual
+        );
+        assert!((r.control_energy - refinement.energy_after).abs() < 1e-6 * base);
+    }
+}
+
+#[test]
+fn singular_start_at_zero_control_is_detected_and_handled() {
+    // u = 0 with p3 = 0 is a singular control (Prop. 4): J has rank 2.
+    let bt = &src_tasks()[0];
+    let m = build(bt.model, &bt.params).expect("model");
+    let p = fourier(2, 1.0, 2);
+    let opts = PlannerOptions {
+        guess: InitialGuess::Zero,
+        ..PlannerOptions::default()
+    };
+    let r = plan(&m, &bt.task, &p, &opts).expect("valid");
+    let s = r.singular_start.as_ref().expect("singular start reported");
+    assert!(s.sigma_ratio < 1e-12, "{s:?}");
+    assert!(s.sigma_ratio_after >= opts.singular_tol);
+    assert_eq!(r.status, PlanStatus::Converged, "{}", r.message);
+    assert!(r.control_energy < 1e3, "energy {}", r.control_energy);
+    let k = rk4_endpoint(&m, &p, &r.lambda, &bt.task.start, 20_000);
+    assert!(norm(&state_error(&m, &k, &bt.task.goal, false)) <= 1e-9);
+}
+
+#[test]
+fn singular_start_on_the_case1_curve_with_drift_is_handled() {
+    // s = (−p3/I, 0): the singular control of Corollary 2, case 1, p3 ≠ 0.
+    let p3 = 0.2;
+    let m = SrcManipulator::new(
+        SrcParams {
+            p3,
+            ..SrcParams::default()
+        },
+        SrcForm::Relative,
+    );
+    let bt = &src_tasks()[6]; // T07, p3 = 0.2
+    let p = fourier(2, 1.0, 2);
+    let mut lambda = vec![0.0; 10];
+    lambda[0] = -p3 / SrcParams::default().base_inertia; // × √T, T = 1
+    // The control is singular: σ_min/σ_max of J at machine-precision level.
+    let map = EndpointMap::new(&m, &p, &bt.task.start, IntegratorOptions::default()).expect("map");
+    let (_, j) = map.eval_jacobian(&lambda).expect("jacobian");
+    let s = nonholonomic::plan::singular_values(&j);
+    assert!(s[2] / s[0] < 1e-12, "{s:?}");
+    let opts = PlannerOptions {
+        guess: InitialGuess::Given(lambda),
+        ..PlannerOptions::default()
+    };
+    let r = plan(&m, &bt.task, &p, &opts).expect("valid");
+    assert!(r.singular_start.is_some());
+    assert_eq!(r.status, PlanStatus::Converged, "{}", r.message);
+    assert!(r.control_energy < 1e3, "energy {}", r.control_energy);
+}
+
+#[test]
+fn lifted_angle_goals_are_reached_literally() {
+    // T01 with the goal shifted by 2π in φ: modulo 2π it is the same task; lifted it is not.
+    let mut bt = src_tasks()[0].clone();
+    bt.task.goal[2] += 2.0 * std::f64::consts::PI;
+    let m = build(bt.model, &bt.params).expect("model");
+    let p = fourier(2, 1.0, 2);
+    let wrapped = plan(&m, &bt.task, &p, &PlannerOptions::default()).expect("valid");
+    assert_eq!(wrapped.status, PlanStatus::Converged);
+    assert!(wrapped.final_state[2] < 0.0, "{:?}", wrapped.final_state);
+    let opts = PlannerOptions {
+        lift_angles: true,
+        max_iter: 200,
+        ..PlannerOptions::default()
+    };
+    let lifted = plan(&m, &bt.task, &p, &opts).expect("valid");
+    if lifted.status == PlanStatus::Converged {
+        assert!(
+            (lifted.final_state[2] - bt.task.goal[2]).abs() < 1e-9,
+            "{:?}",
+            lifted.final_state
+        );
+    } else {
+        assert_ne!(lifted.status, PlanStatus::Diverged, "{}", lifted.message);
+    }
+}
+
+#[test]
+fn endpoint_jacobian_by_ad_matches_finite_differences_on_every_model() {
+    for info in models() {
+        let m = build(info.name, &[]).expect("model");
+        let n = m.nx();
+        let p = fourier(2, 1.0, m.nu());
+        let q0: Vec<f64> = (0..n).map(|i| 0.3 + 0.2 * i as f64).collect();
+        let lambda: Vec<f64> = (0..p.n_params())
+            .map(|k| 0.4 * ((k as f64) * 1.7).sin())
+            .collect();
+        let map = EndpointMap::new(&m, &p, &q0, IntegratorOptions::default()).expect("map");
+        let (_, j) = map.eval_jacobian(&lambda).expect("jacobian");
+        let fd = map.jacobian_fd(&lambda, 1e-5).expect("fd");
+        let err = (&j - &fd).abs().max();
+        assert!(err < 1e-7, "{}: max |J_AD − J_FD| = {err:e}", info.name);
+    }
+}
+
+#[test]
+fn bad_planner_input_is_an_error_not_a_panic() {
+    let bt = &src_tasks()[0];
+    let m = build(bt.model, &bt.params).expect("model");
+    let p = fourier(2, 1.0, 2);
+    let mut t = bt.task.clone();
+    t.goal = vec![0.0, 1.0];
+    assert!(plan(&m, &t, &p, &PlannerOptions::default()).is_err());
+    let mut t = bt.task.clone();
+    t.start[1] = f64::INFINITY;
+    assert!(plan(&m, &t, &p, &PlannerOptions::default()).is_err());
+    let opts = PlannerOptions {
+        tol: 0.0,
+        ..PlannerOptions::default()
+    };
+    assert!(plan(&m, &bt.task, &p, &opts).is_err());
+    let opts = PlannerOptions {
+        guess: InitialGuess::Given(vec![0.0; 3]),
+        ..PlannerOptions::default()
+    };
+    assert!(plan(&m, &bt.task, &p, &opts).is_err());
+}
+
+#[test]
+fn an_unreachable_request_is_a_status_not_a_crash() {
+    // One iteration cannot reach T06: the report says so and keeps the best iterate.
+    let bt = &src_tasks()[5];
+    let m = build(bt.model, &bt.params).expect("model");
+    let p = fourier(2, 1.0, 2);
+    let opts = PlannerOptions {
+        max_iter: 1,
+        ..PlannerOptions::default()
+    };
+    let r = plan(&m, &bt.task, &p, &opts).expect("valid");
+    assert_eq!(r.status, PlanStatus::MaxIterations);
+    assert!(r.endpoint_error.is_finite() && r.endpoint_error > 1e-10);
+}
+
+proptest::proptest! {
+    /// Every model's `depends_on` declaration is true: the AD Jacobian of the
+    /// fields has zero columns for the coordinates declared independent, and the
+    /// velocity agrees with a full evaluation.
+    #[test]
+    fn declared_field_sparsity_is_true(seed in proptest::array::uniform8(-3.0f64..3.0)) {
+        for info in models() {
+            let m = build(info.name, &[("p3".into(), 0.3)]).or_else(|_| build(info.name, &[])).expect("model");
+            let n = m.nx();
+            let q = &seed[..n];
+            let u = &seed[6..8];
+            // Full Jacobian by one dual pass per coordinate, ignoring the declaration.
+            for k in 0..n {
+                let qd: Vec<num_dual::Dual64> =
+                    (0..n).map(|i| num_dual::Dual64::new(q[i], if i == k { 1.0 } else { 0.0 })).collect();
+                let mut f = vec![num_dual::Dual64::from(0.0); n];
+                let mut g = vec![num_dual::Dual64::from(0.0); n * 2];
+                m.fields(&qd, &mut f, &mut g);
+                let column_nonzero = f.iter().chain(&g).any(|d| d.eps != 0.0);
+                proptest::prop_assert!(m.depends_on(k) || !column_nonzero, "{}: column {k}", info.name);
+            }
+            let ev = Evaluator::new(&m);
+            let (mut v1, mut v2, mut a) = (vec![0.0; n], vec![0.0; n], vec![0.0; n * n]);
+            ev.velocity(q, u, &mut v1, None);
+            ev.velocity_and_jacobian(q, u, Some(&mut v2), None, &mut a);
+            for (a, b) in v1.iter().zip(&v2) {
+                proptest::prop_assert!((a - b).abs() <= 1e-14 * a.abs().max(1.0), "{}: {a} vs {b}", info.name);
+            }
+        }
+    }
+}
