@@ -311,9 +311,12 @@ fn task(name: &str, start: [f64; 3], goal: [f64; 3]) -> Task {
     }
 }
 
+/// One row of the task table: name, p₃, start, goal, feature.
+type TaskRow = (&'static str, f64, [f64; 3], [f64; 3], &'static str);
+
 /// The SRC planning task set T01–T12 (design note §6), T = 1 s.
 pub fn src_tasks() -> Vec<BuiltinTask> {
-    let rows: [(&str, f64, [f64; 3], [f64; 3], &str); 12] = [
+    let rows: [TaskRow; 12] = [
         (
             "T01",
             0.0,

@@ -73,7 +73,9 @@ fn coefficients_match_the_design_note() {
 fn reference_end_points() {
     let p = fourier(2, 1.0);
     let opts = IntegratorOptions::default();
-    let cases: [(f64, [f64; 3], &[f64; 10], [f64; 3]); 4] = [
+    // (p3, q0, λ, K(λ))
+    type Case<'a> = (f64, [f64; 3], &'a [f64; 10], [f64; 3]);
+    let cases: [Case; 4] = [
         (
             0.0,
             [0.0, FRAC_PI_2, 0.0],

@@ -8,6 +8,7 @@
 //! dozen vectors each. This kernel works in place on slices with scratch
 //! buffers allocated once per integrator.
 
+use super::IntegratorOptions;
 use super::dop853_tableau::{A, B, BHH, C, E};
 
 /// Step-size controller constants of DOP853.
@@ -73,20 +74,24 @@ impl Dop853 {
     }
 
     /// Integrate y' = f(t, y) from `t0` to `t1` in place, with local error
-    /// control |errᵢ| ≤ atol + rtol·|yᵢ|. `f(t, y, dy)` writes y' into `dy`.
+    /// control |errᵢ| ≤ atol + rtol·|yᵢ| and at most `max_steps` steps.
+    /// `f(t, y, dy)` writes y' into `dy`.
     pub fn integrate<F>(
         &mut self,
         mut f: F,
         t0: f64,
         t1: f64,
         y: &mut [f64],
-        rtol: f64,
-        atol: f64,
-        max_steps: u32,
+        opts: &IntegratorOptions,
     ) -> Result<Stats, StepFailure>
     where
         F: FnMut(f64, &[f64], &mut [f64]),
     {
+        let IntegratorOptions {
+            rtol,
+            atol,
+            max_steps,
+        } = *opts;
         let n = y.len();
         if n != self.dim {
             *self = Self::new(n);
@@ -252,6 +257,14 @@ impl Dop853 {
 mod tests {
     use super::*;
 
+    fn opts(tol: f64, max_steps: u32) -> IntegratorOptions {
+        IntegratorOptions {
+            rtol: tol,
+            atol: tol,
+            max_steps,
+        }
+    }
+
     #[test]
     fn tableau_is_consistent() {
         for (s, row) in A.iter().enumerate() {
@@ -280,9 +293,7 @@ mod tests {
             0.0,
             1.0,
             &mut y,
-            1e-12,
-            1e-12,
-            1000,
+            &opts(1e-12, 1000),
         )
         .expect("integrates");
         assert!((y[0] - 1.0).abs() < 1e-13, "{}", y[0]);
@@ -301,9 +312,7 @@ mod tests {
                 0.0,
                 10.0,
                 &mut y,
-                1e-12,
-                1e-12,
-                100_000,
+                &opts(1e-12, 100_000),
             )
             .expect("integrates");
         assert!((y[0] - 10f64.cos()).abs() < 1e-10 && (y[1] + 10f64.sin()).abs() < 1e-10);
@@ -317,9 +326,7 @@ mod tests {
             10.0,
             0.0,
             &mut y,
-            1e-12,
-            1e-12,
-            100_000,
+            &opts(1e-12, 100_000),
         )
         .expect("integrates");
         assert!((y[0] - 1.0).abs() < 1e-10 && y[1].abs() < 1e-10);
@@ -334,9 +341,7 @@ mod tests {
             0.0,
             2.0,
             &mut y,
-            1e-10,
-            1e-10,
-            10_000,
+            &opts(1e-10, 10_000),
         );
         assert!(r.is_err(), "{r:?} {y:?}");
     }

@@ -220,15 +220,7 @@ fn integrate_segment<M: ControlAffine + ?Sized>(
 ) -> Result<u64> {
     aug.set_window(t0, t1);
     let stats = ig
-        .integrate(
-            |t, y, dy| aug.rhs(t, y, dy),
-            t0,
-            t1,
-            y,
-            opts.rtol,
-            opts.atol,
-            opts.max_steps,
-        )
+        .integrate(|t, y, dy| aug.rhs(t, y, dy), t0, t1, y, opts)
         .map_err(|e| match e {
             StepFailure::TooManySteps { t } => Error::Integration {
                 t,

@@ -1,0 +1,163 @@
+//! Command-line syntax (clap). Values are validated into library types in
+//! `commands`; nothing here panics on user input.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+/// Analysis and motion planning of nonholonomic systems.
+#[derive(Debug, Parser)]
+#[command(name = "nonholonomic", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// List the built-in models with their parameters, and the built-in tasks.
+    Models {
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Plan a motion with the Jacobian pseudoinverse algorithm (default: task T01).
+    Plan(PlanArgs),
+    /// Simulate a model under a given control.
+    Simulate(SimulateArgs),
+}
+
+/// Which model, with which parameters.
+#[derive(Debug, Args)]
+pub struct ModelArgs {
+    /// Built-in model (see `nonholonomic models`).
+    #[arg(long, short = 'm')]
+    pub model: Option<String>,
+    /// Parameter override NAME=VALUE (repeatable), e.g. --param p3=0.2.
+    #[arg(long = "param", short = 'p', value_name = "NAME=VALUE")]
+    pub params: Vec<String>,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum BasisArg {
+    Fourier,
+    Legendre,
+    PiecewiseConstant,
+    PiecewiseLinear,
+}
+
+/// The control parametrization.
+#[derive(Debug, Args)]
+pub struct BasisArgs {
+    /// Control basis (orthonormal on [0, T], so energy = |coefficients|²).
+    #[arg(long, value_enum, default_value = "fourier")]
+    pub basis: BasisArg,
+    /// Number of harmonics of the Fourier basis.
+    #[arg(long, default_value_t = 2)]
+    pub harmonics: usize,
+    /// Highest degree of the Legendre basis.
+    #[arg(long, default_value_t = 4)]
+    pub degree: usize,
+    /// Number of intervals of the piecewise bases.
+    #[arg(long, default_value_t = 10)]
+    pub segments: usize,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum MethodArg {
+    /// Jacobian pseudoinverse (Gauss–Newton) steps.
+    Pinv,
+    /// Damped least squares with adaptive damping (singularity robust).
+    Damped,
+}
+
+#[derive(Debug, Args)]
+pub struct PlanArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Built-in task (T01..T12, unicycle-sideways, ...); sets model, parameters, start, goal, horizon.
+    #[arg(long)]
+    pub task: Option<String>,
+    /// Start state, comma separated (numbers, or pi, pi/2, -3*pi/4, ...).
+    #[arg(long, allow_hyphen_values = true)]
+    pub start: Option<String>,
+    /// Goal state, comma separated.
+    #[arg(long, allow_hyphen_values = true)]
+    pub goal: Option<String>,
+    /// Horizon T > 0 [s].
+    #[arg(long, allow_hyphen_values = true)]
+    pub horizon: Option<f64>,
+    #[command(flatten)]
+    pub basis: BasisArgs,
+    /// Update rule of the iteration.
+    #[arg(long, value_enum, default_value = "pinv")]
+    pub method: MethodArg,
+    /// Stop when the end-point error is at most this.
+    #[arg(long, default_value_t = 1e-10, allow_hyphen_values = true)]
+    pub tol: f64,
+    /// Largest number of iterations.
+    #[arg(long, default_value_t = 100)]
+    pub max_iter: usize,
+    /// Step length gamma in (0, 1].
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
+    pub gamma: f64,
+    /// Reach angle goals literally instead of modulo 2π.
+    #[arg(long)]
+    pub lift_angles: bool,
+    /// Refine the solution toward minimum control energy, keeping the goal.
+    #[arg(long)]
+    pub refine_energy: bool,
+    /// Size of the perturbation applied to a singular initial control.
+    #[arg(long, default_value_t = 0.5, allow_hyphen_values = true)]
+    pub perturbation: f64,
+    /// Relative and absolute tolerance of the integrator.
+    #[arg(long, default_value_t = 1e-12, allow_hyphen_values = true)]
+    pub rtol: f64,
+    /// Initial control: `default` (straight line plus a loop), `zero`, or a control JSON file.
+    #[arg(long, default_value = "default")]
+    pub guess: String,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    pub json: bool,
+    /// Write the planned trajectory (t, states, controls) as CSV.
+    #[arg(long, value_name = "FILE.csv")]
+    pub trajectory: Option<PathBuf>,
+    /// Number of trajectory samples.
+    #[arg(long, default_value_t = 200)]
+    pub samples: usize,
+    /// Plan this many times and report the median wall time (for benchmarks).
+    #[arg(long, default_value_t = 1)]
+    pub repeat: usize,
+}
+
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Start state, comma separated (default: the model's default task start).
+    #[arg(long, allow_hyphen_values = true)]
+    pub start: Option<String>,
+    /// Control JSON file: a `control` object as printed by `plan --json`, or that whole output.
+    #[arg(long, value_name = "FILE.json", conflicts_with = "coefficients")]
+    pub control: Option<PathBuf>,
+    /// Inline coefficients, inputs separated by ';', e.g. "0.3,0.2,-0.1,0.05,0;-0.4,0,0.25,0.1,-0.2".
+    #[arg(long, allow_hyphen_values = true)]
+    pub coefficients: Option<String>,
+    /// Horizon T > 0 [s] (default: the control file's, else 1).
+    #[arg(long, allow_hyphen_values = true)]
+    pub horizon: Option<f64>,
+    #[command(flatten)]
+    pub basis: BasisArgs,
+    /// Relative and absolute tolerance of the integrator.
+    #[arg(long, default_value_t = 1e-12, allow_hyphen_values = true)]
+    pub rtol: f64,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    pub json: bool,
+    /// Write the trajectory (t, states, controls) as CSV.
+    #[arg(long, value_name = "FILE.csv")]
+    pub trajectory: Option<PathBuf>,
+    /// Number of trajectory samples.
+    #[arg(long, default_value_t = 200)]
+    pub samples: usize,
+}

@@ -1,0 +1,316 @@
+//! End-to-end tests of the `nonholonomic` binary: outputs, exit codes, and a
+//! clear one-line error (exit 2, no panic) for every kind of bad input.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_nonholonomic"))
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("the binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("nh-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir.join(name)
+}
+
+/// Exit code 2, an `error:` line naming `needle`, and no panic or backtrace.
+fn assert_bad_input(args: &[&str], needle: &str) {
+    let o = run(args);
+    let err = stderr(&o);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{args:?}: exit {:?}, stderr: {err}",
+        o.status.code()
+    );
+    assert!(
+        err.contains(needle),
+        "{args:?}: stderr does not name '{needle}': {err}"
+    );
+    assert!(
+        !err.contains("panicked") && !err.contains("RUST_BACKTRACE"),
+        "{args:?}: {err}"
+    );
+    assert!(err.starts_with("error:"), "{args:?}: {err}");
+}
+
+fn json(o: &Output) -> serde_json::Value {
+    serde_json::from_str(&stdout(o)).expect("stdout is one JSON object")
+}
+
+#[test]
+fn plan_without_arguments_plans_t01() {
+    let o = run(&["plan"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let s = stdout(&o);
+    assert!(s.contains("task T01") && s.contains("converged"), "{s}");
+}
+
+#[test]
+fn plan_json_has_the_documented_keys_and_a_resimulable_control() {
+    let o = run(&[
+        "plan",
+        "--model",
+        "src-manipulator",
+        "--param",
+        "p3=0.2",
+        "--start",
+        "0,1.5708,0",
+        "--goal",
+        "1.5708,0.7854,-0.91",
+        "--horizon",
+        "1",
+        "--harmonics",
+        "2",
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    for key in [
+        "status",
+        "iterations",
+        "endpoint_error",
+        "final_state",
+        "sigma_min",
+        "control_energy",
+        "wall_time_s",
+        "control",
+    ] {
+        assert!(v.get(key).is_some(), "missing key {key}");
+    }
+    assert_eq!(v["status"], "converged");
+    assert!(v["endpoint_error"].as_f64().expect("number") <= 1e-10);
+    let c = &v["control"];
+    assert_eq!(c["basis"], "fourier");
+    assert_eq!(c["harmonics"], 2);
+    let coef = c["coefficients"].as_array().expect("list");
+    assert_eq!(coef.len(), 2);
+    assert_eq!(coef[0].as_array().expect("list").len(), 5);
+    // Energy = |λ|².
+    let e: f64 = coef
+        .iter()
+        .flat_map(|r| r.as_array().expect("list"))
+        .map(|x| x.as_f64().expect("f64").powi(2))
+        .sum();
+    assert!((e - v["control_energy"].as_f64().expect("f64")).abs() < 1e-9);
+    // Re-simulating the control from the plan's own output reaches the goal.
+    let path = temp("plan.json");
+    std::fs::write(&path, stdout(&o)).expect("write");
+    let s = run(&[
+        "simulate",
+        "--param",
+        "p3=0.2",
+        "--start",
+        "0,1.5708,0",
+        "--control",
+        path.to_str().expect("utf8"),
+        "--json",
+    ]);
+    assert_eq!(s.status.code(), Some(0), "{}", stderr(&s));
+    let f = json(&s)["final_state"].clone();
+    // The goal as typed on the command line (rounded π/2 and π/4, on purpose).
+    #[allow(clippy::approx_constant)]
+    let goal = [1.5708, 0.7854, -0.91];
+    for (i, g) in goal.iter().enumerate() {
+        assert!((f[i].as_f64().expect("f64") - g).abs() < 1e-9, "{f}");
+    }
+}
+
+#[test]
+fn trajectory_csv_has_header_and_samples() {
+    let path = temp("traj.csv");
+    let o = run(&[
+        "plan",
+        "--task",
+        "T07",
+        "--trajectory",
+        path.to_str().expect("utf8"),
+        "--samples",
+        "50",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&path).expect("csv written");
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0], "t,theta1,theta2,phi,s1,s2");
+    assert_eq!(lines.len(), 52);
+    let last: Vec<f64> = lines[51]
+        .split(',')
+        .map(|x| x.parse().expect("number"))
+        .collect();
+    assert!((last[0] - 1.0).abs() < 1e-12);
+    assert!((last[3] + 0.91).abs() < 1e-9, "{last:?}");
+}
+
+#[test]
+fn not_converging_exits_1_and_still_prints_the_result() {
+    let o = run(&["plan", "--task", "T06", "--max-iter", "1", "--json"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let v = json(&o);
+    assert_eq!(v["status"], "max_iterations");
+    assert!(v["final_state"].as_array().is_some_and(|a| a.len() == 3));
+}
+
+#[test]
+fn models_lists_models_and_tasks() {
+    let o = run(&["models"]);
+    assert_eq!(o.status.code(), Some(0));
+    let s = stdout(&o);
+    for name in [
+        "src-manipulator",
+        "unicycle",
+        "kinematic-car",
+        "brockett",
+        "chained-form",
+        "p3",
+        "T12",
+    ] {
+        assert!(s.contains(name), "missing {name}");
+    }
+    let v = json(&run(&["models", "--json"]));
+    assert!(v["models"].as_array().is_some_and(|m| m.len() >= 7));
+}
+
+#[test]
+fn simulate_inline_reproduces_the_reference_end_point() {
+    let o = run(&[
+        "simulate",
+        "--start",
+        "0,pi/2,0",
+        "--coefficients",
+        "0.3,0.2,-0.1,0.05,0;-0.4,0,0.25,0.1,-0.2",
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let f = json(&o)["final_state"].clone();
+    let want = [0.3, 1.170_796_326_794_897, -0.187_872_662_215_814];
+    for (i, w) in want.iter().enumerate() {
+        assert!((f[i].as_f64().expect("f64") - w).abs() < 1e-12, "{f}");
+    }
+}
+
+#[test]
+fn reference_model_tasks_plan_from_the_cli() {
+    for task in [
+        "unicycle-sideways",
+        "car-parallel-park",
+        "brockett-lift",
+        "chained-lift",
+    ] {
+        let o = run(&["plan", "--task", task, "--json"]);
+        assert_eq!(o.status.code(), Some(0), "{task}: {}", stderr(&o));
+    }
+}
+
+#[test]
+fn bad_input_is_exit_2_with_a_clear_message() {
+    assert_bad_input(
+        &["plan", "--model", "no-such-model"],
+        "unknown model 'no-such-model'",
+    );
+    assert_bad_input(&["plan", "--param", "p4=1"], "no parameter 'p4'");
+    assert_bad_input(&["plan", "--param", "p3"], "NAME=VALUE");
+    assert_bad_input(&["plan", "--param", "m1=-1"], "m1");
+    assert_bad_input(
+        &["plan", "--start", "0,1", "--goal", "0,0,0"],
+        "--start has 2 coordinates",
+    );
+    assert_bad_input(
+        &["plan", "--start", "0,nan,0", "--goal", "0,0,0"],
+        "not finite",
+    );
+    assert_bad_input(
+        &["plan", "--start", "0,0,0", "--goal", "0,inf,0"],
+        "not finite",
+    );
+    assert_bad_input(
+        &["plan", "--start", "0,0,0", "--goal", "0,x,0"],
+        "not a number",
+    );
+    assert_bad_input(&["plan", "--start", "0,0,0"], "--goal");
+    assert_bad_input(&["plan", "--horizon", "0"], "--horizon");
+    assert_bad_input(&["plan", "--horizon", "-1"], "--horizon");
+    assert_bad_input(&["plan", "--tol", "0"], "--tol");
+    assert_bad_input(&["plan", "--tol", "-1e-3"], "--tol");
+    assert_bad_input(&["plan", "--harmonics", "0"], "harmonics");
+    assert_bad_input(
+        &["plan", "--basis", "piecewise-constant", "--segments", "0"],
+        "segments",
+    );
+    assert_bad_input(&["plan", "--gamma", "1.5"], "--gamma");
+    assert_bad_input(&["plan", "--task", "T99"], "unknown task 'T99'");
+    assert_bad_input(
+        &["plan", "--task", "T01", "--model", "unicycle"],
+        "posed on model",
+    );
+    assert_bad_input(
+        &["plan", "--guess", "/no/such/file.json"],
+        "cannot read control file",
+    );
+    assert_bad_input(
+        &["simulate", "--control", "/no/such/file.json"],
+        "cannot read control file",
+    );
+    let bad = temp("bad.json");
+    std::fs::write(&bad, "{\"basis\": \"fourier\", \"horizon\": 1").expect("write");
+    assert_bad_input(
+        &["simulate", "--control", bad.to_str().expect("utf8")],
+        "not valid JSON",
+    );
+    std::fs::write(
+        &bad,
+        "{\"basis\": \"wavelet\", \"horizon\": 1, \"coefficients\": [[1],[2]]}",
+    )
+    .expect("write");
+    assert_bad_input(
+        &["simulate", "--control", bad.to_str().expect("utf8")],
+        "unknown basis 'wavelet'",
+    );
+    assert_bad_input(
+        &["simulate", "--coefficients", "1,2;3"],
+        "needs 2 lists of 5 coefficients",
+    );
+    assert_bad_input(
+        &[
+            "simulate",
+            "--coefficients",
+            "1,2,3,4,5;1,2,3,4,5",
+            "--horizon",
+            "0",
+        ],
+        "horizon",
+    );
+    assert_bad_input(&["simulate"], "give the control");
+    assert_bad_input(
+        &[
+            "simulate",
+            "--model",
+            "unicycle",
+            "--coefficients",
+            "1,2,3,4,5;1,2,3,4,5",
+            "--start",
+            "1,2",
+        ],
+        "--start has 2 coordinates",
+    );
+}
+
+#[test]
+fn clap_usage_errors_are_exit_2() {
+    let o = run(&["plan", "--no-such-flag"]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = run(&["frobnicate"]);
+    assert_eq!(o.status.code(), Some(2));
+}
