@@ -2,7 +2,9 @@
 """Peer comparison for `nonholonomic`: planning tasks T01-T12 on the SRC
 free-floating space manipulator (system (27)), solved by
 
-  ours   -- the Rust binary (`nonholonomic plan --task Txx --json`),
+  ours   -- the Rust binary (`nonholonomic plan --task Txx --json --repeat R`,
+            R = max(20, 10 * repeats); its `wall_time_s` is then the median
+            in-process planning time over R warm runs in one process),
   scipy  -- the same algorithm (Gauss-Newton / Jacobian pseudoinverse on
             Fourier coefficients, forward sensitivities, DOP853),
   casadi -- minimum-energy multiple shooting solved by IPOPT.
@@ -15,6 +17,7 @@ import argparse
 import json
 import math
 import os
+import platform
 import statistics
 import subprocess
 import sys
@@ -251,10 +254,13 @@ def casadi_result(solver, sol, N, T=T_HOR):
 
 
 # -------------------------------------------------------- tool 1: ours
-def ours_run(bin_path, task, timeout=300):
+def ours_run(bin_path, task, repeat=1, timeout=300):
+    """One process: `plan --task TASK --json [--repeat N]`; (json, exit code, wall s)."""
+    cmd = [bin_path, "plan", "--task", task, "--json"]
+    if repeat > 1:
+        cmd += ["--repeat", str(repeat)]
     t0 = time.perf_counter()
-    p = subprocess.run([bin_path, "plan", "--task", task, "--json"],
-                       capture_output=True, text=True, timeout=timeout)
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
     wall = time.perf_counter() - t0
     try:
         js = json.loads(p.stdout)
@@ -275,11 +281,54 @@ def timed(fn, repeats):
     return res, statistics.median(ts)
 
 
+def fms(sec):
+    """Milliseconds with 3 significant digits (0.256, 4.80, 36.2, 108)."""
+    x = sec * 1e3
+    return f"{x:.0f}" if x >= 100 else f"{x:.1f}" if x >= 10 else \
+        f"{x:.2f}" if x >= 1 else f"{x:.3f}"
+
+
 def fmt(r):
     if r is None:
         return ["–"] * 4
     it = f"{r['it']}" + ("" if r["conv"] else " ✗")
-    return [it, f"{r['err']:.1e}", f"{r['E']:.4f}", f"{r['t'] * 1e3:.1f}"]
+    return [it, f"{r['err']:.1e}", f"{r['E']:.4f}", fms(r["t"])]
+
+
+def machine_facts(bin_path):
+    """nproc, CPU model, load, Python package versions, git commit (best effort)."""
+    cpu = platform.processor() or "?"
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.lower().startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    vers = [f"Python {platform.python_version()}", f"numpy {np.__version__}"]
+    import scipy
+    vers.append(f"scipy {scipy.__version__}")
+    try:
+        import casadi
+        vers.append(f"casadi {casadi.__version__}")
+    except ImportError:
+        vers.append("casadi not installed")
+    try:
+        load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        load = "?"
+    try:
+        root = os.path.dirname(os.path.abspath(bin_path))
+        rev = subprocess.run(["git", "-C", root, "describe", "--always", "--dirty"],
+                             capture_output=True, text=True, timeout=10).stdout.strip()
+    except Exception:
+        rev = ""
+    return [f"- machine: {os.cpu_count()} logical CPUs (nproc {len(os.sched_getaffinity(0))}), {cpu}",
+            f"- OS: {platform.platform()}",
+            f"- software: {', '.join(vers)}",
+            f"- load average (1, 5, 15 min) at start: {load}",
+            f"- repo: {rev or '?'}; binary {bin_path}"]
 
 
 def main():
@@ -316,22 +365,42 @@ def main():
             print("!! casadi not installed (`pip install casadi`); skipping it.")
             run_casadi = False
 
+    facts = machine_facts(args.bin)
+    ours_repeat = max(20, 10 * args.repeats)
     rows, res, notes = [], {"ours": {}, "scipy": {}, "casadi": {}}, []
     for t in tasks:
         p3, q0, qd = TASKS[t]
         if run_ours:
             try:
-                runs = [ours_run(args.bin, t) for _ in range(args.repeats)]
-                js, rc, _ = runs[-1]
+                # timing: one process, --repeat R, median in-process time (warm)
+                js, rc, _ = ours_run(args.bin, t, repeat=ours_repeat)
+                # for reference: one fresh process planning once (cold, incl. start-up)
+                _, _, wall = ours_run(args.bin, t)
                 c = js["control"]
+                if c.get("basis", "fourier") != "fourier":
+                    raise RuntimeError(f"basis {c.get('basis')!r}, expected fourier")
                 lam = np.concatenate([np.asarray(v, float) for v in c["coefficients"]])
                 qT = simulate_fourier(lam, q0, p3, float(c["horizon"]), int(c["harmonics"]))
-                r = dict(it=js["iterations"], conv=(rc == 0), E=float(lam @ lam),
-                         err=err_norm(qT, qd),
-                         t=statistics.median(float(j["wall_time_s"]) for j, _, _ in runs),
-                         wall=statistics.median(w for _, _, w in runs))
-                if abs(r["err"] - float(js["endpoint_error"])) > 1e-8:
-                    notes.append(f"{t}: ours reports error {js['endpoint_error']:.1e}, "
+                st = js.get("status", "?")
+                r = dict(it=js["iterations"], conv=(rc == 0 and st == "converged"),
+                         E=float(lam @ lam), err=err_norm(qT, qd),
+                         self_err=float(js["endpoint_error"]),
+                         t=float(js["wall_time_s"]), wall=wall)
+                # the task definition the binary used must be ours
+                same = (np.allclose(js.get("start", q0), q0, rtol=0, atol=1e-12)
+                        and np.allclose(js.get("goal", qd), qd, rtol=0, atol=1e-12)
+                        and abs(float(js.get("params", {}).get("p3", p3)) - p3) < 1e-12
+                        and abs(float(c["horizon"]) - T_HOR) < 1e-12)
+                if not same:
+                    notes.append(f"{t}: binary's task differs: start {js.get('start')}, "
+                                 f"goal {js.get('goal')}, params {js.get('params')}, "
+                                 f"T {c['horizon']}")
+                if not r["conv"]:
+                    notes.append(f"{t}: ours status {st!r}, exit code {rc}")
+                if r["err"] > 1e-9:
+                    notes.append(f"{t}: ours re-checked error {r['err']:.1e} > 1e-9")
+                if abs(r["err"] - r["self_err"]) > 1e-9:
+                    notes.append(f"{t}: ours reports error {r['self_err']:.1e}, "
                                  f"re-check gives {r['err']:.1e}")
                 if abs(r["E"] - float(js["control_energy"])) > 1e-8 * max(1, r["E"]):
                     notes.append(f"{t}: ours reports energy {js['control_energy']}, "
@@ -369,7 +438,7 @@ def main():
         med_row += [f"{statistics.median(r['it'] for r in v.values()):g}",
                     f"{statistics.median(r['err'] for r in v.values()):.1e}",
                     f"{statistics.median(r['E'] for r in v.values()):.4f}",
-                    f"{med[k] * 1e3:.1f}"]
+                    fms(med[k])]
     rows.append(med_row)
 
     head = ["task"] + [f"{k} {c}" for k in ("ours", "scipy", "casadi")
@@ -378,28 +447,37 @@ def main():
     lines += ["| " + " | ".join(r) + " |" for r in rows]
 
     def ms(k):
-        return f"{med[k] * 1e3:.1f} ms" if med[k] is not None else "n/a"
+        return f"{fms(med[k])} ms" if med[k] is not None else "n/a"
 
     def ratio(k):
         if med[k] is None or med["ours"] is None:
             return ""
-        return f" ({med[k] / med['ours']:.1f}×)"
+        return f" ({med[k] / med['ours']:.3g}× ours)"
     summary = (f"median time: ours {ms('ours')}, scipy {ms('scipy')}{ratio('scipy')}, "
                f"casadi {ms('casadi')}{ratio('casadi')}")
     extra = []
     if res["ours"]:
-        extra.append("ours subprocess wall time (median): "
-                     f"{statistics.median(r['wall'] for r in res['ours'].values()) * 1e3:.1f} ms")
+        ov = res["ours"].values()
+        extra.append("ours cold, one fresh process planning once (subprocess wall time "
+                     "incl. start-up and JSON output), median over tasks: "
+                     f"{fms(statistics.median(r['wall'] for r in ov))} ms")
+        extra.append("ours: max |reported endpoint_error − re-check| = "
+                     f"{max(abs(r['err'] - r['self_err']) for r in ov):.1e}; "
+                     f"max re-checked error {max(r['err'] for r in ov):.1e}")
     integ = (f"rk4 x{args.rk4_substeps}" if args.casadi_integrator == "rk4"
              else "cvodes 1e-12")
-    cfg = (f"T = {T_HOR}, nh = {NH}; repeats = {args.repeats} (median); errors re-checked "
+    cfg = (f"T = {T_HOR}, nh = {NH}; ours: median of --repeat {ours_repeat} in-process runs; "
+           f"scipy, casadi: median of {args.repeats} runs; errors re-checked "
            f"with DOP853 rtol=atol=1e-13, angles wrapped; ✗ = not converged; casadi: 50 "
            f"intervals, integrator {integ}, IPOPT tol 1e-10.")
     out = "\n".join(lines + ["", summary] + extra + ["", cfg] +
                     ([""] + ["- " + n for n in notes] if notes else []))
     print(out)
     with open(args.out, "w") as fh:
-        fh.write("# Peer comparison results\n\n" + out + "\n")
+        fh.write("# Peer comparison results\n\n"
+                 f"Generated by `compare.py {' '.join(sys.argv[1:])}` on "
+                 f"{time.strftime('%Y-%m-%d %H:%M %Z')}.\n\n"
+                 + "\n".join(facts) + "\n\n" + out + "\n")
     print(f"\n(written to {args.out})", file=sys.stderr)
 
 

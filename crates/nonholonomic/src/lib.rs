@@ -38,6 +38,7 @@
 pub mod error;
 pub mod param;
 pub mod plan;
+mod quadrature;
 pub mod sim;
 pub mod system;
 

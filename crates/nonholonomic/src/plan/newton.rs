@@ -106,7 +106,7 @@ pub(crate) fn initial_guess<M: ControlAffine + ?Sized>(
             let t_end = param.horizon();
             let mut target = vec![vec![0.0; p]; sys.nu()];
             let mut phi = vec![0.0; p];
-            let (nodes, weights) = gauss_legendre_8();
+            let (nodes, weights) = crate::quadrature::gauss_legendre_8();
             let cells = 64;
             for c in 0..cells {
                 for (x, w) in nodes.iter().zip(weights) {
@@ -136,30 +136,6 @@ pub(crate) fn initial_guess<M: ControlAffine + ?Sized>(
         }
     }
     Ok(lambda)
-}
-
-fn gauss_legendre_8() -> ([f64; 8], [f64; 8]) {
-    let x = [
-        -0.960_289_856_497_536_3,
-        -0.796_666_477_413_626_7,
-        -0.525_532_409_916_329,
-        -0.183_434_642_495_649_8,
-        0.183_434_642_495_649_8,
-        0.525_532_409_916_329,
-        0.796_666_477_413_626_7,
-        0.960_289_856_497_536_3,
-    ];
-    let w = [
-        0.101_228_536_290_376_3,
-        0.222_381_034_453_374_5,
-        0.313_706_645_877_887_3,
-        0.362_683_783_378_362,
-        0.362_683_783_378_362,
-        0.313_706_645_877_887_3,
-        0.222_381_034_453_374_5,
-        0.101_228_536_290_376_3,
-    ];
-    (x, w)
 }
 
 /// A deterministic unit vector of dimension `dim` (SplitMix64, seed `seed`),

@@ -162,35 +162,86 @@ pub fn simulate<M: ControlAffine + ?Sized>(
     samples: usize,
     opts: &IntegratorOptions,
 ) -> Result<Trajectory> {
-    validate(sys, param, lambda, q0)?;
     let samples = samples.max(1);
     let t_end = param.horizon();
-    let outputs: Vec<f64> = (0..=samples)
+    let times: Vec<f64> = (0..=samples)
         .map(|k| t_end * k as f64 / samples as f64)
         .collect();
-    let grid = segment_grid(param, &outputs);
-    let aug = Augmented::new(sys, param, lambda, Mode::State);
+    let states = sample(sys, param, lambda, q0, Mode::State, &times, opts)?;
+    let mut phi = vec![0.0; param.basis().len()];
+    let u = times
+        .iter()
+        .map(|&t| {
+            let mut u = vec![0.0; sys.nu()];
+            param.eval(t, lambda, &mut phi, &mut u);
+            u
+        })
+        .collect();
+    Ok(Trajectory {
+        t: times,
+        q: states,
+        u,
+    })
+}
+
+/// The fundamental matrices Φ(tₖ, 0) of the linear approximation (5) along
+/// u = Φλ (X' = A(t) X, X(0) = I), at the given times in [0, T]. With them,
+/// Φ(T, t) = Φ(T, 0) Φ(t, 0)⁻¹ and the Gramian of eq. (7) can be formed
+/// directly; [`Mode::Gramian`] integrates it as an ODE instead.
+pub fn fundamental_matrices<M: ControlAffine + ?Sized>(
+    sys: &M,
+    param: &Parametrization,
+    lambda: &[f64],
+    q0: &[f64],
+    times: &[f64],
+    opts: &IntegratorOptions,
+) -> Result<Vec<DMatrix<f64>>> {
+    let n = sys.nx();
+    let states = sample(sys, param, lambda, q0, Mode::Fundamental, times, opts)?;
+    Ok(states
+        .iter()
+        .map(|y| DMatrix::from_row_slice(n, n, &y[n..n + n * n]))
+        .collect())
+}
+
+/// The augmented state at each of `times` (non-decreasing, within [0, T]).
+fn sample<M: ControlAffine + ?Sized>(
+    sys: &M,
+    param: &Parametrization,
+    lambda: &[f64],
+    q0: &[f64],
+    mode: Mode,
+    times: &[f64],
+    opts: &IntegratorOptions,
+) -> Result<Vec<Vec<f64>>> {
+    validate(sys, param, lambda, q0)?;
+    let t_end = param.horizon();
+    check_finite("sample times", times)?;
+    if times.windows(2).any(|w| w[1] < w[0]) || times.iter().any(|t| !(0.0..=t_end).contains(t)) {
+        return Err(Error::InvalidOption {
+            what: "sample times".into(),
+            reason: format!("they must be non-decreasing and within [0, {t_end}]"),
+        });
+    }
+    let grid = segment_grid(param, times);
+    let aug = Augmented::new(sys, param, lambda, mode);
     let mut y = aug.initial(q0);
     let mut ig = Dop853::new(y.len());
-    let mut traj = Trajectory::default();
-    let mut phi = vec![0.0; param.basis().len()];
-    let mut push = |t: f64, q: &[f64], traj: &mut Trajectory| {
-        let mut u = vec![0.0; sys.nu()];
-        param.eval(t, lambda, &mut phi, &mut u);
-        traj.t.push(t);
-        traj.q.push(q.to_vec());
-        traj.u.push(u);
-    };
-    push(0.0, q0, &mut traj);
-    let mut next_out = 1;
+    let mut out = Vec::with_capacity(times.len());
+    let mut next = 0;
+    let tol = 1e-12 * t_end;
+    while next < times.len() && times[next] <= tol {
+        out.push(y.clone());
+        next += 1;
+    }
     for w in grid.windows(2) {
         integrate_segment(&aug, &mut ig, w[0], w[1], &mut y, opts)?;
-        if next_out < outputs.len() && (w[1] - outputs[next_out]).abs() <= 1e-12 * t_end {
-            push(outputs[next_out], &y, &mut traj);
-            next_out += 1;
+        while next < times.len() && (w[1] - times[next]).abs() <= tol {
+            out.push(y.clone());
+            next += 1;
         }
     }
-    Ok(traj)
+    Ok(out)
 }
 
 /// Sorted, deduplicated times 0 = t₀ < … < T: the basis breakpoints and `extra`.

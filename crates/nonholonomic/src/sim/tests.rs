@@ -144,3 +144,59 @@ fn bad_dimensions_are_errors() {
         Err(Error::NonFinite { .. })
     ));
 }
+
+#[test]
+fn gramian_ode_equals_equation_7_by_quadrature() {
+    // M = ∫₀ᵀ Φ(T,t) B(t) B(t)ᵀ Φ(T,t)ᵀ dt with Φ(T,t) = Φ(T,0) Φ(t,0)⁻¹, by
+    // composite Gauss–Legendre quadrature, against the Lyapunov ODE of Mode::Gramian.
+    struct Pendulum;
+    impl ControlAffine for Pendulum {
+        fn nx(&self) -> usize {
+            2
+        }
+        fn nu(&self) -> usize {
+            1
+        }
+        fn fields<S: Scalar>(&self, q: &[S], f: &mut [S], g: &mut [S]) {
+            f[0] = q[1];
+            f[1] = -q[0].sin();
+            g[0] = S::from(0.0);
+            g[1] = q[0].cos() + 2.0;
+        }
+    }
+    let t_end = 1.5;
+    let p = param(BasisSpec::Fourier { harmonics: 2 }, t_end);
+    let lambda = [0.4, -0.3, 0.2, 0.1, 0.5];
+    let q0 = [0.3, -0.2];
+    let opts = IntegratorOptions::default();
+    let m = flow(&Pendulum, &p, &lambda, &q0, Mode::Gramian, &opts)
+        .expect("gramian")
+        .gramian
+        .expect("gramian");
+    let (x, w) = crate::quadrature::gauss_legendre_8();
+    let cells = 16;
+    let h = t_end / cells as f64;
+    let mut times = Vec::new();
+    let mut weights = Vec::new();
+    for c in 0..cells {
+        for (xi, wi) in x.iter().zip(w) {
+            times.push((c as f64 + 0.5 * (xi + 1.0)) * h);
+            weights.push(0.5 * h * wi);
+        }
+    }
+    times.push(t_end);
+    let phis =
+        fundamental_matrices(&Pendulum, &p, &lambda, &q0, &times, &opts).expect("fundamental");
+    let states = sample(&Pendulum, &p, &lambda, &q0, Mode::State, &times, &opts).expect("states");
+    let phi_t = phis.last().expect("Φ(T,0)").clone();
+    let mut quad = DMatrix::<f64>::zeros(2, 2);
+    for k in 0..weights.len() {
+        let b = nalgebra::DVector::from_vec(vec![0.0, states[k][0].cos() + 2.0]);
+        let pb = &phi_t * phis[k].clone().try_inverse().expect("invertible") * b;
+        quad += &pb * pb.transpose() * weights[k];
+    }
+    assert!(
+        (&quad - &m).abs().max() < 1e-10,
+        "quadrature {quad} vs ODE {m}"
+    );
+}

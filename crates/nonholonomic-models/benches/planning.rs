@@ -1,0 +1,50 @@
+//! One planning run per SRC task T01–T12 (Fourier, nh = 2, default options),
+//! plus the end-point map with and without its Jacobian.
+//!
+//! `cargo bench -p nonholonomic-models --bench planning`
+
+use criterion::{Criterion, black_box, criterion_group, criterion_main};
+use nonholonomic::param::{BasisSpec, Parametrization};
+use nonholonomic::plan::{EndpointMap, PlannerOptions, plan};
+use nonholonomic::sim::IntegratorOptions;
+use nonholonomic_models::registry::{build, src_tasks};
+
+fn planning(c: &mut Criterion) {
+    let mut group = c.benchmark_group("plan");
+    for bt in src_tasks() {
+        let m = build(bt.model, &bt.params).expect("model");
+        let p = Parametrization::new(
+            BasisSpec::Fourier { harmonics: 2 }
+                .build(1.0)
+                .expect("basis"),
+            2,
+        );
+        let opts = PlannerOptions::default();
+        group.bench_function(bt.task.name.as_str(), |b| {
+            b.iter(|| plan(black_box(&m), black_box(&bt.task), &p, &opts).expect("plans"));
+        });
+    }
+    group.finish();
+}
+
+fn endpoint_map(c: &mut Criterion) {
+    let bt = &src_tasks()[0];
+    let m = build(bt.model, &bt.params).expect("model");
+    let p = Parametrization::new(
+        BasisSpec::Fourier { harmonics: 2 }
+            .build(1.0)
+            .expect("basis"),
+        2,
+    );
+    let map = EndpointMap::new(&m, &p, &bt.task.start, IntegratorOptions::default()).expect("map");
+    let lambda = [0.3, 2.2, -0.1, 0.05, 0.0, -0.4, 0.0, 2.25, 0.1, -0.2];
+    c.bench_function("endpoint/state", |b| {
+        b.iter(|| map.eval(black_box(&lambda)).expect("integrates"))
+    });
+    c.bench_function("endpoint/jacobian", |b| {
+        b.iter(|| map.eval_jacobian(black_box(&lambda)).expect("integrates"))
+    });
+}
+
+criterion_group!(benches, planning, endpoint_map);
+criterion_main!(benches);
