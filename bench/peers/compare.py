@@ -324,11 +324,16 @@ def machine_facts(bin_path):
                              capture_output=True, text=True, timeout=10).stdout.strip()
     except Exception:
         rev = ""
+    try:
+        built = time.strftime("%Y-%m-%d %H:%M:%S %Z", time.localtime(os.path.getmtime(bin_path)))
+    except OSError:
+        built = "?"
     return [f"- machine: {os.cpu_count()} logical CPUs (nproc {len(os.sched_getaffinity(0))}), {cpu}",
             f"- OS: {platform.platform()}",
             f"- software: {', '.join(vers)}",
             f"- load average (1, 5, 15 min) at start: {load}",
-            f"- repo: {rev or '?'}; binary {bin_path}"]
+            f"- repo at run time: {rev or '?'}; binary {bin_path}, built {built} "
+            "(check it is not older than the sources)"]
 
 
 def main():

@@ -155,6 +155,8 @@ pub struct IterationRecord {
 pub struct SingularStart {
     /// σ_min(J)/σ_max(J) at the initial control.
     pub sigma_ratio: f64,
+    /// Smallest eigenvalue σ_min(J)² of the Galerkin Gramian J Jᵀ there.
+    pub gramian_min_eigenvalue: f64,
     /// Number of perturbations applied.
     pub perturbations: usize,
     /// σ_min(J)/σ_max(J) after them.
@@ -214,3 +216,6 @@ pub struct PlanReport {
     /// Per-iteration history.
     pub history: Vec<IterationRecord>,
 }
+
+#[cfg(test)]
+mod tests;

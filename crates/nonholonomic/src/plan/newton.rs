@@ -228,6 +228,8 @@ pub(crate) struct Iterate {
     pub jacobian: DMatrix<f64>,
     pub svd: Svd,
     pub error: Vec<f64>,
+    /// Integrator tolerance of `endpoint`.
+    pub rtol: f64,
 }
 
 impl Iterate {
@@ -277,6 +279,53 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             svd: Svd::new(&jacobian),
             jacobian,
             error,
+            rtol: self.map.options().rtol,
+        })
+    }
+
+    /// The error at `lambda` from a state-only integration.
+    fn state_error_at(&self, lambda: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
+        let k = self.map.eval(lambda)?;
+        let e = state_error(self.map.system(), &k, &self.goal, self.opts.lift_angles);
+        if e.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Integration {
+                t: self.map.param().horizon(),
+                reason: "the end point is not finite".into(),
+            });
+        }
+        Ok((k, e))
+    }
+
+    /// Evaluate a trial that is expected to reach the goal: the end point by a
+    /// state-only integration first (5× cheaper than with sensitivities). If it
+    /// meets `tol`, J is only needed for the report (σ_min), and is taken from
+    /// an integration at rtol 1e-8; if the trial is rejected, J is not needed.
+    fn evaluate_final_trial(&mut self, lambda: Vec<f64>, accept_below: f64) -> Option<Iterate> {
+        let (endpoint, error) = self.state_error_at(&lambda).ok()?;
+        let en = norm(&error);
+        if en >= accept_below {
+            return None;
+        }
+        if en > self.opts.tol {
+            return self.evaluate(lambda).ok();
+        }
+        let work = *self.map.options();
+        let loose = IntegratorOptions {
+            rtol: work.rtol.max(1e-8),
+            atol: work.atol.max(1e-8),
+            ..work
+        };
+        self.map.set_options(loose);
+        let j = self.map.eval_jacobian(&lambda);
+        self.map.set_options(work);
+        let (_, jacobian) = j.ok()?;
+        Some(Iterate {
+            lambda,
+            endpoint,
+            svd: Svd::new(&jacobian),
+            jacobian,
+            error,
+            rtol: work.rtol,
         })
     }
 
@@ -372,6 +421,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         if ratio >= self.opts.singular_tol {
             return Ok(None);
         }
+        let sigma_min0 = it.svd.sigmas().last().copied().unwrap_or(0.0);
         let base = it.lambda.clone();
         for k in 1..=MAX_PERTURBATIONS {
             let v = unit_direction(base.len(), k as u64);
@@ -386,6 +436,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                     *it = t;
                     return Ok(Some(SingularStart {
                         sigma_ratio: ratio,
+                        gramian_min_eigenvalue: sigma_min0 * sigma_min0,
                         perturbations: k,
                         sigma_ratio_after: after,
                     }));
@@ -402,11 +453,11 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
     /// Integrator tolerances for an iterate with error `err` (inexact Newton,
     /// in the spirit of Dembo–Eisenstat–Steihaug): while the error is large
     /// the end point and Jacobian need not be accurate to 1e-12, so the
-    /// tolerance is 1e-2·‖e‖², clamped to [`integrator.rtol`, 1e-6]. The goal
+    /// tolerance is 1e-4·‖e‖², clamped to [`integrator.rtol`, 1e-6]. The goal
     /// test and the verification always use the full accuracy.
     fn working_options(&self, err: f64) -> IntegratorOptions {
         let base = self.base_integrator();
-        let tol = (1e-2 * err * err).clamp(base.rtol, 1e-6_f64.max(base.rtol));
+        let tol = (1e-4 * err * err).clamp(base.rtol, 1e-6_f64.max(base.rtol));
         let scale = tol / base.rtol;
         IntegratorOptions {
             rtol: base.rtol * scale,
@@ -422,9 +473,6 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
     /// Re-evaluate `it` with the integrator options `opts` when they differ
     /// from the current ones.
     fn reevaluate(&mut self, it: Iterate, opts: IntegratorOptions) -> Result<Iterate> {
-        if *self.map.options() == opts {
-            return Ok(it);
-        }
         self.map.set_options(opts);
         self.evaluate(it.lambda)
     }
@@ -437,11 +485,12 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         // accepted a few times per run: Gauss–Newton is not monotone, and
         // forcing monotonicity turns 6 quadratic steps into 20 damped ones.
         let mut nonmonotone_left = 5usize;
+        let mut prev_en: Option<f64> = None;
         loop {
             let en = it.error_norm();
             if en <= tol {
                 let full = self.base_integrator();
-                if *self.map.options() != full {
+                if it.rtol > full.rtol {
                     match self.reevaluate(it.clone(), full) {
                         Ok(t) => {
                             it = t;
@@ -480,23 +529,33 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 );
             }
             let gamma = self.opts.gamma;
-            let try_step = |solver: &Self, mu: f64, accept_up_to: f64| -> Option<(Iterate, f64)> {
-                let d = it.svd.solve(&it.error, mu, solver.opts.singular_tol);
-                let trial: Vec<f64> = it
-                    .lambda
-                    .iter()
-                    .zip(&d)
-                    .map(|(l, s)| l - gamma * s)
-                    .collect();
-                let t = solver.evaluate(trial).ok()?;
-                (t.error_norm() < accept_up_to).then(|| (t, gamma * norm(&d)))
-            };
-            // The pure pseudoinverse step first (unless the control is nearly
-            // singular), then damped steps with growing μ.
+            // At full accuracy, and when the observed quadratic rate predicts
+            // e_next ≈ C e² ≤ tol/10 (C = e/e_prev²), the trial is likely the last.
+            let predicted = prev_en.map_or(f64::INFINITY, |p: f64| en / (p * p) * en * en);
+            let final_phase = work.rtol <= self.base.rtol && predicted <= 0.1 * tol;
+            let try_step =
+                |solver: &mut Self, mu: f64, accept_up_to: f64| -> Option<(Iterate, f64)> {
+                    let d = it.svd.solve(&it.error, mu, solver.opts.singular_tol);
+                    let trial: Vec<f64> = it
+                        .lambda
+                        .iter()
+                        .zip(&d)
+                        .map(|(l, s)| l - gamma * s)
+                        .collect();
+                    let t = if final_phase {
+                        solver.evaluate_final_trial(trial, accept_up_to)?
+                    } else {
+                        solver.evaluate(trial).ok()?
+                    };
+                    (t.error_norm() < accept_up_to).then(|| (t, gamma * norm(&d)))
+                };
+            // Pseudoinverse method: the pure step (unless the control is nearly
+            // singular or the last step needed damping), then damped steps with
+            // growing μ; back to pure steps once μ < 1e-6 σ_max. Damped method:
+            // adaptive μ throughout, never below 1e-12 σ_max.
             let mut accepted = None;
-            let pure_ok =
-                self.opts.method == Method::Pseudoinverse && ratio >= self.opts.singular_tol;
-            if pure_ok {
+            let pseudo = self.opts.method == Method::Pseudoinverse;
+            if pseudo && mu == 0.0 && ratio >= self.opts.singular_tol {
                 let bound = if nonmonotone_left > 0 { 100.0 * en } else { en };
                 accepted = try_step(self, 0.0, bound).map(|(t, s)| (t, s, 0.0));
                 if let Some((t, _, _)) = &accepted
@@ -506,7 +565,9 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 }
             }
             if accepted.is_none() {
-                mu = if mu > 0.0 { mu } else { 1e-3 * smax };
+                if mu == 0.0 {
+                    mu = 1e-3 * smax;
+                }
                 for _ in 0..MAX_DAMPING_TRIES {
                     if let Some((t, s)) = try_step(self, mu, en) {
                         accepted = Some((t, s, mu));
@@ -515,20 +576,21 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                     }
                     mu *= 10.0;
                 }
-            } else {
-                mu = 0.0;
+                if pseudo && mu < 1e-6 * smax {
+                    mu = 0.0;
+                } else if !pseudo {
+                    mu = mu.max(1e-12 * smax);
+                }
             }
             match accepted {
                 Some((t, step_norm, damping)) => {
+                    prev_en = Some(en);
                     self.history.push(IterationRecord {
                         error: en,
                         sigma_ratio: ratio,
                         step_norm,
                         damping,
                     });
-                    if mu < 1e-12 * smax {
-                        mu = 0.0;
-                    }
                     it = t;
                 }
                 None => {

@@ -113,23 +113,21 @@ impl<M: ControlAffine + ?Sized> Augmented<'_, M> {
         match self.mode {
             Mode::State => {}
             Mode::Sensitivity => {
-                let p = self.param.n_params();
+                // Row i of S' = G Φᵤ + A S: first the input term (block j of the
+                // row is Gᵢⱼ φ), then the nonzero entries of A.
                 let pb = phi.len();
-                for i in 0..n {
-                    let row = &mut dx[i * p..(i + 1) * p];
-                    row.iter_mut().for_each(|v| *v = 0.0);
-                    for k in 0..n {
-                        let aik = a[i * n + k];
-                        if aik != 0.0 {
-                            for (r, xv) in row.iter_mut().zip(&x[k * p..(k + 1) * p]) {
-                                *r += aik * xv;
-                            }
+                let p = pb * m;
+                for (i, row) in dx.chunks_exact_mut(p).enumerate().take(n) {
+                    for (block, gij) in row.chunks_exact_mut(pb).zip(&g[i * m..(i + 1) * m]) {
+                        for (r, f) in block.iter_mut().zip(phi.iter()) {
+                            *r = gij * f;
                         }
                     }
-                    for j in 0..m {
-                        let gij = g[i * m + j];
-                        for (r, f) in row[j * pb..(j + 1) * pb].iter_mut().zip(phi.iter()) {
-                            *r += gij * f;
+                    for (xk, &aik) in x.chunks_exact(p).zip(&a[i * n..(i + 1) * n]) {
+                        if aik != 0.0 {
+                            for (r, xv) in row.iter_mut().zip(xk) {
+                                *r += aik * xv;
+                            }
                         }
                     }
                 }

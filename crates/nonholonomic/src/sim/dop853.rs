@@ -140,8 +140,11 @@ impl Dop853 {
             self.inc.iter_mut().for_each(|v| *v = 0.0);
             self.err5.iter_mut().for_each(|v| *v = 0.0);
             for j in 0..12 {
-                let kj = &self.k[j * n..(j + 1) * n];
                 let (b, e) = (B[j], E[j]);
+                if b == 0.0 && e == 0.0 {
+                    continue;
+                }
+                let kj = &self.k[j * n..(j + 1) * n];
                 for ((iv, ev), kv) in self.inc.iter_mut().zip(self.err5.iter_mut()).zip(kj) {
                     *iv += b * kv;
                     *ev += e * kv;
