@@ -17,12 +17,22 @@ use super::Basis;
 pub struct Fourier {
     horizon: f64,
     harmonics: usize,
+    /// 1/√T, √(2/T), 2π/T.
+    c0: f64,
+    c: f64,
+    omega: f64,
 }
 
 impl Fourier {
     /// Basis with `harmonics` harmonics on [0, `horizon`].
     pub fn new(horizon: f64, harmonics: usize) -> Self {
-        Self { horizon, harmonics }
+        Self {
+            horizon,
+            harmonics,
+            c0: 1.0 / horizon.sqrt(),
+            c: (2.0 / horizon).sqrt(),
+            omega: 2.0 * std::f64::consts::PI / horizon,
+        }
     }
     /// Number of harmonics nh.
     pub fn harmonics(&self) -> usize {
@@ -41,10 +51,9 @@ impl Basis for Fourier {
         self.horizon
     }
     fn eval(&self, t: f64, out: &mut [f64]) {
-        let t_end = self.horizon;
-        out[0] = 1.0 / t_end.sqrt();
-        let c = (2.0 / t_end).sqrt();
-        let w = 2.0 * std::f64::consts::PI * t / t_end;
+        out[0] = self.c0;
+        let c = self.c;
+        let w = self.omega * t;
         // sin(jw), cos(jw) by the angle-addition recurrence, refreshed exactly
         // every few steps to keep the rounding error at the 1e-16 level.
         let (s1, c1) = w.sin_cos();

@@ -11,6 +11,44 @@
 use super::IntegratorOptions;
 use super::dop853_tableau::{A, B, BHH, C, E};
 
+/// The nonzero entries (j, aₛⱼ) of each row of A, built at compile time.
+const NONZERO: [&[(usize, f64)]; 11] = {
+    const fn count(s: usize) -> usize {
+        let (mut j, mut k) = (0, 0);
+        while j < 11 {
+            if A[s][j] != 0.0 {
+                k += 1;
+            }
+            j += 1;
+        }
+        k
+    }
+    const fn row<const K: usize>(s: usize) -> [(usize, f64); K] {
+        let mut out = [(0, 0.0); K];
+        let (mut j, mut k) = (0, 0);
+        while j < 11 {
+            if A[s][j] != 0.0 {
+                out[k] = (j, A[s][j]);
+                k += 1;
+            }
+            j += 1;
+        }
+        out
+    }
+    const R0: [(usize, f64); count(0)] = row(0);
+    const R1: [(usize, f64); count(1)] = row(1);
+    const R2: [(usize, f64); count(2)] = row(2);
+    const R3: [(usize, f64); count(3)] = row(3);
+    const R4: [(usize, f64); count(4)] = row(4);
+    const R5: [(usize, f64); count(5)] = row(5);
+    const R6: [(usize, f64); count(6)] = row(6);
+    const R7: [(usize, f64); count(7)] = row(7);
+    const R8: [(usize, f64); count(8)] = row(8);
+    const R9: [(usize, f64); count(9)] = row(9);
+    const R10: [(usize, f64); count(10)] = row(10);
+    [&R0, &R1, &R2, &R3, &R4, &R5, &R6, &R7, &R8, &R9, &R10]
+};
+
 /// Step-size controller constants of DOP853.
 const SAFE: f64 = 0.9;
 const FAC1: f64 = 0.333;
@@ -120,34 +158,61 @@ impl Dop853 {
                 h = t1 - t;
                 last = true;
             }
-            // Stages 2..=12: yₛ = y + h Σⱼ aₛⱼ kⱼ, as contiguous axpy's.
+            // Stages 2..=12: yₛ = y + h Σⱼ aₛⱼ kⱼ over the nonzero aₛⱼ, two
+            // stages per pass over the state (fewer loads and stores).
             for s in 1..12 {
-                self.ystage.copy_from_slice(y);
-                for (j, a) in A[s - 1].iter().enumerate().take(s) {
-                    if *a != 0.0 {
-                        let ha = h * a;
-                        let kj = &self.k[j * n..(j + 1) * n];
-                        for (ys, kv) in self.ystage.iter_mut().zip(kj) {
-                            *ys += ha * kv;
+                let (done, rest) = self.k.split_at_mut(s * n);
+                let nz = NONZERO[s - 1];
+                let (j0, a0) = nz[0];
+                let k0 = &done[j0 * n..(j0 + 1) * n];
+                for ((ys, yi), kv) in self.ystage.iter_mut().zip(y.iter()).zip(k0) {
+                    *ys = yi + h * a0 * kv;
+                }
+                for pair in nz[1..].chunks(2) {
+                    match *pair {
+                        [(ja, aa), (jb, ab)] => {
+                            let (ka, kb) =
+                                (&done[ja * n..(ja + 1) * n], &done[jb * n..(jb + 1) * n]);
+                            let (ha, hb) = (h * aa, h * ab);
+                            for ((ys, va), vb) in self.ystage.iter_mut().zip(ka).zip(kb) {
+                                *ys += ha * va + hb * vb;
+                            }
                         }
+                        [(ja, aa)] => {
+                            let ka = &done[ja * n..(ja + 1) * n];
+                            let ha = h * aa;
+                            for (ys, va) in self.ystage.iter_mut().zip(ka) {
+                                *ys += ha * va;
+                            }
+                        }
+                        _ => {}
                     }
                 }
-                let (_, rest) = self.k.split_at_mut(s * n);
                 f(t + C[s] * h, &self.ystage, &mut rest[..n]);
             }
             stats.evaluations += 11;
-            // 8th-order increment Σ bⱼkⱼ and 5th-order error Σ eⱼkⱼ.
-            self.inc.iter_mut().for_each(|v| *v = 0.0);
-            self.err5.iter_mut().for_each(|v| *v = 0.0);
-            for j in 0..12 {
-                let (b, e) = (B[j], E[j]);
-                if b == 0.0 && e == 0.0 {
-                    continue;
+            // 8th-order increment Σ bⱼkⱼ and 5th-order error Σ eⱼkⱼ over the
+            // stages 1, 6..=12 (b and e vanish on 2..=5), two stages per pass.
+            {
+                let k = &self.k;
+                let (k1, k6) = (&k[..n], &k[5 * n..6 * n]);
+                for (i, (iv, ev)) in self.inc.iter_mut().zip(self.err5.iter_mut()).enumerate() {
+                    *iv = B[0] * k1[i] + B[5] * k6[i];
+                    *ev = E[0] * k1[i] + E[5] * k6[i];
                 }
-                let kj = &self.k[j * n..(j + 1) * n];
-                for ((iv, ev), kv) in self.inc.iter_mut().zip(self.err5.iter_mut()).zip(kj) {
-                    *iv += b * kv;
-                    *ev += e * kv;
+                for j in [6usize, 8, 10] {
+                    let (ka, kb) = (&k[j * n..(j + 1) * n], &k[(j + 1) * n..(j + 2) * n]);
+                    let (ba, bb, ea, eb) = (B[j], B[j + 1], E[j], E[j + 1]);
+                    for (((iv, ev), va), vb) in self
+                        .inc
+                        .iter_mut()
+                        .zip(self.err5.iter_mut())
+                        .zip(ka)
+                        .zip(kb)
+                    {
+                        *iv += ba * va + bb * vb;
+                        *ev += ea * va + eb * vb;
+                    }
                 }
             }
             let (mut err, mut err2) = (0.0, 0.0);
@@ -280,6 +345,8 @@ mod tests {
             );
         }
         assert!((B.iter().sum::<f64>() - 1.0).abs() < 1e-14);
+        // The stepper skips stages 2..=5 in the weighted sums: b and e vanish there.
+        assert!(B[1..5].iter().chain(&E[1..5]).all(|v| *v == 0.0));
         // The 8th-order weights integrate tᵏ exactly for k ≤ 7: Σ bᵢ cᵢᵏ = 1/(k+1).
         for k in 0..8 {
             let s: f64 = B.iter().zip(C).map(|(b, c)| b * c.powi(k)).sum();
