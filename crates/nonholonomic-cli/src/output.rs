@@ -123,10 +123,13 @@ pub fn print_plan_summary(
         println!("  end-point error  = {:.3e}", rep.endpoint_error);
     }
     if let Some(v) = &rep.verification {
-        println!(
-            "  verified by re-integration at rtol {:.0e} (integration discrepancy {:.1e})",
-            v.rtol, v.discrepancy
-        );
+        match v.discrepancy {
+            Some(d) => println!(
+                "  end point verified by integration at rtol {:.0e} (discrepancy to the iteration's {d:.1e})",
+                v.rtol
+            ),
+            None => println!("  end point verified by integration at rtol {:.0e}", v.rtol),
+        }
     }
     println!("  control energy   = {:.6}", rep.control_energy);
     if let Some(f) = &rep.refinement {

@@ -177,13 +177,16 @@ pub struct EnergyRefinement {
     pub null_space_residual: f64,
 }
 
-/// Independent re-integration of the final control.
+/// The final end point's integration at 100× tighter tolerance than the
+/// iteration's (the reported `final_state` and `endpoint_error` are from it).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Verification {
-    /// Relative tolerance of the re-integration.
+    /// Relative tolerance of that integration.
     pub rtol: f64,
-    /// ‖K_iteration − K_verification‖: the integration error of the iteration.
-    pub discrepancy: f64,
+    /// ‖K_iteration − K_verification‖, the integration error of the
+    /// iteration, when the iterate was also integrated at the working
+    /// tolerance (not when the last trial was checked at the tight one directly).
+    pub discrepancy: Option<f64>,
 }
 
 /// The outcome of [`plan`].

@@ -230,6 +230,8 @@ pub(crate) struct Iterate {
     pub error: Vec<f64>,
     /// Integrator tolerance of `endpoint`.
     pub rtol: f64,
+    /// Whether `endpoint` comes from the verification integration already.
+    pub verified: bool,
 }
 
 impl Iterate {
@@ -280,6 +282,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             jacobian,
             error,
             rtol: self.map.options().rtol,
+            verified: false,
         })
     }
 
@@ -296,12 +299,23 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         Ok((k, e))
     }
 
-    /// Evaluate a trial that is expected to reach the goal: the end point by a
-    /// state-only integration first (5× cheaper than with sensitivities). If it
-    /// meets `tol`, J is only needed for the report (σ_min), and is taken from
-    /// an integration at rtol 1e-8; if the trial is rejected, J is not needed.
+    /// Evaluate a trial that is expected to reach the goal: its end point by a
+    /// state-only integration at the verification tolerance first (several
+    /// times cheaper than with sensitivities). If it meets `tol`, it is
+    /// verified already, and J is only needed for the report (σ_min), so it is
+    /// taken from an integration at rtol 1e-6; if the trial is rejected, J is
+    /// not needed at all; otherwise the trial is evaluated as usual.
     fn evaluate_final_trial(&mut self, lambda: Vec<f64>, accept_below: f64) -> Option<Iterate> {
-        let (endpoint, error) = self.state_error_at(&lambda).ok()?;
+        let work = *self.map.options();
+        let check = if self.opts.verify {
+            work.tightened(1e-2)
+        } else {
+            work
+        };
+        self.map.set_options(check);
+        let state = self.state_error_at(&lambda);
+        self.map.set_options(work);
+        let (endpoint, error) = state.ok()?;
         let en = norm(&error);
         if en >= accept_below {
             return None;
@@ -309,10 +323,9 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         if en > self.opts.tol {
             return self.evaluate(lambda).ok();
         }
-        let work = *self.map.options();
         let loose = IntegratorOptions {
-            rtol: work.rtol.max(1e-8),
-            atol: work.atol.max(1e-8),
+            rtol: work.rtol.max(1e-6),
+            atol: work.atol.max(1e-6),
             ..work
         };
         self.map.set_options(loose);
@@ -325,7 +338,8 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             svd: Svd::new(&jacobian),
             jacobian,
             error,
-            rtol: work.rtol,
+            rtol: check.rtol,
+            verified: self.opts.verify,
         })
     }
 
@@ -397,7 +411,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         }
         let verification = Verification {
             rtol: 0.0,
-            discrepancy: 0.0,
+            discrepancy: None,
         };
         Ok(self.report(
             PlanStatus::Converged,
@@ -615,6 +629,13 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         if !self.opts.verify {
             return Ok(true);
         }
+        if it.verified {
+            self.verification = Some(Verification {
+                rtol: it.rtol,
+                discrepancy: None,
+            });
+            return Ok(true);
+        }
         let work = *self.map.options();
         let tight = work.tightened(1e-2);
         let sys = self.map.system();
@@ -624,7 +645,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         if norm(&e) <= self.opts.tol {
             self.verification = Some(Verification {
                 rtol: tight.rtol,
-                discrepancy: norm(&state_error(sys, &k, &it.endpoint, true)),
+                discrepancy: Some(norm(&state_error(sys, &k, &it.endpoint, true))),
             });
             it.endpoint = k;
             it.error = e;
