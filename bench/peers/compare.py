@@ -350,7 +350,12 @@ def main():
     ap.add_argument("--rk4-substeps", type=int, default=4)
     ap.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)),
                                                   "results.md"))
+    ap.add_argument("--cpu", type=int, default=0,
+                    help="pin this script and every solver it starts to one CPU (-1: no pinning); "
+                         "on small VMs the CPUs differ in speed, which otherwise dominates the ratios")
     args = ap.parse_args()
+    if args.cpu >= 0 and hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {args.cpu})
     tasks = [t.strip().upper() for t in args.tasks.split(",") if t.strip()]
     for t in tasks:
         if t not in TASKS:

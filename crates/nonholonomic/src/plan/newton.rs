@@ -107,7 +107,7 @@ pub(crate) fn initial_guess<M: ControlAffine + ?Sized>(
             let mut target = vec![vec![0.0; p]; sys.nu()];
             let mut phi = vec![0.0; p];
             let (nodes, weights) = crate::quadrature::gauss_legendre_8();
-            let cells = 64;
+            let cells = 16;
             for c in 0..cells {
                 for (x, w) in nodes.iter().zip(weights) {
                     let t = (c as f64 + 0.5 * (x + 1.0)) * t_end / cells as f64;
@@ -495,9 +495,11 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
     pub fn newton_loop(&mut self, mut it: Iterate, max_iter: usize) -> Outcome {
         let tol = self.opts.tol;
         let mut mu = 0.0_f64;
-        // Full pseudoinverse steps that increase the error (by < 100×) are
+        // Full pseudoinverse steps that increase the error (by < 10×) are
         // accepted a few times per run: Gauss–Newton is not monotone, and
-        // forcing monotonicity turns 6 quadratic steps into 20 damped ones.
+        // forcing monotonicity turns 6 quadratic steps into 20 damped ones
+        // (T10); allowing 100× lets it cycle (brockett-lift: 22 iterations
+        // instead of 8).
         let mut nonmonotone_left = 5usize;
         let mut prev_en: Option<f64> = None;
         loop {
@@ -570,7 +572,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             let mut accepted = None;
             let pseudo = self.opts.method == Method::Pseudoinverse;
             if pseudo && mu == 0.0 && ratio >= self.opts.singular_tol {
-                let bound = if nonmonotone_left > 0 { 100.0 * en } else { en };
+                let bound = if nonmonotone_left > 0 { 10.0 * en } else { en };
                 accepted = try_step(self, 0.0, bound).map(|(t, s)| (t, s, 0.0));
                 if let Some((t, _, _)) = &accepted
                     && t.error_norm() >= en
