@@ -44,14 +44,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         times.sort_by(f64::total_cmp);
         let ms = times[times.len() / 2];
+        let refine = PlannerOptions {
+            refine_energy: true,
+            ..PlannerOptions::default()
+        };
+        let refined = plan(&m, &bt.task, &p, &refine)?;
+        let e_refined = if refined.status.is_success() {
+            format!("{:.4}", refined.control_energy)
+        } else {
+            format!("{:?}", refined.status)
+        };
         println!(
-            "{:<20} {:>10} {:>5} {:>10.2e} {:>10.4} {:>10.3}",
+            "{:<20} {:>10} {:>5} {:>10.2e} {:>10.4} {:>10.3} {:>12}",
             bt.task.name,
             format!("{:?}", r.status),
             r.iterations,
             r.endpoint_error,
             r.control_energy,
-            ms
+            ms,
+            e_refined
         );
         all.push(ms);
     }

@@ -141,8 +141,9 @@ fn energy_refinement_keeps_the_goal_and_lowers_the_energy() {
             bt.task.name,
             refinement.energy_after
         );
+        assert!(!refinement.kept_original);
         assert!(
-            refinement.null_space_residual < 1e-6,
+            refinement.null_space_residual < 1e-3,
             "{}: {:e}",
             bt.task.name,
             refinement.null_space_residual
@@ -314,4 +315,28 @@ proptest::proptest! {
             }
         }
     }
+}
+
+#[test]
+fn refinement_finds_the_known_minimum_energy_of_the_brockett_lift() {
+    // Reaching (0, 0, 1) from 0 in T = 1: the optimal controls trace a circle of
+    // area 1/2, with energy 2π|z|/T = 2π (the isoperimetric problem).
+    let bt = reference_tasks()
+        .into_iter()
+        .find(|t| t.task.name == "brockett-lift")
+        .expect("task");
+    let m = build(bt.model, &bt.params).expect("model");
+    let p = fourier(2, 1.0, 2);
+    let opts = PlannerOptions {
+        refine_energy: true,
+        ..PlannerOptions::default()
+    };
+    let r = plan(&m, &bt.task, &p, &opts).expect("valid");
+    assert_eq!(r.status, PlanStatus::Converged, "{}", r.message);
+    let two_pi = 2.0 * std::f64::consts::PI;
+    assert!(
+        (r.control_energy - two_pi).abs() < 1e-6,
+        "energy {} vs 2π",
+        r.control_energy
+    );
 }

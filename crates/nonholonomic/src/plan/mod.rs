@@ -175,6 +175,9 @@ pub struct EnergyRefinement {
     /// ‖(I − J⁺J) λ‖ / ‖λ‖ at the end: 0 at a stationary point of the energy
     /// on the goal manifold.
     pub null_space_residual: f64,
+    /// True when refinement found nothing better and the pseudoinverse
+    /// solution was kept.
+    pub kept_original: bool,
 }
 
 /// The final end point's integration at 100× tighter tolerance than the

@@ -287,7 +287,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
     }
 
     /// The error at `lambda` from a state-only integration.
-    fn state_error_at(&self, lambda: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
+    pub fn state_error_at(&self, lambda: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
         let k = self.map.eval(lambda)?;
         let e = state_error(self.map.system(), &k, &self.goal, self.opts.lift_angles);
         if e.iter().any(|v| !v.is_finite()) {
@@ -392,22 +392,32 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         };
         let mut refinement = None;
         if self.opts.refine_energy {
-            let (refined, summary) = refine_energy(self, it);
-            refinement = Some(summary);
-            it = match self.newton_loop(refined, max_iter) {
-                Outcome::Done(it) => it,
-                Outcome::Failed(status, msg, best) => {
-                    return Ok(self.report(
-                        status,
-                        msg,
-                        best.as_ref(),
-                        &lambda,
-                        singular_start,
-                        refinement,
-                        None,
-                    ));
+            // Keep the pseudoinverse solution unless the refined and polished
+            // one reaches the goal with less energy.
+            let original = it.clone();
+            let original_verification = self.verification.clone();
+            let (refined, mut summary) = refine_energy(self, it);
+            let polished = match self.newton_loop(refined, max_iter) {
+                Outcome::Done(p)
+                    if p.lambda.iter().map(|l| l * l).sum::<f64>() < summary.energy_before =>
+                {
+                    Some(p)
+                }
+                _ => None,
+            };
+            it = match polished {
+                Some(p) => {
+                    summary.energy_after = p.lambda.iter().map(|l| l * l).sum();
+                    p
+                }
+                None => {
+                    self.verification = original_verification;
+                    summary.energy_after = summary.energy_before;
+                    summary.kept_original = true;
+                    original
                 }
             };
+            refinement = Some(summary);
         }
         let verification = Verification {
             rtol: 0.0,

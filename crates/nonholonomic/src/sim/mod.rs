@@ -39,7 +39,7 @@ impl Default for IntegratorOptions {
         Self {
             rtol: 1e-12,
             atol: 1e-12,
-            max_steps: 200_000,
+            max_steps: 20_000,
         }
     }
 }
