@@ -12,8 +12,8 @@ use nonholonomic_models::registry::{build, reference_tasks, src_tasks};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!(
-        "{:<20} {:>10} {:>5} {:>10} {:>10} {:>10}",
-        "task", "status", "it", "error", "energy", "ms"
+        "{:<20} {:>10} {:>5} {:>10} {:>10} {:>10} {:>12}",
+        "task", "status", "it", "error", "energy", "ms", "E refined"
     );
     let mut all = Vec::new();
     // Timed repetitions per task (median reported); NH_REPEATS overrides 31.
