@@ -25,6 +25,27 @@ pub enum Command {
     Plan(PlanArgs),
     /// Simulate a model under a given control.
     Simulate(SimulateArgs),
+    /// Lie brackets, growth vector, controllability (LARC) and, for 3-state
+    /// 2-input systems, the sets E, S and the normal form of Theorem 1 at a point.
+    Analyze(AnalyzeArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct AnalyzeArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// The point q, comma separated (default: the model's default task start).
+    #[arg(long, allow_hyphen_values = true)]
+    pub at: Option<String>,
+    /// Highest bracket degree (1..=6).
+    #[arg(long, default_value_t = 4)]
+    pub depth: usize,
+    /// Relative rank tolerance on singular values.
+    #[arg(long, default_value_t = 1e-10, allow_hyphen_values = true)]
+    pub rank_tol: f64,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Which model, with which parameters.

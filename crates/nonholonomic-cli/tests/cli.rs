@@ -314,3 +314,39 @@ fn clap_usage_errors_are_exit_2() {
     let o = run(&["frobnicate"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn analyze_reports_growth_vector_sets_and_normal_form() {
+    let o = run(&["analyze", "--param", "p3=0.2", "--at", "0,0,0", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    assert_eq!(v["growth_vector"], serde_json::json!([2, 2, 3]));
+    assert_eq!(v["bracket_generating"], true);
+    assert_eq!(v["in_E"], false);
+    assert_eq!(v["in_S"], true);
+    assert_eq!(v["normal_form"], "32");
+    assert_eq!(v["singular_values"].as_array().map(Vec::len), Some(3));
+    let v = json(&run(&["analyze", "--at", "0,1,0", "--json"]));
+    assert_eq!(v["normal_form"], "33");
+    assert_eq!(v["growth_vector"], serde_json::json!([2, 3]));
+    let v = json(&run(&[
+        "analyze",
+        "--model",
+        "kinematic-car",
+        "--at",
+        "0,0,0.3,0.2",
+        "--json",
+    ]));
+    assert_eq!(v["growth_vector"], serde_json::json!([2, 3, 4]));
+    assert!(v["normal_form"].is_null() && v["in_S"].is_null());
+    assert_eq!(run(&["analyze"]).status.code(), Some(0));
+}
+
+#[test]
+fn analyze_bad_input_is_exit_2() {
+    assert_bad_input(&["analyze", "--at", "0,1"], "--at has 2 coordinates");
+    assert_bad_input(&["analyze", "--depth", "0"], "--depth 0");
+    assert_bad_input(&["analyze", "--at", "0,nan,0"], "not finite");
+    assert_bad_input(&["analyze", "--model", "nope"], "unknown model");
+    assert_bad_input(&["analyze", "--rank-tol", "2"], "--rank-tol");
+}

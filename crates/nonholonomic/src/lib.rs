@@ -35,6 +35,7 @@
 //! # Ok::<(), nonholonomic::Error>(())
 //! ```
 
+pub mod analysis;
 pub mod error;
 pub mod param;
 pub mod plan;

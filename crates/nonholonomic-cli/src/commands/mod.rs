@@ -1,5 +1,6 @@
 //! The subcommands, each turning validated arguments into library calls.
 
+mod analyze;
 mod models;
 mod plan;
 mod simulate;
@@ -19,6 +20,7 @@ pub fn run(cli: Cli) -> Result<Outcome> {
         Command::Models { json } => models::run(json),
         Command::Plan(a) => plan::run(&a),
         Command::Simulate(a) => simulate::run(&a),
+        Command::Analyze(a) => analyze::run(&a),
     }
 }
 
