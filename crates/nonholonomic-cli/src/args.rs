@@ -28,6 +28,61 @@ pub enum Command {
     /// Lie brackets, growth vector, controllability (LARC) and, for 3-state
     /// 2-input systems, the sets E, S and the normal form of Theorem 1 at a point.
     Analyze(AnalyzeArgs),
+    /// Configuration singularities: the Gramian (7) along a control, its rank,
+    /// the adjoint of the singular extremal; `--grid` maps σ_min over a grid.
+    Singularity(SingularityArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct SingularityArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Start state, comma separated (default: the model's default task start).
+    #[arg(long, allow_hyphen_values = true)]
+    pub start: Option<String>,
+    /// Horizon T > 0 [s].
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
+    pub horizon: f64,
+    /// Control JSON file (as printed by `plan --json`).
+    #[arg(long, value_name = "FILE.json", conflicts_with = "family")]
+    pub control: Option<PathBuf>,
+    /// Control family: zero, loop (a generic loop in the inputs), corollary2-case1,
+    /// corollary2-case2 (the last two: src-manipulator).
+    #[arg(long)]
+    pub family: Option<String>,
+    #[command(flatten)]
+    pub basis: BasisArgs,
+    /// Singular when λ_min/λ_max of the Gramian is below this.
+    #[arg(long, default_value_t = 1e-10, allow_hyphen_values = true)]
+    pub rank_tol: f64,
+    /// Sweep a grid instead: σ_min of the Gramian over a state coordinate and a parameter.
+    #[arg(long)]
+    pub grid: bool,
+    /// Grid: index of the state coordinate swept (default 1, θ2 of the SRC model).
+    #[arg(long, default_value_t = 1)]
+    pub grid_coordinate: usize,
+    /// Grid: FROM:TO:N for the coordinate.
+    #[arg(
+        long,
+        default_value = "0:6.283185307179586:100",
+        allow_hyphen_values = true
+    )]
+    pub grid_range: String,
+    /// Grid: the parameter swept (default p3).
+    #[arg(long, default_value = "p3")]
+    pub grid_param: String,
+    /// Grid: FROM:TO:N for the parameter.
+    #[arg(long, default_value = "-0.5:0.5:100", allow_hyphen_values = true)]
+    pub grid_param_range: String,
+    /// Grid: CSV output file.
+    #[arg(long, value_name = "FILE.csv", default_value = "sigma_map.csv")]
+    pub output: PathBuf,
+    /// Hide the progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]

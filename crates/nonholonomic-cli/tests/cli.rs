@@ -350,3 +350,96 @@ fn analyze_bad_input_is_exit_2() {
     assert_bad_input(&["analyze", "--model", "nope"], "unknown model");
     assert_bad_input(&["analyze", "--rank-tol", "2"], "--rank-tol");
 }
+
+#[test]
+fn singularity_reports_corollary_2_and_generic_controls() {
+    let o = run(&[
+        "singularity",
+        "--family",
+        "corollary2-case1",
+        "--param",
+        "p3=0.2",
+        "--start",
+        "0,1.1,0",
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    assert_eq!(v["singular"], true);
+    assert!(v["ratio"].as_f64().expect("f64") < 1e-12);
+    assert_eq!(
+        v["gramian_singular_values"].as_array().map(Vec::len),
+        Some(3)
+    );
+    assert_eq!(v["adjoint_final"].as_array().map(Vec::len), Some(3));
+    assert!(v["extremal"]["max_p_g"].as_f64().expect("f64") < 1e-9);
+    let v = json(&run(&["singularity", "--family", "loop", "--json"]));
+    assert_eq!(v["singular"], false);
+    assert!(v["adjoint_final"].is_null());
+    let v = json(&run(&[
+        "singularity",
+        "--family",
+        "corollary2-case2",
+        "--start",
+        "0,pi,0",
+        "--json",
+    ]));
+    assert_eq!(v["singular"], true);
+}
+
+#[test]
+fn singularity_grid_writes_a_csv_map() {
+    let path = temp("map.csv");
+    let o = run(&[
+        "singularity",
+        "--grid",
+        "--family",
+        "loop",
+        "--grid-range",
+        "0:3.1416:7",
+        "--grid-param-range",
+        "-0.2:0.2:3",
+        "--output",
+        path.to_str().expect("utf8"),
+        "--quiet",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&path).expect("csv");
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0], "theta2,p3,gramian_sigma_min,ratio");
+    assert_eq!(lines.len(), 1 + 21);
+    assert!(lines[1..].iter().all(|l| l.split(',').count() == 4));
+}
+
+#[test]
+fn singularity_bad_input_is_exit_2() {
+    assert_bad_input(
+        &["singularity", "--family", "spiral"],
+        "unknown control family 'spiral'",
+    );
+    assert_bad_input(
+        &[
+            "singularity",
+            "--model",
+            "unicycle",
+            "--start",
+            "0,0,0",
+            "--family",
+            "corollary2-case1",
+        ],
+        "src-manipulator only",
+    );
+    assert_bad_input(&["singularity", "--horizon", "0"], "--horizon");
+    assert_bad_input(
+        &["singularity", "--start", "1,2"],
+        "--start has 2 coordinates",
+    );
+    assert_bad_input(
+        &["singularity", "--grid", "--grid-range", "0:1"],
+        "FROM:TO:N",
+    );
+    assert_bad_input(
+        &["singularity", "--grid", "--grid-param", "p9"],
+        "no parameter 'p9'",
+    );
+}

@@ -9,4 +9,4 @@ pub mod registry;
 pub mod src_manipulator;
 
 pub use registry::{Model, ModelError, build, models};
-pub use src_manipulator::{SrcForm, SrcManipulator, SrcParams};
+pub use src_manipulator::{SingularFamily, SrcForm, SrcManipulator, SrcParams};

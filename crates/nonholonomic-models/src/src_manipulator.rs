@@ -2,6 +2,7 @@
 //! `src-manipulator.md`): a base with a planar two-link arm, conserving angular
 //! momentum p₃, in the three global forms (27), (29) and (30).
 
+use nonholonomic::param::Parametrization;
 use nonholonomic::system::{ControlAffine, Scalar};
 
 /// Physical parameters (seed 001, §7; the defaults are the paper's).
@@ -135,6 +136,41 @@ impl SrcManipulator {
     pub fn angular_momentum(&self, q: &[f64], qdot: &[f64]) -> f64 {
         let (f, g, h) = self.fgh(q[1]);
         f * qdot[2] + g * qdot[0] + h * qdot[1]
+    }
+}
+
+/// The singular controls of Corollary 2 (seed 001), for form (27).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SingularFamily {
+    /// u = 0 (singular for p₃ = 0: the system does not move).
+    Zero,
+    /// Case 1 (sin θ₂₀ ≠ 0): s = (−a/(b+1), 0) = (−p₃/I, 0).
+    Case1,
+    /// Case 2 (sin θ₂₀ = 0): s₂ = 0, s₁ arbitrary; here s₁(t) = 0.8 + 0.5 sin(2πt/T).
+    Case2,
+}
+
+impl SrcManipulator {
+    /// The coefficients of a singular control of `family` in `param` (form
+    /// (27) only; `None` for the other forms).
+    pub fn singular_control(
+        &self,
+        family: SingularFamily,
+        param: &Parametrization,
+    ) -> Option<Vec<f64>> {
+        if self.form != SrcForm::Relative || param.nu() != 2 {
+            return None;
+        }
+        let s1 = -self.params.p3 / self.params.base_inertia;
+        let t_end = param.horizon();
+        Some(param.project(|t, u| {
+            u[1] = 0.0;
+            u[0] = match family {
+                SingularFamily::Zero => 0.0,
+                SingularFamily::Case1 => s1,
+                SingularFamily::Case2 => 0.8 + 0.5 * (2.0 * std::f64::consts::PI * t / t_end).sin(),
+            };
+        }))
     }
 }
 

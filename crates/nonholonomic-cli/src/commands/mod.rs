@@ -4,6 +4,7 @@ mod analyze;
 mod models;
 mod plan;
 mod simulate;
+mod singularity;
 
 use anyhow::{Context, Result};
 use nonholonomic::param::{BasisSpec, Parametrization};
@@ -21,6 +22,7 @@ pub fn run(cli: Cli) -> Result<Outcome> {
         Command::Plan(a) => plan::run(&a),
         Command::Simulate(a) => simulate::run(&a),
         Command::Analyze(a) => analyze::run(&a),
+        Command::Singularity(a) => singularity::run(&a),
     }
 }
 

@@ -142,6 +142,48 @@ impl Parametrization {
     pub fn energy(&self, lambda: &[f64]) -> f64 {
         lambda.iter().map(|l| l * l).sum()
     }
+    /// The coefficients of the L²-projection of the control `u(t, out)` onto
+    /// the basis (exact for controls in the span), by 8-point Gauss–Legendre
+    /// quadrature on 16 cells per breakpoint interval.
+    ///
+    /// ```
+    /// use nonholonomic::param::{BasisSpec, Parametrization};
+    /// let p = Parametrization::new(BasisSpec::Fourier { harmonics: 1 }.build(2.0)?, 1);
+    /// let l = p.project(|_t, u| u[0] = 3.0); // a constant is 3√T φ₀
+    /// assert!((l[0] - 3.0 * 2f64.sqrt()).abs() < 1e-13 && l[1].abs() < 1e-13);
+    /// # Ok::<(), nonholonomic::Error>(())
+    /// ```
+    pub fn project(&self, mut u: impl FnMut(f64, &mut [f64])) -> Vec<f64> {
+        let pb = self.basis.len();
+        let mut lambda = vec![0.0; self.n_params()];
+        let mut phi = vec![0.0; pb];
+        let mut uv = vec![0.0; self.nu];
+        let (nodes, weights) = crate::quadrature::gauss_legendre_8();
+        let mut edges: Vec<f64> = std::iter::once(0.0)
+            .chain(self.basis.breakpoints())
+            .chain(std::iter::once(self.horizon()))
+            .collect();
+        edges.dedup();
+        let cells = 16;
+        for w in edges.windows(2) {
+            let h = (w[1] - w[0]) / cells as f64;
+            for c in 0..cells {
+                for (x, wq) in nodes.iter().zip(weights) {
+                    let t = w[0] + (c as f64 + 0.5 * (x + 1.0)) * h;
+                    let wt = 0.5 * wq * h;
+                    self.basis.eval(t, &mut phi);
+                    u(t, &mut uv);
+                    for (j, uj) in uv.iter().enumerate() {
+                        for (l, f) in lambda[j * pb..(j + 1) * pb].iter_mut().zip(&phi) {
+                            *l += wt * uj * f;
+                        }
+                    }
+                }
+            }
+        }
+        lambda
+    }
+
     /// Coefficients split per input.
     pub fn split(&self, lambda: &[f64]) -> Vec<Vec<f64>> {
         lambda

@@ -92,7 +92,6 @@ pub(crate) fn initial_guess<M: ControlAffine + ?Sized>(
     param: &Parametrization,
     guess: &InitialGuess,
 ) -> Result<Vec<f64>> {
-    let p = param.basis().len();
     let mut lambda = vec![0.0; param.n_params()];
     match guess {
         InitialGuess::Zero => {}
@@ -101,38 +100,23 @@ pub(crate) fn initial_guess<M: ControlAffine + ?Sized>(
             lambda.clone_from(l);
         }
         InitialGuess::Default { loop_amplitude } => {
-            // Project the straight line uⱼ = Δqₖ / T and the loop onto the basis
-            // by Gauss–Legendre quadrature (exact for the Fourier basis).
+            // The straight line uⱼ = Δqₖ / T plus the loop, projected on the basis.
             let t_end = param.horizon();
-            let mut target = vec![vec![0.0; p]; sys.nu()];
-            let mut phi = vec![0.0; p];
-            let (nodes, weights) = crate::quadrature::gauss_legendre_8();
-            let cells = 16;
-            for c in 0..cells {
-                for (x, w) in nodes.iter().zip(weights) {
-                    let t = (c as f64 + 0.5 * (x + 1.0)) * t_end / cells as f64;
-                    let wt = 0.5 * w * t_end / cells as f64;
-                    param.basis().eval(t, &mut phi);
-                    let arg = 2.0 * std::f64::consts::PI * t / t_end;
-                    let amp = loop_amplitude * (2.0 / t_end).sqrt();
-                    for (j, tj) in target.iter_mut().enumerate() {
-                        let mut u = sys
-                            .direct_input(j)
-                            .map_or(0.0, |k| (task.goal[k] - task.start[k]) / t_end);
-                        u += if j % 2 == 0 {
+            let amp = loop_amplitude * (2.0 / t_end).sqrt();
+            lambda = param.project(|t, u| {
+                let arg = 2.0 * std::f64::consts::PI * t / t_end;
+                for (j, uj) in u.iter_mut().enumerate() {
+                    let line = sys
+                        .direct_input(j)
+                        .map_or(0.0, |k| (task.goal[k] - task.start[k]) / t_end);
+                    *uj = line
+                        + if j % 2 == 0 {
                             amp * arg.sin()
                         } else {
                             amp * arg.cos()
                         };
-                        for (tk, f) in tj.iter_mut().zip(&phi) {
-                            *tk += wt * u * f;
-                        }
-                    }
                 }
-            }
-            for (j, tj) in target.iter().enumerate() {
-                lambda[j * p..(j + 1) * p].copy_from_slice(tj);
-            }
+            });
         }
     }
     Ok(lambda)

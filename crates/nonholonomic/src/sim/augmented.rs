@@ -18,6 +18,9 @@ pub enum Mode {
     Gramian,
     /// q and the fundamental matrix X(t) = Φ(t, 0): X' = A X, X(0) = I.
     Fundamental,
+    /// The Hamiltonian system (15)/(16) of H = pᵀ(f + Gu): q and the adjoint
+    /// p with p' = −(∂(f + Gu)/∂q)ᵀ p (p(0) set by the caller).
+    Hamiltonian,
 }
 
 pub(super) struct Augmented<'a, M: ?Sized> {
@@ -65,6 +68,7 @@ impl<'a, M: ControlAffine + ?Sized> Augmented<'a, M> {
             Mode::State => 0,
             Mode::Sensitivity => n * self.param.n_params(),
             Mode::Gramian | Mode::Fundamental => n * n,
+            Mode::Hamiltonian => n,
         }
     }
 
@@ -144,6 +148,11 @@ impl<M: ControlAffine + ?Sized> Augmented<'_, M> {
                         }
                         dx[i * n + j] = v;
                     }
+                }
+            }
+            Mode::Hamiltonian => {
+                for (j, dpj) in dx.iter_mut().enumerate().take(n) {
+                    *dpj = -(0..n).map(|i| a[i * n + j] * x[i]).sum::<f64>();
                 }
             }
             Mode::Fundamental => {

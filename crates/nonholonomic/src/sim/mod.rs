@@ -204,12 +204,57 @@ pub fn fundamental_matrices<M: ControlAffine + ?Sized>(
         .collect())
 }
 
+/// Solutions (q(tₖ), p(tₖ)) of the Hamiltonian system (15)/(16) of
+/// H = pᵀ(f + Gu) from (q₀, p₀) at the given times: q' = f + Gu,
+/// p' = −(∂(f + Gu)/∂q)ᵀ p.
+pub fn hamiltonian<M: ControlAffine + ?Sized>(
+    sys: &M,
+    param: &Parametrization,
+    lambda: &[f64],
+    q0: &[f64],
+    p0: &[f64],
+    times: &[f64],
+    opts: &IntegratorOptions,
+) -> Result<Vec<(Vec<f64>, Vec<f64>)>> {
+    check_vector("initial adjoint", p0, sys.nx())?;
+    let n = sys.nx();
+    let states = sample_from(
+        sys,
+        param,
+        lambda,
+        q0,
+        Some(p0),
+        Mode::Hamiltonian,
+        times,
+        opts,
+    )?;
+    Ok(states
+        .into_iter()
+        .map(|y| (y[..n].to_vec(), y[n..2 * n].to_vec()))
+        .collect())
+}
+
 /// The augmented state at each of `times` (non-decreasing, within [0, T]).
 fn sample<M: ControlAffine + ?Sized>(
     sys: &M,
     param: &Parametrization,
     lambda: &[f64],
     q0: &[f64],
+    mode: Mode,
+    times: &[f64],
+    opts: &IntegratorOptions,
+) -> Result<Vec<Vec<f64>>> {
+    sample_from(sys, param, lambda, q0, None, mode, times, opts)
+}
+
+/// [`sample`] with the extra (non-state) part of the initial condition given.
+#[allow(clippy::too_many_arguments)]
+fn sample_from<M: ControlAffine + ?Sized>(
+    sys: &M,
+    param: &Parametrization,
+    lambda: &[f64],
+    q0: &[f64],
+    extra0: Option<&[f64]>,
     mode: Mode,
     times: &[f64],
     opts: &IntegratorOptions,
@@ -226,6 +271,9 @@ fn sample<M: ControlAffine + ?Sized>(
     let grid = segment_grid(param, times);
     let aug = Augmented::new(sys, param, lambda, mode);
     let mut y = aug.initial(q0);
+    if let Some(e) = extra0 {
+        y[q0.len()..q0.len() + e.len()].copy_from_slice(e);
+    }
     let mut ig = Dop853::new(y.len());
     let mut out = Vec::with_capacity(times.len());
     let mut next = 0;
