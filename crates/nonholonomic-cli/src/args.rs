@@ -31,6 +31,24 @@ pub enum Command {
     /// Configuration singularities: the Gramian (7) along a control, its rank,
     /// the adjoint of the singular extremal; `--grid` maps σ_min over a grid.
     Singularity(SingularityArgs),
+    /// The SRC manipulator's feedback transformation into its normal form
+    /// (31)–(34) at a point, with the eq. (18) residual.
+    NormalForm(NormalFormArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct NormalFormArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// The point q in the model's coordinates (default: T01's start).
+    #[arg(long, allow_hyphen_values = true)]
+    pub at: Option<String>,
+    /// Force a normal form (31, 32, 33 or 34) instead of the one Theorem 1 assigns.
+    #[arg(long)]
+    pub form: Option<u32>,
+    /// Print one JSON object instead of a summary.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]

@@ -443,3 +443,76 @@ fn singularity_bad_input_is_exit_2() {
         "no parameter 'p9'",
     );
 }
+
+#[test]
+fn normal_form_reports_the_transformation_and_its_residual() {
+    let cases = [
+        (vec!["--param", "p3=0.2", "--at", "0,1,0"], "31"),
+        (vec!["--param", "p3=0.2", "--at", "0,0,0"], "32"),
+        (vec!["--at", "0,1,0"], "33"),
+        (vec!["--at", "0,pi,0"], "34"),
+        (
+            vec![
+                "--model",
+                "src-manipulator-29",
+                "--param",
+                "p3=0.2",
+                "--at",
+                "0.1,1.2,0",
+            ],
+            "31",
+        ),
+        (
+            vec!["--model", "src-manipulator-30", "--at", "3.0,1,2"],
+            "33",
+        ),
+        (
+            vec!["--model", "src-manipulator-30", "--at", "pi,1,2"],
+            "34",
+        ),
+        (
+            vec![
+                "--model",
+                "src-manipulator-30",
+                "--at",
+                "3.0,1,2",
+                "--form",
+                "34",
+            ],
+            "34",
+        ),
+    ];
+    for (extra, want) in cases {
+        let mut args = vec!["normal-form", "--json"];
+        args.extend(extra.iter().copied());
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(0), "{args:?}: {}", stderr(&o));
+        let v = json(&o);
+        assert_eq!(v["normal_form"], want, "{args:?}");
+        assert!(
+            v["residual"].as_f64().expect("f64") <= 1e-12,
+            "{args:?}: {}",
+            v["residual"]
+        );
+        assert_eq!(v["z"].as_array().map(Vec::len), Some(3));
+    }
+}
+
+#[test]
+fn normal_form_bad_input_is_exit_2() {
+    assert_bad_input(
+        &["normal-form", "--form", "31", "--at", "0,1,0"],
+        "does not apply with p3 = 0",
+    );
+    assert_bad_input(
+        &["normal-form", "--form", "33", "--at", "0,0,0"],
+        "does not apply on S",
+    );
+    assert_bad_input(
+        &["normal-form", "--form", "34", "--at", "0,pi/2,0"],
+        "does not apply at cos theta2 = 0",
+    );
+    assert_bad_input(&["normal-form", "--form", "35"], "--form 35");
+    assert_bad_input(&["normal-form", "--model", "unicycle"], "SRC manipulator");
+    assert_bad_input(&["normal-form", "--at", "0,1"], "--at has 2 coordinates");
+}

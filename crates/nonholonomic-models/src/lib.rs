@@ -7,6 +7,7 @@
 pub mod reference;
 pub mod registry;
 pub mod src_manipulator;
+pub mod src_normal_forms;
 
 pub use registry::{Model, ModelError, build, models};
 pub use src_manipulator::{SingularFamily, SrcForm, SrcManipulator, SrcParams};

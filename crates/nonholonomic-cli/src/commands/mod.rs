@@ -2,6 +2,7 @@
 
 mod analyze;
 mod models;
+mod normal_form;
 mod plan;
 mod simulate;
 mod singularity;
@@ -23,6 +24,7 @@ pub fn run(cli: Cli) -> Result<Outcome> {
         Command::Simulate(a) => simulate::run(&a),
         Command::Analyze(a) => analyze::run(&a),
         Command::Singularity(a) => singularity::run(&a),
+        Command::NormalForm(a) => normal_form::run(&a),
     }
 }
 

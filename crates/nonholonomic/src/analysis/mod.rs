@@ -4,6 +4,7 @@
 //! configuration singularities (Gramian rank, singular extremals).
 
 mod controllability;
+mod equivalence;
 mod hall;
 mod lie;
 mod singularity;
@@ -11,6 +12,10 @@ mod singularity;
 pub use controllability::{
     Analysis, AnalysisOptions, NormalForm, RankTest, SingularSets, analyze, rank_test,
     singular_sets,
+};
+pub use equivalence::{
+    Composed, EquivalenceResidual, FeedbackTransform, equivalence_residual, jacobian, to_eq17,
+    transformed_at,
 };
 pub use hall::hall_basis;
 pub use lie::{Field, MAX_DEGREE, eval_field};
