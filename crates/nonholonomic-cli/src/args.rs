@@ -216,6 +216,9 @@ pub struct PlanArgs {
     /// Write the planned trajectory (t, states, controls) as CSV.
     #[arg(long, value_name = "FILE.csv")]
     pub trajectory: Option<PathBuf>,
+    /// Plot states and controls against time, goal marked (SVG).
+    #[arg(long, value_name = "FILE.svg")]
+    pub plot: Option<PathBuf>,
     /// Number of trajectory samples.
     #[arg(long, default_value_t = 200)]
     pub samples: usize,
@@ -251,6 +254,9 @@ pub struct SimulateArgs {
     /// Write the trajectory (t, states, controls) as CSV.
     #[arg(long, value_name = "FILE.csv")]
     pub trajectory: Option<PathBuf>,
+    /// Plot states and controls against time (SVG).
+    #[arg(long, value_name = "FILE.svg")]
+    pub plot: Option<PathBuf>,
     /// Number of trajectory samples.
     #[arg(long, default_value_t = 200)]
     pub samples: usize,

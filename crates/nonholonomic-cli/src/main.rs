@@ -8,6 +8,7 @@ mod commands;
 mod control;
 mod input;
 mod output;
+mod plot;
 
 use std::process::ExitCode;
 

@@ -516,3 +516,55 @@ fn normal_form_bad_input_is_exit_2() {
     assert_bad_input(&["normal-form", "--model", "unicycle"], "SRC manipulator");
     assert_bad_input(&["normal-form", "--at", "0,1"], "--at has 2 coordinates");
 }
+
+#[test]
+fn plots_are_svg_of_the_right_size_and_do_not_change_results() {
+    let path = temp("plan.svg");
+    let with = run(&[
+        "plan",
+        "--task",
+        "T07",
+        "--json",
+        "--plot",
+        path.to_str().expect("utf8"),
+    ]);
+    assert_eq!(with.status.code(), Some(0), "{}", stderr(&with));
+    let svg = std::fs::read_to_string(&path).expect("plot written");
+    assert!(
+        svg.starts_with("<svg width=\"1000\" height=\"700\""),
+        "{}",
+        &svg[..80]
+    );
+    // One polyline per state and per input at least (plus the mesh).
+    assert!(svg.matches("<polyline").count() >= 5, "too few curves");
+    assert!(svg.contains("theta2") && svg.contains("s1") && svg.contains("T07"));
+    let without = run(&["plan", "--task", "T07", "--json"]);
+    let (a, b) = (json(&with), json(&without));
+    for key in [
+        "final_state",
+        "endpoint_error",
+        "control",
+        "iterations",
+        "control_energy",
+    ] {
+        assert_eq!(a[key], b[key], "--plot changed {key}");
+    }
+    let sim = temp("sim.svg");
+    let o = run(&[
+        "simulate",
+        "--coefficients",
+        "0.3,0.2,-0.1,0.05,0;-0.4,0,0.25,0.1,-0.2",
+        "--plot",
+        sim.to_str().expect("utf8"),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        std::fs::read_to_string(&sim)
+            .expect("plot")
+            .contains("<polyline")
+    );
+    assert_bad_input(
+        &["plan", "--plot", "/tmp/x.bmp"],
+        "give a file name ending in .svg",
+    );
+}

@@ -5,6 +5,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use nonholonomic::plan::{self, InitialGuess, Method, PlanReport, PlannerOptions, Task};
 use nonholonomic::sim::IntegratorOptions;
+use nonholonomic::system::ControlAffine;
 use nonholonomic_models::registry;
 
 use super::{Resolved, basis_spec, check_state, parametrization, resolve_model};
@@ -162,7 +163,7 @@ pub fn run(a: &PlanArgs) -> Result<Outcome> {
     let report = report.context("no planning run")?;
     times.sort_by(f64::total_cmp);
     let wall = times[times.len() / 2];
-    if let Some(path) = &a.trajectory {
+    if a.trajectory.is_some() || a.plot.is_some() {
         let traj = nonholonomic::sim::simulate(
             &resolved.model,
             &param,
@@ -171,8 +172,23 @@ pub fn run(a: &PlanArgs) -> Result<Outcome> {
             a.samples,
             &opts.integrator,
         )
-        .context("cannot simulate the planned control for --trajectory")?;
-        output::write_csv(path, &resolved.model, &traj)?;
+        .context("cannot simulate the planned control for --trajectory/--plot")?;
+        if let Some(path) = &a.trajectory {
+            output::write_csv(path, &resolved.model, &traj)?;
+        }
+        if let Some(path) = &a.plot {
+            let (states, inputs) = (resolved.model.state_names(), resolved.model.input_names());
+            let spec = crate::plot::PlotSpec {
+                title: format!(
+                    "{} — task {} — {:?}",
+                    resolved.name, task.name, report.status
+                ),
+                states: &states,
+                inputs: &inputs,
+                goal: Some(&task.goal),
+            };
+            crate::plot::write(path, &traj, &spec)?;
+        }
     }
     let control = ControlFile::new(spec, task.horizon, param.split(&report.lambda));
     if a.json {

@@ -98,6 +98,19 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome> {
     if let Some(path) = &a.trajectory {
         output::write_csv(path, &resolved.model, &traj)?;
     }
+    if let Some(path) = &a.plot {
+        let (states, inputs) = (resolved.model.state_names(), resolved.model.input_names());
+        let spec = crate::plot::PlotSpec {
+            title: format!(
+                "{} — simulation over [0, {}] s",
+                resolved.name, control.horizon
+            ),
+            states: &states,
+            inputs: &inputs,
+            goal: None,
+        };
+        crate::plot::write(path, &traj, &spec)?;
+    }
     let energy = param.energy(&lambda);
     if a.json {
         output::print_simulate_json(&resolved, &start, &control, &traj, energy)?;

@@ -1,0 +1,139 @@
+//! Time-response plots of a trajectory (states and controls against time),
+//! as SVG (plotters).
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use nonholonomic::sim::Trajectory;
+use plotters::prelude::*;
+
+/// What to draw.
+pub struct PlotSpec<'a> {
+    /// Title line (model, task, status).
+    pub title: String,
+    /// State names.
+    pub states: &'a [String],
+    /// Input names.
+    pub inputs: &'a [String],
+    /// Goal state, drawn as dashed levels at t = T.
+    pub goal: Option<&'a [f64]>,
+}
+
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+];
+
+/// Width and height of the plots in pixels.
+pub const SIZE: (u32, u32) = (1000, 700);
+
+fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
+    if !lo.is_finite() || !hi.is_finite() {
+        return (-1.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.08).max(1e-3);
+    (lo - pad, hi + pad)
+}
+
+/// Draw `traj` into `path` (its extension must be `.svg`).
+pub fn write(path: &Path, traj: &Trajectory, spec: &PlotSpec<'_>) -> Result<()> {
+    match path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
+        Some("svg") => {}
+        Some(other) => bail!("cannot write a .{other} plot yet; give a file name ending in .svg"),
+        None => bail!(
+            "the plot file '{}' needs the extension .svg",
+            path.display()
+        ),
+    }
+    let root = SVGBackend::new(path, SIZE).into_drawing_area();
+    draw(&root, traj, spec).map_err(|e| anyhow::anyhow!("cannot draw the plot: {e}"))?;
+    root.present()
+        .map_err(|e| anyhow::anyhow!("{e}"))
+        .with_context(|| format!("cannot write the plot '{}'", path.display()))?;
+    Ok(())
+}
+
+type DrawResult = std::result::Result<(), Box<dyn std::error::Error>>;
+
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    traj: &Trajectory,
+    spec: &PlotSpec<'_>,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let root = root.titled(&spec.title, ("sans-serif", 22))?;
+    let (top, bottom) = root.split_vertically(SIZE.1 * 55 / 100);
+    let t_end = traj.t.last().copied().unwrap_or(1.0).max(f64::MIN_POSITIVE);
+    let goal_values = spec.goal.unwrap_or(&[]).iter().copied();
+    let (lo, hi) = bounds(traj.q.iter().flatten().copied().chain(goal_values));
+    let mut chart = ChartBuilder::on(&top)
+        .margin(10)
+        .caption("states", ("sans-serif", 16))
+        .x_label_area_size(30)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..t_end, lo..hi)?;
+    chart.configure_mesh().x_desc("t [s]").draw()?;
+    for (i, name) in spec.states.iter().enumerate() {
+        let color = PALETTE[i % PALETTE.len()];
+        chart
+            .draw_series(LineSeries::new(
+                traj.t.iter().zip(&traj.q).map(|(t, q)| (*t, q[i])),
+                color.stroke_width(2),
+            ))?
+            .label(name.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+        if let Some(goal) = spec.goal {
+            // The goal level over the last tenth of the horizon, dashed.
+            let g = goal[i];
+            let dashes = (0..5).map(|k| {
+                let a = t_end * (0.9 + 0.02 * k as f64);
+                PathElement::new(vec![(a, g), (a + 0.01 * t_end, g)], color.stroke_width(3))
+            });
+            chart.draw_series(dashes)?;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .border_style(BLACK)
+        .background_style(WHITE.mix(0.8))
+        .draw()?;
+    let (lo, hi) = bounds(traj.u.iter().flatten().copied());
+    let mut chart = ChartBuilder::on(&bottom)
+        .margin(10)
+        .caption("controls", ("sans-serif", 16))
+        .x_label_area_size(30)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..t_end, lo..hi)?;
+    chart.configure_mesh().x_desc("t [s]").draw()?;
+    for (j, name) in spec.inputs.iter().enumerate() {
+        let color = PALETTE[(j + 3) % PALETTE.len()];
+        chart
+            .draw_series(LineSeries::new(
+                traj.t.iter().zip(&traj.u).map(|(t, u)| (*t, u[j])),
+                color.stroke_width(2),
+            ))?
+            .label(name.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+    }
+    chart
+        .configure_series_labels()
+        .border_style(BLACK)
+        .background_style(WHITE.mix(0.8))
+        .draw()?;
+    Ok(())
+}
