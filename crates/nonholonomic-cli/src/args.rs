@@ -34,6 +34,35 @@ pub enum Command {
     /// The SRC manipulator's feedback transformation into its normal form
     /// (31)–(34) at a point, with the eq. (18) residual.
     NormalForm(NormalFormArgs),
+    /// Animate a planned (or given) motion: the SRC manipulator's base and links
+    /// in the barycentric frame, a planar robot's ground track (GIF or SVG).
+    Animate(AnimateArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct AnimateArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Built-in task to plan and animate (default: the model's default task).
+    #[arg(long)]
+    pub task: Option<String>,
+    /// Animate this control (JSON as printed by `plan --json`) instead of planning.
+    #[arg(long, value_name = "FILE.json")]
+    pub control: Option<PathBuf>,
+    /// Start state when animating a control file (default: the task's start).
+    #[arg(long, allow_hyphen_values = true)]
+    pub start: Option<String>,
+    /// Output: FILE.gif (animation) or FILE.svg (stroboscopic picture).
+    #[arg(
+        long,
+        short = 'o',
+        value_name = "FILE.gif|FILE.svg",
+        default_value = "animation.gif"
+    )]
+    pub output: PathBuf,
+    /// Number of frames.
+    #[arg(long, default_value_t = 60)]
+    pub frames: usize,
 }
 
 #[derive(Debug, Args)]

@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use nonholonomic::sim::Trajectory;
 use plotters::prelude::*;
 
@@ -42,26 +42,76 @@ fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// Draw `traj` into `path` (its extension must be `.svg`).
-pub fn write(path: &Path, traj: &Trajectory, spec: &PlotSpec<'_>) -> Result<()> {
-    match path
+/// The embedded font (DejaVu Sans, see `assets/DejaVuSans-LICENSE.txt`), so
+/// that PNG and GIF output needs no system fonts.
+static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+
+/// Register the embedded font as "sans-serif" (once).
+pub fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // The embedded file is a valid TrueType font; a failure would only
+        // lose the text, so it is not fatal.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+/// Output formats by file extension.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// Scalable vector graphics.
+    Svg,
+    /// Portable network graphics.
+    Png,
+    /// Animated GIF (animations only).
+    Gif,
+}
+
+/// The format named by `path`'s extension, among `allowed`.
+pub fn format(path: &Path, allowed: &[Format]) -> Result<Format> {
+    let ext = path
         .extension()
         .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase)
-        .as_deref()
-    {
-        Some("svg") => {}
-        Some(other) => bail!("cannot write a .{other} plot yet; give a file name ending in .svg"),
-        None => bail!(
-            "the plot file '{}' needs the extension .svg",
-            path.display()
-        ),
+        .map(str::to_ascii_lowercase);
+    let found = match ext.as_deref() {
+        Some("svg") => Some(Format::Svg),
+        Some("png") => Some(Format::Png),
+        Some("gif") => Some(Format::Gif),
+        _ => None,
+    };
+    match found {
+        Some(f) if allowed.contains(&f) => Ok(f),
+        _ => {
+            let names: Vec<&str> = allowed
+                .iter()
+                .map(|f| match f {
+                    Format::Svg => ".svg",
+                    Format::Png => ".png",
+                    Format::Gif => ".gif",
+                })
+                .collect();
+            bail!(
+                "cannot write '{}': give a file name ending in {}",
+                path.display(),
+                names.join(" or ")
+            )
+        }
     }
-    let root = SVGBackend::new(path, SIZE).into_drawing_area();
-    draw(&root, traj, spec).map_err(|e| anyhow::anyhow!("cannot draw the plot: {e}"))?;
-    root.present()
-        .map_err(|e| anyhow::anyhow!("{e}"))
-        .with_context(|| format!("cannot write the plot '{}'", path.display()))?;
+}
+
+/// Draw `traj` into `path` (.svg or .png).
+pub fn write(path: &Path, traj: &Trajectory, spec: &PlotSpec<'_>) -> Result<()> {
+    register_font();
+    let err = |e: String| anyhow::anyhow!("cannot draw the plot '{}': {e}", path.display());
+    if format(path, &[Format::Svg, Format::Png])? == Format::Svg {
+        let root = SVGBackend::new(path, SIZE).into_drawing_area();
+        draw(&root, traj, spec).map_err(|e| err(e.to_string()))?;
+        root.present().map_err(|e| err(e.to_string()))?;
+    } else {
+        let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+        draw(&root, traj, spec).map_err(|e| err(e.to_string()))?;
+        root.present().map_err(|e| err(e.to_string()))?;
+    }
     Ok(())
 }
 

@@ -568,3 +568,72 @@ fn plots_are_svg_of_the_right_size_and_do_not_change_results() {
         "give a file name ending in .svg",
     );
 }
+
+/// Fraction of pixels that differ from the most common colour (0 for a blank image).
+fn non_background_fraction(img: &image::RgbaImage) -> f64 {
+    let mut counts = std::collections::HashMap::new();
+    for p in img.pixels() {
+        *counts.entry(p.0).or_insert(0usize) += 1;
+    }
+    let background = counts.values().copied().max().unwrap_or(0);
+    1.0 - background as f64 / (img.width() * img.height()) as f64
+}
+
+#[test]
+fn png_plots_have_the_right_size_and_are_not_blank() {
+    let path = temp("plan.png");
+    let o = run(&[
+        "plan",
+        "--task",
+        "T03",
+        "--plot",
+        path.to_str().expect("utf8"),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let img = image::open(&path).expect("a PNG").to_rgba8();
+    assert_eq!((img.width(), img.height()), (1000, 700));
+    let f = non_background_fraction(&img);
+    assert!(f > 0.02, "only {f} of the pixels are drawn");
+}
+
+#[test]
+fn animations_are_gifs_with_frames_and_svgs_with_snapshots() {
+    use image::AnimationDecoder;
+    let gif = temp("anim.gif");
+    let o = run(&[
+        "animate",
+        "--output",
+        gif.to_str().expect("utf8"),
+        "--frames",
+        "12",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let decoder = image::codecs::gif::GifDecoder::new(std::fs::File::open(&gif).expect("gif"))
+        .expect("a GIF");
+    let frames = decoder.into_frames().collect_frames().expect("frames");
+    assert_eq!(frames.len(), 12);
+    let last = frames[11].buffer();
+    assert_eq!((last.width(), last.height()), (640, 640));
+    assert!(non_background_fraction(last) > 0.02);
+    // Consecutive frames differ: the manipulator moves.
+    assert_ne!(frames[0].buffer().as_raw(), last.as_raw());
+    let svg = temp("anim.svg");
+    let o = run(&[
+        "animate",
+        "--task",
+        "unicycle-sideways",
+        "--output",
+        svg.to_str().expect("utf8"),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(
+        std::fs::read_to_string(&svg)
+            .expect("svg")
+            .contains("<polygon")
+    );
+    assert_bad_input(
+        &["animate", "--output", "/tmp/a.mp4"],
+        "give a file name ending in .gif or .svg",
+    );
+    assert_bad_input(&["animate", "--frames", "1"], "--frames");
+}

@@ -1,6 +1,7 @@
 //! The subcommands, each turning validated arguments into library calls.
 
 mod analyze;
+mod animate;
 mod models;
 mod normal_form;
 mod plan;
@@ -25,6 +26,7 @@ pub fn run(cli: Cli) -> Result<Outcome> {
         Command::Analyze(a) => analyze::run(&a),
         Command::Singularity(a) => singularity::run(&a),
         Command::NormalForm(a) => normal_form::run(&a),
+        Command::Animate(a) => animate::run(&a),
     }
 }
 
