@@ -124,6 +124,10 @@ pub struct SingularityArgs {
     /// Grid: CSV output file.
     #[arg(long, value_name = "FILE.csv", default_value = "sigma_map.csv")]
     pub output: PathBuf,
+    /// Grid: also draw the map of log10(λ_min/λ_max) as a heat map (.svg or .png),
+    /// with the singular set S (sin θ2 = 0) drawn over it for the SRC model.
+    #[arg(long, value_name = "FILE.svg|FILE.png")]
+    pub plot: Option<PathBuf>,
     /// Hide the progress bar.
     #[arg(long)]
     pub quiet: bool,

@@ -187,3 +187,107 @@ where
         .draw()?;
     Ok(())
 }
+
+/// A heat map of log10(ratio) over a (coordinate, parameter) grid given as
+/// (x, y, ratio) cells of an nx × ny grid; `mark_s` draws the singular set
+/// S = {θ₂ = kπ} as vertical lines.
+pub fn heat_map(
+    path: &Path,
+    title: &str,
+    labels: (&str, &str),
+    cells: &[(f64, f64, f64)],
+    (nx, ny): (usize, usize),
+    mark_s: bool,
+) -> Result<()> {
+    register_font();
+    let err = |e: String| anyhow::anyhow!("cannot draw the map '{}': {e}", path.display());
+    if format(path, &[Format::Svg, Format::Png])? == Format::Svg {
+        let root = SVGBackend::new(path, SIZE).into_drawing_area();
+        draw_heat(&root, title, labels, cells, (nx, ny), mark_s).map_err(|e| err(e.to_string()))?;
+        root.present().map_err(|e| err(e.to_string()))?;
+    } else {
+        let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+        draw_heat(&root, title, labels, cells, (nx, ny), mark_s).map_err(|e| err(e.to_string()))?;
+        root.present().map_err(|e| err(e.to_string()))?;
+    }
+    Ok(())
+}
+
+fn draw_heat<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    labels: (&str, &str),
+    cells: &[(f64, f64, f64)],
+    (nx, ny): (usize, usize),
+    mark_s: bool,
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let (x0, x1) = bounds_exact(cells.iter().map(|c| c.0));
+    let (y0, y1) = bounds_exact(cells.iter().map(|c| c.1));
+    let (dx, dy) = (
+        (x1 - x0) / (nx.max(2) - 1) as f64,
+        (y1 - y0) / (ny.max(2) - 1) as f64,
+    );
+    let logs: Vec<f64> = cells.iter().map(|c| c.2.max(1e-17).log10()).collect();
+    let (lo, hi) = bounds_exact(logs.iter().copied());
+    let span = (hi - lo).max(1e-12);
+    let mut chart = ChartBuilder::on(root)
+        .margin(15)
+        .caption(title, ("sans-serif", 18))
+        .x_label_area_size(35)
+        .y_label_area_size(50)
+        .build_cartesian_2d(
+            (x0 - dx / 2.0)..(x1 + dx / 2.0),
+            (y0 - dy / 2.0)..(y1 + dy / 2.0),
+        )?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc(labels.0)
+        .y_desc(labels.1)
+        .draw()?;
+    chart.draw_series(cells.iter().zip(&logs).map(|(c, l)| {
+        let v = (l - lo) / span;
+        let color = HSLColor(0.66 * (1.0 - v), 0.85, 0.5);
+        Rectangle::new(
+            [
+                (c.0 - dx / 2.0, c.1 - dy / 2.0),
+                (c.0 + dx / 2.0, c.1 + dy / 2.0),
+            ],
+            color.filled(),
+        )
+    }))?;
+    if mark_s {
+        let k0 = (x0 / std::f64::consts::PI).ceil() as i64;
+        let k1 = (x1 / std::f64::consts::PI).floor() as i64;
+        for k in k0..=k1 {
+            let x = k as f64 * std::f64::consts::PI;
+            chart
+                .draw_series(LineSeries::new(
+                    [(x, y0 - dy / 2.0), (x, y1 + dy / 2.0)],
+                    BLACK.stroke_width(3),
+                ))?
+                .label(if k == k0 { "S: sin θ2 = 0" } else { "" });
+        }
+    }
+    root.draw(&Text::new(
+        format!("blue: log10 ratio = {lo:.1}   red: {hi:.1}"),
+        (60, (SIZE.1 - 22) as i32),
+        ("sans-serif", 15),
+    ))?;
+    Ok(())
+}
+
+fn bounds_exact(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
+    if lo.is_finite() && hi.is_finite() {
+        (lo, hi)
+    } else {
+        (0.0, 1.0)
+    }
+}

@@ -637,3 +637,30 @@ fn animations_are_gifs_with_frames_and_svgs_with_snapshots() {
     );
     assert_bad_input(&["animate", "--frames", "1"], "--frames");
 }
+
+#[test]
+fn the_sigma_map_is_drawn_as_a_heat_map() {
+    let (csv, png) = (temp("map2.csv"), temp("map2.png"));
+    let o = run(&[
+        "singularity",
+        "--grid",
+        "--family",
+        "loop",
+        "--grid-range",
+        "0:6.3:20",
+        "--grid-param-range",
+        "-0.3:0.3:10",
+        "--output",
+        csv.to_str().expect("utf8"),
+        "--plot",
+        png.to_str().expect("utf8"),
+        "--quiet",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let img = image::open(&png).expect("a PNG").to_rgba8();
+    assert_eq!((img.width(), img.height()), (1000, 700));
+    assert!(
+        non_background_fraction(&img) > 0.3,
+        "the map should fill most of the picture"
+    );
+}

@@ -242,8 +242,10 @@ fn grid(
     let coord = registry::build(name, base_params)?.state_names()[a.grid_coordinate].clone();
     writeln!(w, "{coord},{},gramian_sigma_min,ratio", a.grid_param)?;
     let (mut n_singular, mut n) = (0usize, 0usize);
+    let mut cells_out = Vec::with_capacity(results.len());
     for r in results {
         let (cv, pv, smin, ratio) = r?;
+        cells_out.push((cv, pv, ratio));
         n += 1;
         if ratio < opts.rank_tol {
             n_singular += 1;
@@ -251,6 +253,20 @@ fn grid(
         writeln!(w, "{cv:.17e},{pv:.17e},{smin:.17e},{ratio:.17e}")?;
     }
     w.flush()?;
+    if let Some(plot) = &a.plot {
+        let on_src = name.starts_with("src-manipulator") && a.grid_coordinate == 1;
+        crate::plot::heat_map(
+            plot,
+            &format!(
+                "log10 λmin/λmax of the Gramian (7) — {name}, family {}",
+                a.family.as_deref().unwrap_or("zero")
+            ),
+            (&coord, &a.grid_param),
+            &cells_out,
+            (nc, np),
+            on_src,
+        )?;
+    }
     let summary = format!(
         "wrote {} grid points ({} singular) to {}",
         n,
