@@ -37,6 +37,25 @@ pub enum Command {
     /// Animate a planned (or given) motion: the SRC manipulator's base and links
     /// in the barycentric frame, a planar robot's ground track (GIF or SVG).
     Animate(AnimateArgs),
+    /// Plan a task and write one self-contained HTML report (task, results,
+    /// time-response plot, animation, and the command that reproduces it).
+    Report(ReportArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// Built-in task (default: T01).
+    #[arg(long, default_value = "T01")]
+    pub task: String,
+    /// Parameter override NAME=VALUE (repeatable).
+    #[arg(long = "param", short = 'p', value_name = "NAME=VALUE")]
+    pub params: Vec<String>,
+    /// Number of Fourier harmonics.
+    #[arg(long, default_value_t = 2)]
+    pub harmonics: usize,
+    /// Output folder (created if needed); the page is DIR/index.html.
+    #[arg(long, short = 'o', value_name = "DIR", default_value = "report")]
+    pub output: PathBuf,
 }
 
 #[derive(Debug, Args)]

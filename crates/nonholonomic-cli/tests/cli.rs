@@ -664,3 +664,94 @@ fn the_sigma_map_is_drawn_as_a_heat_map() {
         "the map should fill most of the picture"
     );
 }
+
+fn chromium() -> Option<PathBuf> {
+    ["chromium", "chromium-browser", "google-chrome"]
+        .iter()
+        .find_map(|name| {
+            std::env::var_os("PATH").and_then(|paths| {
+                std::env::split_paths(&paths)
+                    .map(|d| d.join(name))
+                    .find(|p| p.is_file())
+            })
+        })
+}
+
+#[test]
+fn the_report_is_one_self_contained_page_that_renders_in_headless_chromium() {
+    let dir = temp("report");
+    let o = run(&[
+        "report",
+        "--task",
+        "T07",
+        "--output",
+        dir.to_str().expect("utf8"),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let page = dir.join("index.html");
+    let html = std::fs::read_to_string(&page).expect("page written");
+    assert!(html.contains("data:image/png;base64,") && html.contains("data:image/gif;base64,"));
+    assert!(
+        html.contains("nonholonomic report --task T07"),
+        "the reproducing command is on the page"
+    );
+    assert!(
+        !html.contains("http://") && !html.contains("https://"),
+        "no network resources"
+    );
+    let Some(browser) = chromium() else {
+        assert!(
+            std::env::var_os("NONHOLONOMIC_REQUIRE_BROWSER").is_none(),
+            "chromium is required (NONHOLONOMIC_REQUIRE_BROWSER is set) but not installed"
+        );
+        eprintln!("skipping the browser check: chromium is not installed (.ci/run installs it)");
+        return;
+    };
+    let flags = [
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+    ];
+    let url = format!("file://{}", page.display());
+    let profile = dir.join("profile-dom");
+    let dom = Command::new(&browser)
+        .args(flags)
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .args(["--dump-dom", &url])
+        .output()
+        .expect("chromium runs");
+    let dom = String::from_utf8_lossy(&dom.stdout);
+    assert!(
+        dom.contains("data-images=\"ok\""),
+        "the page's images did not load: {}",
+        &dom[..dom.len().min(300)]
+    );
+    let shot = dir.join("screenshot.png");
+    let profile = dir.join("profile-shot");
+    let o = Command::new(&browser)
+        .args(flags)
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .args([
+            "--window-size=1100,1600",
+            &format!("--screenshot={}", shot.display()),
+            &url,
+        ])
+        .output()
+        .expect("chromium runs");
+    assert!(
+        shot.is_file(),
+        "no screenshot: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let img = image::open(&shot).expect("a PNG").to_rgba8();
+    assert_eq!((img.width(), img.height()), (1100, 1600));
+    assert!(
+        non_background_fraction(&img) > 0.05,
+        "the screenshot is blank"
+    );
+}

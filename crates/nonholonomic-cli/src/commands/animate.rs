@@ -196,7 +196,7 @@ where
 }
 
 pub fn run(a: &AnimateArgs) -> Result<Outcome> {
-    let fmt = format(&a.output, &[Format::Gif, Format::Svg])?;
+    format(&a.output, &[Format::Gif, Format::Svg])?;
     if a.frames < 2 {
         bail!("--frames must be at least 2");
     }
@@ -265,14 +265,28 @@ pub fn run(a: &AnimateArgs) -> Result<Outcome> {
         &opts,
     )
     .context("cannot simulate the control")?;
-    let all = scenes(&resolved.model, &traj);
+    let title = format!("{} — {label}", resolved.name);
+    let frames = write_animation(&resolved.model, &traj, &title, &a.output)?;
+    println!("wrote {frames} frames of {title} to {}", a.output.display());
+    Ok(Outcome::Success)
+}
+
+/// Draw the motion `traj` of `model` into `path` (.gif: one frame per sample;
+/// .svg: a stroboscopic picture); returns the number of frames.
+pub fn write_animation(
+    model: &Model,
+    traj: &Trajectory,
+    title: &str,
+    path: &std::path::Path,
+) -> Result<usize> {
+    let fmt = format(path, &[Format::Gif, Format::Svg])?;
+    let all = scenes(model, traj);
     let ext = extent(&all);
     register_font();
-    let title = format!("{} — {label}", resolved.name);
-    let err = |e: String| anyhow::anyhow!("cannot draw '{}': {e}", a.output.display());
+    let err = |e: String| anyhow::anyhow!("cannot draw '{}': {e}", path.display());
     match fmt {
         Format::Gif => {
-            let root = BitMapBackend::gif(&a.output, FRAME, 50)
+            let root = BitMapBackend::gif(path, FRAME, 50)
                 .map_err(|e| err(e.to_string()))?
                 .into_drawing_area();
             for (k, s) in all.iter().enumerate() {
@@ -283,18 +297,12 @@ pub fn run(a: &AnimateArgs) -> Result<Outcome> {
             }
         }
         _ => {
-            let root = SVGBackend::new(&a.output, FRAME).into_drawing_area();
+            let root = SVGBackend::new(path, FRAME).into_drawing_area();
             let step = (all.len() / 8).max(1);
             let picked: Vec<&Scene> = all.iter().step_by(step).chain(all.last()).collect();
-            draw_frame(&root, &title, ext, &picked).map_err(|e| err(e.to_string()))?;
+            draw_frame(&root, title, ext, &picked).map_err(|e| err(e.to_string()))?;
             root.present().map_err(|e| err(e.to_string()))?;
         }
     }
-    println!(
-        "wrote {} frames of {} to {}",
-        all.len(),
-        title,
-        a.output.display()
-    );
-    Ok(Outcome::Success)
+    Ok(all.len())
 }

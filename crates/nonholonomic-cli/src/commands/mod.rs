@@ -5,6 +5,7 @@ mod animate;
 mod models;
 mod normal_form;
 mod plan;
+mod report;
 mod simulate;
 mod singularity;
 
@@ -27,6 +28,7 @@ pub fn run(cli: Cli) -> Result<Outcome> {
         Command::Singularity(a) => singularity::run(&a),
         Command::NormalForm(a) => normal_form::run(&a),
         Command::Animate(a) => animate::run(&a),
+        Command::Report(a) => report::run(&a),
     }
 }
 
