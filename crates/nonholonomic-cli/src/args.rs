@@ -176,7 +176,7 @@ pub struct AnalyzeArgs {
 /// Which model, with which parameters.
 #[derive(Debug, Args)]
 pub struct ModelArgs {
-    /// Built-in model (see `nonholonomic models`).
+    /// Built-in model (see `nonholonomic models`), or a model file: a path ending in `.toml` or containing `/` (format: examples/models/README.md).
     #[arg(long, short = 'm')]
     pub model: Option<String>,
     /// Parameter override NAME=VALUE (repeatable), e.g. --param p3=0.2.

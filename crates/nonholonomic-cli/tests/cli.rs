@@ -755,3 +755,58 @@ fn the_report_is_one_self_contained_page_that_renders_in_headless_chromium() {
         "the screenshot is blank"
     );
 }
+
+const UNICYCLE_FILE: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../examples/models/unicycle.toml"
+);
+
+#[test]
+fn plan_on_a_model_file_converges() {
+    let o = run(&["plan", "--model", UNICYCLE_FILE, "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    assert_eq!(v["status"], "converged", "{v}");
+    assert!(v["endpoint_error"].as_f64().expect("error") <= 1e-10, "{v}");
+    // Parameters of a file model are overridable like built-in ones.
+    let car = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/models/kinematic-car.toml"
+    );
+    let o = run(&["plan", "--model", car, "--param", "L=0.8", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_eq!(json(&o)["status"], "converged");
+    for args in [
+        &["simulate", "--coefficients", "1,0,0,0,0;0,1,0,0,0"][..],
+        &["analyze"],
+        &["singularity"],
+    ] {
+        let mut all = args.to_vec();
+        all.extend(["--model", UNICYCLE_FILE]);
+        let o = run(&all);
+        assert_eq!(o.status.code(), Some(0), "{args:?}: {}", stderr(&o));
+    }
+}
+
+#[test]
+fn bad_model_files_are_bad_input() {
+    let bad = temp("bad-model.toml");
+    std::fs::write(&bad, "name = \"x\"\n[[state]\nname = \"y\"\n").expect("write");
+    let bad = bad.to_str().expect("utf-8 path").to_string();
+    assert_bad_input(&["plan", "--model", &bad], "bad-model.toml:2:");
+    let unknown = temp("unknown-symbol.toml");
+    let text = std::fs::read_to_string(UNICYCLE_FILE)
+        .expect("example")
+        .replace("sin(theta)", "sin(phi)");
+    std::fs::write(&unknown, text).expect("write");
+    let unknown = unknown.to_str().expect("utf-8 path").to_string();
+    assert_bad_input(&["simulate", "--model", &unknown], "unknown symbol 'phi'");
+    assert_bad_input(
+        &["plan", "--model", "no/such/model.toml"],
+        "cannot read model file",
+    );
+    assert_bad_input(
+        &["plan", "--model", UNICYCLE_FILE, "--param", "L=1"],
+        "no parameter 'L'",
+    );
+}

@@ -12,7 +12,7 @@ use nonholonomic_models::registry::{build, src_tasks};
 fn planning(c: &mut Criterion) {
     let mut group = c.benchmark_group("plan");
     for bt in src_tasks() {
-        let m = build(bt.model, &bt.params).expect("model");
+        let m = build(&bt.model, &bt.params).expect("model");
         let p = Parametrization::new(
             BasisSpec::Fourier { harmonics: 2 }
                 .build(1.0)
@@ -27,9 +27,36 @@ fn planning(c: &mut Criterion) {
     group.finish();
 }
 
+/// T01 with the compiled SRC model and with `examples/models/src-manipulator.toml`
+/// (issue 5's target: the interpreted model within 5× of the compiled one).
+fn file_model(c: &mut Criterion) {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/models/src-manipulator.toml"
+    );
+    let Ok(file) = build(path, &[]) else {
+        return;
+    };
+    let bt = &src_tasks()[0];
+    let compiled = build(&bt.model, &bt.params).expect("model");
+    let p = Parametrization::new(
+        BasisSpec::Fourier { harmonics: 2 }
+            .build(1.0)
+            .expect("basis"),
+        2,
+    );
+    let opts = PlannerOptions::default();
+    c.bench_function("model/compiled/T01", |b| {
+        b.iter(|| plan(black_box(&compiled), &bt.task, &p, &opts).expect("plans"))
+    });
+    c.bench_function("model/file/T01", |b| {
+        b.iter(|| plan(black_box(&file), &bt.task, &p, &opts).expect("plans"))
+    });
+}
+
 fn endpoint_map(c: &mut Criterion) {
     let bt = &src_tasks()[0];
-    let m = build(bt.model, &bt.params).expect("model");
+    let m = build(&bt.model, &bt.params).expect("model");
     let p = Parametrization::new(
         BasisSpec::Fourier { harmonics: 2 }
             .build(1.0)
@@ -46,5 +73,5 @@ fn endpoint_map(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, planning, endpoint_map);
+criterion_group!(benches, planning, endpoint_map, file_model);
 criterion_main!(benches);

@@ -29,7 +29,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         reference_tasks()
     };
     for bt in src_tasks().into_iter().chain(reference) {
-        let m = build(bt.model, &bt.params)?;
+        let m = build(&bt.model, &bt.params)?;
         let p = Parametrization::new(
             BasisSpec::Fourier { harmonics: 2 }.build(bt.task.horizon)?,
             m.nu(),

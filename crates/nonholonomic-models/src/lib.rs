@@ -4,10 +4,12 @@
 //! integrator, chained form), with a registry by name and the planning task
 //! set T01–T12.
 
+pub mod file_model;
 pub mod reference;
 pub mod registry;
 pub mod src_manipulator;
 pub mod src_normal_forms;
 
+pub use file_model::{FileModel, FileModelError};
 pub use registry::{Model, ModelError, build, models};
 pub use src_manipulator::{SingularFamily, SrcForm, SrcManipulator, SrcParams};

@@ -6,6 +6,7 @@ use nonholonomic::plan::Task;
 use nonholonomic::system::{ControlAffine, Scalar};
 use thiserror::Error;
 
+use crate::file_model::{FileModel, FileModelError};
 use crate::reference::{Brockett, ChainedForm, KinematicCar, Unicycle};
 use crate::src_manipulator::{SrcForm, SrcManipulator, SrcParams};
 
@@ -48,6 +49,9 @@ pub enum ModelError {
         /// The tasks available.
         known: String,
     },
+    /// A model file that cannot be read or is not a valid model.
+    #[error(transparent)]
+    File(#[from] FileModelError),
 }
 
 /// A parameter of a model: name, default, description.
@@ -154,8 +158,8 @@ pub fn models() -> Vec<ModelInfo> {
     ]
 }
 
-/// A built-in model, ready to evaluate.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// A model, built in or read from a file, ready to evaluate.
+#[derive(Debug, Clone, PartialEq)]
 pub enum Model {
     /// The SRC manipulator in one of its forms.
     Src(SrcManipulator),
@@ -167,6 +171,8 @@ pub enum Model {
     Brockett(Brockett),
     /// The 4-state chained form.
     Chained(ChainedForm),
+    /// A model read from a TOML file ([`crate::file_model`]).
+    File(Box<FileModel>),
 }
 
 macro_rules! dispatch {
@@ -177,6 +183,7 @@ macro_rules! dispatch {
             Model::Car($m) => $e,
             Model::Brockett($m) => $e,
             Model::Chained($m) => $e,
+            Model::File($m) => $e,
         }
     };
 }
@@ -211,6 +218,12 @@ impl ControlAffine for Model {
     }
 }
 
+/// Whether `--model` value `name` names a model file rather than a built-in
+/// model: it ends in `.toml` or contains a path separator.
+pub fn is_file(name: &str) -> bool {
+    name.ends_with(".toml") || name.contains('/') || name.contains(std::path::MAIN_SEPARATOR)
+}
+
 /// The model `name` with parameters `overrides` (`name=value` pairs).
 ///
 /// ```
@@ -222,6 +235,10 @@ impl ControlAffine for Model {
 /// # Ok::<(), nonholonomic_models::registry::ModelError>(())
 /// ```
 pub fn build(name: &str, overrides: &[(String, f64)]) -> Result<Model, ModelError> {
+    if is_file(name) {
+        let model = FileModel::load(name)?.with_params(overrides)?;
+        return Ok(Model::File(Box::new(model)));
+    }
     let all = models();
     let info = all
         .iter()
@@ -292,8 +309,8 @@ pub fn build(name: &str, overrides: &[(String, f64)]) -> Result<Model, ModelErro
 /// A built-in task: the model it is posed on, its parameters and the task.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BuiltinTask {
-    /// Model name.
-    pub model: &'static str,
+    /// Model name (or model file path).
+    pub model: String,
     /// Parameter overrides of the task (e.g. p₃).
     pub params: Vec<(String, f64)>,
     /// The task.
@@ -398,7 +415,7 @@ pub fn src_tasks() -> Vec<BuiltinTask> {
     ];
     rows.iter()
         .map(|&(name, p3, start, goal, feature)| BuiltinTask {
-            model: "src-manipulator",
+            model: "src-manipulator".to_string(),
             params: vec![("p3".to_string(), p3)],
             task: task(name, start, goal),
             feature,
@@ -408,8 +425,8 @@ pub fn src_tasks() -> Vec<BuiltinTask> {
 
 /// Tasks on the reference models: sideways and parallel-parking motions.
 pub fn reference_tasks() -> Vec<BuiltinTask> {
-    let t = |model, name: &str, start: Vec<f64>, goal: Vec<f64>, feature| BuiltinTask {
-        model,
+    let t = |model: &str, name: &str, start: Vec<f64>, goal: Vec<f64>, feature| BuiltinTask {
+        model: model.to_string(),
         params: vec![],
         task: Task {
             name: name.to_string(),
@@ -469,8 +486,18 @@ pub fn builtin_task(name: &str) -> Result<BuiltinTask, ModelError> {
 
 /// The default task of a model: T01 for the SRC manipulator forms (mapped into
 /// the form's coordinates is not done: T01 is posed in form (27)), the
-/// reference task for the others.
+/// reference task for the others; for a model file, its `[task]` table
+/// (`None` also when the file cannot be read: [`build`] reports why).
 pub fn default_task(model: &str) -> Option<BuiltinTask> {
+    if is_file(model) {
+        let file = FileModel::load(model).ok()?;
+        return file.task().map(|task| BuiltinTask {
+            model: model.to_string(),
+            params: vec![],
+            task: task.clone(),
+            feature: "",
+        });
+    }
     match model {
         "src-manipulator" => src_tasks().into_iter().next(),
         _ => reference_tasks().into_iter().find(|t| t.model == model),

@@ -69,7 +69,7 @@ fn norm(v: &[f64]) -> f64 {
 }
 
 fn check_task(bt: &BuiltinTask, nh: usize, opts: &PlannerOptions) -> (usize, f64) {
-    let m = build(bt.model, &bt.params).expect("model");
+    let m = build(&bt.model, &bt.params).expect("model");
     let p = fourier(nh, bt.task.horizon, m.nu());
     let r = plan(&m, &bt.task, &p, opts).expect("valid input");
     assert_eq!(
@@ -130,7 +130,7 @@ fn energy_refinement_keeps_the_goal_and_lowers_the_energy() {
             refine_energy: true,
             ..PlannerOptions::default()
         };
-        let m = build(bt.model, &bt.params).expect("model");
+        let m = build(&bt.model, &bt.params).expect("model");
         let p = fourier(2, 1.0, 2);
         let r = plan(&m, &bt.task, &p, &opts).expect("valid");
         assert_eq!(r.status, PlanStatus::Converged, "{}", r.message);
@@ -156,7 +156,7 @@ fn energy_refinement_keeps_the_goal_and_lowers_the_energy() {
 fn singular_start_at_zero_control_is_detected_and_handled() {
     // u = 0 with p3 = 0 is a singular control (Prop. 4): J has rank 2.
     let bt = &src_tasks()[0];
-    let m = build(bt.model, &bt.params).expect("model");
+    let m = build(&bt.model, &bt.params).expect("model");
     let p = fourier(2, 1.0, 2);
     let opts = PlannerOptions {
         guess: InitialGuess::Zero,
@@ -207,7 +207,7 @@ fn lifted_angle_goals_are_reached_literally() {
     // T01 with the goal shifted by 2π in φ: modulo 2π it is the same task; lifted it is not.
     let mut bt = src_tasks()[0].clone();
     bt.task.goal[2] += 2.0 * std::f64::consts::PI;
-    let m = build(bt.model, &bt.params).expect("model");
+    let m = build(&bt.model, &bt.params).expect("model");
     let p = fourier(2, 1.0, 2);
     let wrapped = plan(&m, &bt.task, &p, &PlannerOptions::default()).expect("valid");
     assert_eq!(wrapped.status, PlanStatus::Converged);
@@ -250,7 +250,7 @@ fn endpoint_jacobian_by_ad_matches_finite_differences_on_every_model() {
 #[test]
 fn bad_planner_input_is_an_error_not_a_panic() {
     let bt = &src_tasks()[0];
-    let m = build(bt.model, &bt.params).expect("model");
+    let m = build(&bt.model, &bt.params).expect("model");
     let p = fourier(2, 1.0, 2);
     let mut t = bt.task.clone();
     t.goal = vec![0.0, 1.0];
@@ -274,7 +274,7 @@ fn bad_planner_input_is_an_error_not_a_panic() {
 fn an_unreachable_request_is_a_status_not_a_crash() {
     // One iteration cannot reach T06: the report says so and keeps the best iterate.
     let bt = &src_tasks()[5];
-    let m = build(bt.model, &bt.params).expect("model");
+    let m = build(&bt.model, &bt.params).expect("model");
     let p = fourier(2, 1.0, 2);
     let opts = PlannerOptions {
         max_iter: 1,
@@ -325,7 +325,7 @@ fn refinement_finds_the_known_minimum_energy_of_the_brockett_lift() {
         .into_iter()
         .find(|t| t.task.name == "brockett-lift")
         .expect("task");
-    let m = build(bt.model, &bt.params).expect("model");
+    let m = build(&bt.model, &bt.params).expect("model");
     let p = fourier(2, 1.0, 2);
     let opts = PlannerOptions {
         refine_energy: true,

@@ -210,7 +210,7 @@ pub fn run(a: &AnimateArgs) -> Result<Outcome> {
         }
     };
     if let Some(m) = &a.model.model
-        && m != bt.model
+        && *m != bt.model
     {
         bail!(
             "task {} is posed on model '{}', not '{m}'",
@@ -218,7 +218,7 @@ pub fn run(a: &AnimateArgs) -> Result<Outcome> {
             bt.model
         );
     }
-    let resolved = resolve_model(bt.model, &bt.params, &a.model.params)?;
+    let resolved = resolve_model(&bt.model, &bt.params, &a.model.params)?;
     let opts = IntegratorOptions::default();
     let (param, lambda, start, label) = match &a.control {
         Some(path) => {

@@ -22,7 +22,7 @@ fn resolve_task(a: &PlanArgs) -> Result<(Resolved, Task)> {
         Some(name) => {
             let bt = registry::builtin_task(name)?;
             if let Some(m) = &a.model.model
-                && m != bt.model
+                && *m != bt.model
             {
                 bail!(
                     "task {} is posed on model '{}', not '{m}'; drop --model or give --start/--goal instead of --task",

@@ -31,7 +31,7 @@ fn vec_str(v: &[f64]) -> String {
 
 pub fn run(a: &ReportArgs) -> Result<Outcome> {
     let bt = registry::builtin_task(&a.task)?;
-    let resolved = resolve_model(bt.model, &bt.params, &a.params)?;
+    let resolved = resolve_model(&bt.model, &bt.params, &a.params)?;
     let spec = BasisSpec::Fourier {
         harmonics: a.harmonics,
     };

@@ -14,8 +14,8 @@ use num_dual::DualNum;
 ///
 /// Bounded by `DualNum` rather than nalgebra's `RealField` because nested duals
 /// do not implement `RealField`.
-pub trait Scalar: DualNum<Primitive = f64> + Copy {}
-impl<T: DualNum<Primitive = f64> + Copy> Scalar for T {}
+pub trait Scalar: DualNum<Primitive = f64> + Copy + Send + Sync {}
+impl<T: DualNum<Primitive = f64> + Copy + Send + Sync> Scalar for T {}
 
 /// A control-affine system q' = f(q) + Σⱼ gⱼ(q) uⱼ, q ∈ ℝⁿ, u ∈ ℝᵐ.
 ///

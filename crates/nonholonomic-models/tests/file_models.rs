@@ -1,0 +1,339 @@
+//! Models read from TOML files agree with the compiled ones, and bad files
+//! give clear errors.
+
+use nonholonomic::analysis::{Field, eval_field};
+use nonholonomic::param::{BasisSpec, Parametrization};
+use nonholonomic::plan::{PlanStatus, PlannerOptions, plan};
+use nonholonomic::system::ControlAffine;
+use nonholonomic_models::registry::{Model, build, default_task};
+use nonholonomic_models::{FileModel, FileModelError, ModelError};
+
+const EXAMPLES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/models");
+
+/// (file, compiled model name)
+const PAIRS: [(&str, &str); 5] = [
+    ("unicycle.toml", "unicycle"),
+    ("brockett.toml", "brockett"),
+    ("kinematic-car.toml", "kinematic-car"),
+    ("chained-form.toml", "chained-form"),
+    ("src-manipulator.toml", "src-manipulator"),
+];
+
+fn path(file: &str) -> String {
+    format!("{EXAMPLES}/{file}")
+}
+
+fn fourier(nh: usize, t: f64, nu: usize) -> Parametrization {
+    Parametrization::new(
+        BasisSpec::Fourier { harmonics: nh }
+            .build(t)
+            .expect("basis"),
+        nu,
+    )
+}
+
+/// A deterministic pseudo-random sequence in [-1.5, 1.5).
+fn points(n: usize, count: usize) -> Vec<Vec<f64>> {
+    let mut s: u64 = 0x9e37_79b9_7f4a_7c15;
+    (0..count)
+        .map(|_| {
+            (0..n)
+                .map(|_| {
+                    s = s
+                        .wrapping_mul(6_364_136_223_846_793_005)
+                        .wrapping_add(1_442_695_040_888_963_407);
+                    ((s >> 11) as f64 / (1u64 << 53) as f64) * 3.0 - 1.5
+                })
+                .collect()
+        })
+        .collect()
+}
+
+fn max_diff(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+fn pair(file: &str, name: &str) -> (Model, Model) {
+    let f = build(&path(file), &[]).expect("file model");
+    let c = build(name, &[]).expect("compiled model");
+    (f, c)
+}
+
+#[test]
+fn file_models_match_compiled_fields_and_metadata() {
+    for (file, name) in PAIRS {
+        let (fm, cm) = pair(file, name);
+        assert_eq!(fm.nx(), cm.nx(), "{file}");
+        assert_eq!(fm.nu(), cm.nu(), "{file}");
+        assert_eq!(fm.state_names(), cm.state_names(), "{file}");
+        assert_eq!(fm.is_driftless(), cm.is_driftless(), "{file}");
+        for i in 0..cm.nx() {
+            assert_eq!(fm.is_angle(i), cm.is_angle(i), "{file}: angle {i}");
+            assert_eq!(fm.depends_on(i), cm.depends_on(i), "{file}: depends_on {i}");
+        }
+        for j in 0..cm.nu() {
+            assert_eq!(fm.direct_input(j), cm.direct_input(j), "{file}: input {j}");
+        }
+        let (n, m) = (cm.nx(), cm.nu());
+        for q in points(n, 50) {
+            let (mut f1, mut g1) = (vec![0.0; n], vec![0.0; n * m]);
+            let (mut f2, mut g2) = (vec![0.0; n], vec![0.0; n * m]);
+            fm.fields(&q, &mut f1, &mut g1);
+            cm.fields(&q, &mut f2, &mut g2);
+            assert!(max_diff(&f1, &f2) <= 1e-12, "{file}: f at {q:?}");
+            assert!(max_diff(&g1, &g2) <= 1e-12, "{file}: g at {q:?}");
+        }
+    }
+}
+
+#[test]
+fn file_models_match_compiled_lie_brackets() {
+    let g1 = Field::Input(0);
+    let g2 = Field::Input(1);
+    let fields = [
+        Field::bracket(g1.clone(), g2.clone()),
+        Field::bracket(g1.clone(), Field::bracket(g1.clone(), g2.clone())),
+        Field::bracket(g2.clone(), Field::bracket(g1.clone(), g2.clone())),
+        Field::bracket(
+            g1.clone(),
+            Field::bracket(g1.clone(), Field::bracket(g1.clone(), g2.clone())),
+        ),
+    ];
+    for (file, name) in PAIRS {
+        let (fm, cm) = pair(file, name);
+        for q in points(cm.nx(), 10) {
+            for field in &fields {
+                let a = eval_field(&fm, field, &q).expect("bracket of the file model");
+                let b = eval_field(&cm, field, &q).expect("bracket of the compiled model");
+                let scale = b.iter().map(|x| x.abs()).fold(1.0, f64::max);
+                assert!(
+                    max_diff(&a, &b) <= 1e-12 * scale,
+                    "{file}: {field:?} at {q:?}: {a:?} vs {b:?}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn file_models_plan_like_compiled() {
+    for (file, name) in PAIRS {
+        let (fm, cm) = pair(file, name);
+        let ft = default_task(&path(file)).expect("file task");
+        let ct = default_task(name).expect("compiled task");
+        assert_eq!(ft.task, ct.task, "{file}");
+        let p = fourier(2, ct.task.horizon, cm.nu());
+        let opts = PlannerOptions::default();
+        let rf = plan(&fm, &ft.task, &p, &opts).expect("plan file model");
+        let rc = plan(&cm, &ct.task, &p, &opts).expect("plan compiled model");
+        assert_eq!(rf.status, rc.status, "{file}");
+        assert_eq!(rf.status, PlanStatus::Converged, "{file}: {}", rf.message);
+        assert!(
+            rf.endpoint_error <= 1e-10,
+            "{file}: {:e}",
+            rf.endpoint_error
+        );
+        let d = max_diff(&rf.lambda, &rc.lambda);
+        assert!(d <= 1e-9, "{file}: final lambda differs by {d:e}");
+    }
+}
+
+#[test]
+fn parameter_overrides_match_compiled() {
+    let fm = build(&path("kinematic-car.toml"), &[("L".into(), 2.5)]).expect("file");
+    let cm = build("kinematic-car", &[("L".into(), 2.5)]).expect("compiled");
+    let src_f = build(&path("src-manipulator.toml"), &[("p3".into(), 0.2)]).expect("file");
+    let src_c = build("src-manipulator", &[("p3".into(), 0.2)]).expect("compiled");
+    assert!(!src_f.is_driftless());
+    for (a, b) in [(&fm, &cm), (&src_f, &src_c)] {
+        let (n, m) = (b.nx(), b.nu());
+        for q in points(n, 20) {
+            let (mut f1, mut g1) = (vec![0.0; n], vec![0.0; n * m]);
+            let (mut f2, mut g2) = (vec![0.0; n], vec![0.0; n * m]);
+            a.fields(&q, &mut f1, &mut g1);
+            b.fields(&q, &mut f2, &mut g2);
+            assert!(max_diff(&f1, &f2) <= 1e-12);
+            assert!(max_diff(&g1, &g2) <= 1e-12);
+        }
+    }
+    let err = build(&path("kinematic-car.toml"), &[("W".into(), 1.0)]).expect_err("unknown");
+    assert!(err.to_string().contains("no parameter 'W'"), "{err}");
+    assert!(err.to_string().contains("L"), "{err}");
+    let err = build(&path("kinematic-car.toml"), &[("L".into(), f64::NAN)]).expect_err("nan");
+    assert!(err.to_string().contains("finite"), "{err}");
+}
+
+const GOOD: &str = r#"
+name = "test"
+[[state]]
+name = "x"
+[[state]]
+name = "y"
+[[input]]
+name = "u"
+[params]
+k = 2.0
+[fields]
+g = [["1"], ["k*x"]]
+[task]
+start = [0, 0]
+goal = [1, 1]
+"#;
+
+fn error(text: &str) -> String {
+    let e = FileModel::from_str(text, "bad.toml").expect_err("should be rejected");
+    e.to_string()
+}
+
+#[test]
+fn the_minimal_good_file_loads() {
+    let m = FileModel::from_str(GOOD, "good.toml").expect("good file");
+    assert_eq!(m.nx(), 2);
+    assert_eq!(m.params(), vec![("k".to_string(), 2.0)]);
+    assert_eq!(m.task().expect("task").horizon, 1.0);
+    let (mut f, mut g) = ([9.0; 2], [0.0; 2]);
+    m.fields(&[3.0, 0.0], &mut f, &mut g);
+    assert_eq!((f, g), ([0.0; 2], [1.0, 6.0]));
+}
+
+#[test]
+fn toml_syntax_errors_give_line_and_column() {
+    let e = FileModel::from_str("name = \"x\"\n[[state]\nname = \"y\"\n", "bad.toml")
+        .expect_err("syntax");
+    match &e {
+        FileModelError::Syntax { line, column, .. } => {
+            assert_eq!(*line, 2, "{e}");
+            assert!(*column >= 1, "{e}");
+        }
+        other => panic!("expected a syntax error, got {other:?}"),
+    }
+    assert!(e.to_string().starts_with("bad.toml:2:"), "{e}");
+    // A wrong shape (missing table) is reported the same way.
+    let e = error("name = \"x\"\n");
+    assert!(e.contains("bad.toml:"), "{e}");
+    assert!(e.contains("state"), "{e}");
+}
+
+#[test]
+fn unknown_symbols_list_the_known_ones() {
+    let e = error(&GOOD.replace("k*x", "k*z"));
+    assert!(e.contains("unknown symbol 'z'"), "{e}");
+    assert!(e.contains("fields.g[1][0]"), "{e}");
+    assert!(e.contains("x, y, k"), "{e}");
+    // An input is not a variable of the fields.
+    let e = error(&GOOD.replace("k*x", "u"));
+    assert!(e.contains("unknown symbol 'u'"), "{e}");
+    // Expressions may only use the ones above them.
+    let text = GOOD.replace("[fields]", "[expressions]\na = \"b\"\nb = \"x\"\n[fields]");
+    let e = error(&text);
+    assert!(
+        e.contains("expression 'a'") && e.contains("unknown symbol 'b'"),
+        "{e}"
+    );
+}
+
+#[test]
+fn wrong_field_sizes_say_which() {
+    let e = error(&GOOD.replace("[fields]", "[fields]\nf = [\"0\"]"));
+    assert!(
+        e.contains("fields.f has 1 entries") && e.contains("2 states"),
+        "{e}"
+    );
+    let e = error(&GOOD.replace("[\"k*x\"]", "[\"k*x\", \"0\"]"));
+    assert!(e.contains("fields.g row 1") && e.contains("'y'"), "{e}");
+    assert!(e.contains("2 entries") && e.contains("1 inputs"), "{e}");
+    let e = error(&GOOD.replace("g = [[\"1\"], [\"k*x\"]]", "g = [[\"1\"]]"));
+    assert!(e.contains("fields.g has 1 rows"), "{e}");
+    let e = error(&GOOD.replace("goal = [1, 1]", "goal = [1]"));
+    assert!(e.contains("task.goal has 1 entries"), "{e}");
+}
+
+#[test]
+fn duplicate_and_reserved_names_are_rejected() {
+    let e = error(&GOOD.replace("name = \"y\"", "name = \"x\""));
+    assert!(e.contains("duplicate name 'x'"), "{e}");
+    let e = error(&GOOD.replace("k = 2.0", "x = 2.0"));
+    assert!(
+        e.contains("duplicate name 'x'") && e.contains("parameter"),
+        "{e}"
+    );
+    let e = error(&GOOD.replace("name = \"u\"", "name = \"k\""));
+    assert!(
+        e.contains("duplicate name 'k'") && e.contains("input"),
+        "{e}"
+    );
+    let e = error(&GOOD.replace("name = \"y\"", "name = \"sin\""));
+    assert!(e.contains("reserved"), "{e}");
+}
+
+#[test]
+fn non_finite_parameters_are_rejected() {
+    let e = error(&GOOD.replace("k = 2.0", "k = nan"));
+    assert!(
+        e.contains("parameter 'k'") && e.contains("not finite"),
+        "{e}"
+    );
+    let e = error(&GOOD.replace("k = 2.0", "k = inf"));
+    assert!(e.contains("not finite"), "{e}");
+    let e = error(&GOOD.replace("k = 2.0", "k = \"two\""));
+    assert!(e.contains("must be a number"), "{e}");
+}
+
+#[test]
+fn nan_at_the_task_start_is_rejected() {
+    let e = error(&GOOD.replace("k*x", "sqrt(x - 1)"));
+    assert!(e.contains("fields.g[1][0]") && e.contains("NaN"), "{e}");
+    let text = GOOD.replace("[fields]", "[expressions]\nr = \"ln(x)\"\n[fields]");
+    let text = text.replace("k*x", "r");
+    let e = error(&text);
+    assert!(e.contains("expression 'r'"), "{e}");
+}
+
+#[test]
+fn expression_syntax_errors_are_reported() {
+    let e = error(&GOOD.replace("k*x", "k*(x"));
+    assert!(
+        e.contains("fields.g[1][0]") && e.contains("does not parse"),
+        "{e}"
+    );
+}
+
+#[test]
+fn missing_files_are_reported() {
+    let e = build("/nonexistent/model.toml", &[]).expect_err("missing");
+    assert!(
+        matches!(e, ModelError::File(FileModelError::Io { .. })),
+        "{e}"
+    );
+    assert!(e.to_string().contains("/nonexistent/model.toml"), "{e}");
+}
+
+#[test]
+fn literals_powers_and_functions_evaluate() {
+    let text = GOOD.replace(
+        "k*x",
+        "1.5e-1*x^2 + 2^0.5 + exp(ln(2)) + abs(-3) - -(x^3) + tan(0) + pi - pi",
+    );
+    let m = FileModel::from_str(&text, "t.toml").expect("file");
+    let (mut f, mut g) = ([0.0; 2], [0.0; 2]);
+    m.fields(&[2.0, 0.0], &mut f, &mut g);
+    let want = 0.15 * 4.0 + 2f64.sqrt() + 2.0 + 3.0 + 8.0;
+    assert!((g[1] - want).abs() < 1e-12, "{} vs {want}", g[1]);
+}
+
+#[test]
+fn names_containing_function_names_are_variables() {
+    let text = GOOD
+        .replace("name = \"x\"", "name = \"cost\"")
+        .replace("name = \"y\"", "name = \"pix\"")
+        .replace("k = 2.0", "sinh_k = 2.0")
+        .replace("k*x", "sinh_k*cost + exp(pix)");
+    let m = FileModel::from_str(&text, "t.toml").expect("file");
+    let (mut f, mut g) = ([0.0; 2], [0.0; 2]);
+    m.fields(&[3.0, 0.5], &mut f, &mut g);
+    assert!((g[1] - (6.0 + 0.5f64.exp())).abs() < 1e-12, "{}", g[1]);
+}
