@@ -40,6 +40,18 @@ pub enum Command {
     /// Plan a task and write one self-contained HTML report (task, results,
     /// time-response plot, animation, and the command that reproduces it).
     Report(ReportArgs),
+    /// Validate a model file and print a summary (dimensions, parameters,
+    /// drift, growth vector at the default start).
+    CheckModel {
+        /// The model file (.toml).
+        file: PathBuf,
+        /// Parameter override NAME=VALUE (repeatable).
+        #[arg(long = "param", short = 'p', value_name = "NAME=VALUE")]
+        params: Vec<String>,
+        /// Print one JSON object instead of a summary.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 #[derive(Debug, Args)]

@@ -810,3 +810,28 @@ fn bad_model_files_are_bad_input() {
         "no parameter 'L'",
     );
 }
+
+#[test]
+fn check_model_summarises_a_file_and_rejects_bad_ones() {
+    let file = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/models/src-manipulator.toml"
+    );
+    let o = run(&["check-model", file, "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v = json(&o);
+    assert_eq!(v["growth_vector"], serde_json::json!([2, 3]));
+    assert_eq!(v["driftless"], true);
+    assert_eq!(v["states"].as_array().map(Vec::len), Some(3));
+    let v = json(&run(&["check-model", file, "--param", "p3=0.2", "--json"]));
+    assert_eq!(v["driftless"], false);
+    let bad = temp("bad_model.toml");
+    std::fs::write(
+        &bad,
+        "name = \"x\"\n[[state]]\nname = \"x\"\n[[input]]\nname = \"u\"\n[fields]\ng = [[\"y\"]]\n",
+    )
+    .expect("write");
+    assert_bad_input(&["check-model", bad.to_str().expect("utf8")], "y");
+    assert_bad_input(&["check-model", "/no/such/model.toml"], "model.toml");
+    assert_bad_input(&["check-model", "README.md"], "ending in .toml");
+}

@@ -396,11 +396,64 @@ fn valid_name(name: &str) -> bool {
         && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
 }
 
+/// Largest model file accepted (bytes).
+pub const MAX_FILE_BYTES: usize = 1 << 20;
+/// Deepest parenthesis nesting accepted in an expression.
+pub const MAX_NESTING: usize = 64;
+
+/// Bounds on the input so that no file can make the loader recurse or
+/// allocate without limit.
+fn check_limits(text: &str, origin: &str) -> Result<(), FileModelError> {
+    let invalid = |message: String| FileModelError::Invalid {
+        origin: origin.to_string(),
+        message,
+    };
+    if text.len() > MAX_FILE_BYTES {
+        return Err(invalid(format!(
+            "the file has {} bytes; model files are limited to {MAX_FILE_BYTES}",
+            text.len()
+        )));
+    }
+    let (mut depth, mut max, mut line) = (0usize, 0usize, 1usize);
+    let mut worst_line = 1;
+    for ch in text.chars() {
+        match ch {
+            '(' => {
+                depth += 1;
+                if depth > max {
+                    max = depth;
+                    worst_line = line;
+                }
+            }
+            ')' => depth = depth.saturating_sub(1),
+            '\n' => line += 1,
+            _ => {}
+        }
+    }
+    if max > MAX_NESTING {
+        return Err(invalid(format!(
+            "line {worst_line}: parentheses nested {max} deep; expressions are limited to {MAX_NESTING} levels"
+        )));
+    }
+    Ok(())
+}
+
 impl FileModel {
     /// Read the model file at `path`.
     pub fn load(path: impl AsRef<Path>) -> Result<FileModel, FileModelError> {
         let path = path.as_ref();
         let origin = path.display().to_string();
+        if let Ok(meta) = std::fs::metadata(path)
+            && meta.len() > MAX_FILE_BYTES as u64
+        {
+            return Err(FileModelError::Invalid {
+                origin: origin.clone(),
+                message: format!(
+                    "the file has {} bytes; model files are limited to {MAX_FILE_BYTES}",
+                    meta.len()
+                ),
+            });
+        }
         let text = std::fs::read_to_string(path).map_err(|e| FileModelError::Io {
             origin: origin.clone(),
             message: e.to_string(),
@@ -410,6 +463,7 @@ impl FileModel {
 
     /// Parse a model from TOML `text`; `origin` names it in error messages.
     pub fn from_str(text: &str, origin: &str) -> Result<FileModel, FileModelError> {
+        check_limits(text, origin)?;
         let spec: Spec = toml::from_str(text).map_err(|e| {
             let (line, column) = e
                 .span()

@@ -337,3 +337,17 @@ fn names_containing_function_names_are_variables() {
     m.fields(&[3.0, 0.5], &mut f, &mut g);
     assert!((g[1] - (6.0 + 0.5f64.exp())).abs() < 1e-12, "{}", g[1]);
 }
+
+#[test]
+fn oversized_or_deeply_nested_files_are_refused() {
+    let deep = format!(
+        "name = \"d\"\n[[state]]\nname = \"x\"\n[[input]]\nname = \"u\"\n[fields]\ng = [[\"{}x{}\"]]\n",
+        "(".repeat(200),
+        ")".repeat(200)
+    );
+    let e = FileModel::from_str(&deep, "deep.toml").expect_err("too deep");
+    assert!(e.to_string().contains("nested 200 deep"), "{e}");
+    let big = format!("# {}\n", "x".repeat(2 << 20));
+    let e = FileModel::from_str(&big, "big.toml").expect_err("too big");
+    assert!(e.to_string().contains("limited to"), "{e}");
+}

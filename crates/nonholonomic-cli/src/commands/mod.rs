@@ -2,6 +2,7 @@
 
 mod analyze;
 mod animate;
+mod check_model;
 mod models;
 mod normal_form;
 mod plan;
@@ -29,6 +30,7 @@ pub fn run(cli: Cli) -> Result<Outcome> {
         Command::NormalForm(a) => normal_form::run(&a),
         Command::Animate(a) => animate::run(&a),
         Command::Report(a) => report::run(&a),
+        Command::CheckModel { file, params, json } => check_model::run(&file, &params, json),
     }
 }
 
