@@ -41,6 +41,19 @@
 //! horizon = 1.0          # optional, default 1
 //! ```
 //!
+//! Instead of `[fields]`, a model may give **affine Pfaffian constraints**
+//! A(q) q' = b(q) (seed 001, §2) and name the velocities that are the inputs;
+//! the loader solves them for the other velocities (Cramer's rule, 1–3
+//! constraints), exactly as (27) follows from (21), and reports an error where
+//! the coefficient block of the other velocities is singular at the task start:
+//!
+//! ```toml
+//! [constraints]
+//! a = [["G", "H", "F"]]           # k rows of n coefficients of q'
+//! b = ["p3"]                      # optional right-hand sides (absent: 0)
+//! controls = ["theta1", "theta2"] # u_j = q'_(controls[j])
+//! ```
+//!
 //! Entries of `f` and `g` are expression strings (plain numbers are accepted
 //! too). Expressions know `+ - * / ^`, unary `-`, parentheses, the functions
 //! `sin cos tan exp ln log sqrt abs sinh cosh tanh asin acos atan`, the
@@ -280,8 +293,157 @@ struct Spec {
     params: toml::Table,
     #[serde(default)]
     expressions: toml::Table,
-    fields: FieldsSpec,
+    fields: Option<FieldsSpec>,
+    constraints: Option<ConstraintsSpec>,
     task: Option<TaskSpec>,
+}
+
+/// Affine Pfaffian constraints A(q) q' = b(q) with named control velocities.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ConstraintsSpec {
+    /// k rows of n coefficients (one per state velocity).
+    a: Vec<Vec<Entry>>,
+    /// k right-hand sides (absent: zero).
+    b: Option<Vec<Entry>>,
+    /// The states whose velocities are the inputs, in input order.
+    controls: Vec<String>,
+}
+
+/// Name of the named expression holding det of the constraint block.
+pub const CONSTRAINT_DET: &str = "constraint_det";
+
+/// The determinant of a k × k matrix of expression strings (Laplace expansion, k ≤ 3).
+fn det_text(m: &[Vec<String>]) -> String {
+    match m.len() {
+        1 => format!("({})", m[0][0]),
+        2 => format!(
+            "(({})*({}) - ({})*({}))",
+            m[0][0], m[1][1], m[0][1], m[1][0]
+        ),
+        _ => {
+            let minor = |c: usize| -> Vec<Vec<String>> {
+                m[1..]
+                    .iter()
+                    .map(|row| {
+                        row.iter()
+                            .enumerate()
+                            .filter(|(j, _)| *j != c)
+                            .map(|(_, e)| e.clone())
+                            .collect()
+                    })
+                    .collect()
+            };
+            let terms: Vec<String> = (0..m.len())
+                .map(|c| {
+                    format!(
+                        "{}({})*{}",
+                        if c % 2 == 0 { "+" } else { "-" },
+                        m[0][c],
+                        det_text(&minor(c))
+                    )
+                })
+                .collect();
+            format!("(0{})", terms.join(""))
+        }
+    }
+}
+
+/// Solve the constraints for the non-control velocities by Cramer's rule:
+/// with r the other states, q'_r = A_r⁻¹ b − A_r⁻¹ A_c u, so f_r = A_r⁻¹ b,
+/// g_r = −A_r⁻¹ A_c, and f_c = 0, g_c = I. This is how (27) follows from (21).
+fn pfaffian_to_fields(
+    c: &ConstraintsSpec,
+    states: &[StateSpec],
+    m: usize,
+) -> Result<(FieldsSpec, String), String> {
+    let n = states.len();
+    let k = c.a.len();
+    if c.controls.len() != m {
+        return Err(format!(
+            "constraints.controls names {} velocities but the model has {m} inputs",
+            c.controls.len()
+        ));
+    }
+    let mut ctrl = Vec::with_capacity(m);
+    for name in &c.controls {
+        let Some(i) = states.iter().position(|s| &s.name == name) else {
+            let known: Vec<&str> = states.iter().map(|s| s.name.as_str()).collect();
+            return Err(format!(
+                "constraints.controls: '{name}' is not a state; states: {}",
+                known.join(", ")
+            ));
+        };
+        if ctrl.contains(&i) {
+            return Err(format!("constraints.controls names '{name}' twice"));
+        }
+        ctrl.push(i);
+    }
+    if k + m != n {
+        return Err(format!(
+            "{k} constraint(s) and {m} control velocities do not determine the {n} velocities: need {} constraint rows",
+            n - m
+        ));
+    }
+    if !(1..=3).contains(&k) {
+        return Err(format!("{k} constraints: between 1 and 3 are supported"));
+    }
+    for (i, row) in c.a.iter().enumerate() {
+        if row.len() != n {
+            return Err(format!(
+                "constraints.a row {i} has {} entries but the model has {n} states",
+                row.len()
+            ));
+        }
+    }
+    let b: Vec<String> = match &c.b {
+        Some(b) if b.len() != k => {
+            return Err(format!(
+                "constraints.b has {} entries but there are {k} constraints",
+                b.len()
+            ));
+        }
+        Some(b) => b.iter().map(Entry::text).collect(),
+        None => vec!["0".to_string(); k],
+    };
+    let rest: Vec<usize> = (0..n).filter(|i| !ctrl.contains(i)).collect();
+    let a: Vec<Vec<String>> =
+        c.a.iter()
+            .map(|row| row.iter().map(Entry::text).collect())
+            .collect();
+    let block: Vec<Vec<String>> = a
+        .iter()
+        .map(|row| rest.iter().map(|&j| row[j].clone()).collect())
+        .collect();
+    let det = det_text(&block);
+    // x_i = det(block with column i replaced by v) / det.
+    let cramer = |v: &[String], i: usize| -> String {
+        let replaced: Vec<Vec<String>> = block
+            .iter()
+            .zip(v)
+            .map(|(row, vi)| {
+                row.iter()
+                    .enumerate()
+                    .map(|(j, e)| if j == i { vi.clone() } else { e.clone() })
+                    .collect()
+            })
+            .collect();
+        format!("{}/{CONSTRAINT_DET}", det_text(&replaced))
+    };
+    let mut f = vec![Entry::Text("0".into()); n];
+    let mut g = vec![vec![Entry::Text("0".into()); m]; n];
+    for (j, &cj) in ctrl.iter().enumerate() {
+        g[cj][j] = Entry::Text("1".into());
+    }
+    for (i, &ri) in rest.iter().enumerate() {
+        f[ri] = Entry::Text(cramer(&b, i));
+        for (j, &cj) in ctrl.iter().enumerate() {
+            let col: Vec<String> = a.iter().map(|row| row[cj].clone()).collect();
+            g[ri][j] = Entry::Text(format!("-({})", cramer(&col, i)));
+        }
+    }
+    let f = if c.b.is_some() { Some(f) } else { None };
+    Ok((FieldsSpec { f, g }, det))
 }
 
 /// A control-affine model defined by a TOML file (see the [module](self) docs).
@@ -483,6 +645,31 @@ impl FileModel {
             origin: origin.to_string(),
             message,
         };
+        let mut spec = spec;
+        match (&spec.fields, &spec.constraints) {
+            (Some(_), None) => {}
+            (None, Some(c)) => {
+                let (fields, det) =
+                    pfaffian_to_fields(c, &spec.state, spec.input.len()).map_err(&invalid)?;
+                spec.fields = Some(fields);
+                spec.expressions
+                    .insert(CONSTRAINT_DET.to_string(), toml::Value::String(det));
+            }
+            (Some(_), Some(_)) => {
+                return Err(invalid(
+                    "give either [fields] or [constraints], not both".into(),
+                ));
+            }
+            (None, None) => {
+                return Err(invalid(
+                    "missing [fields] (drift f and input fields g) or [constraints] (A q' = b with the control velocities)".into(),
+                ));
+            }
+        };
+        let fields_spec = spec
+            .fields
+            .clone()
+            .unwrap_or(FieldsSpec { f: None, g: vec![] });
         let n = spec.state.len();
         let m = spec.input.len();
         if n == 0 {
@@ -563,8 +750,8 @@ impl FileModel {
             named.push(k.clone());
         }
         let n_named = named.len();
-        let has_drift = spec.fields.f.is_some();
-        if let Some(f) = &spec.fields.f {
+        let has_drift = fields_spec.f.is_some();
+        if let Some(f) = &fields_spec.f {
             if f.len() != n {
                 return Err(invalid(format!(
                     "fields.f has {} entries but the model has {n} states ({})",
@@ -581,7 +768,7 @@ impl FileModel {
                 )?);
             }
         }
-        let g = &spec.fields.g;
+        let g = &fields_spec.g;
         if g.len() != n {
             return Err(invalid(format!(
                 "fields.g has {} rows but the model has {n} states; give one row per state",
@@ -691,6 +878,18 @@ impl FileModel {
             return Ok(());
         };
         let values = self.values::<f64>(&task.start);
+        if let Some(k) = self.expr_names.iter().position(|e| e == CONSTRAINT_DET)
+            && (values[k].abs() <= 1e-12 || !values[k].is_finite())
+        {
+            return Err(FileModelError::Invalid {
+                origin: self.origin.clone(),
+                message: format!(
+                    "the constraints cannot be solved for the non-control velocities at the task start {:?}: \
+                     their coefficient block is singular (det = {:e}); name other velocities in constraints.controls",
+                    task.start, values[k]
+                ),
+            });
+        }
         let n_f = if self.has_drift { self.nx() } else { 0 };
         for (k, v) in values.iter().enumerate() {
             if !v.is_finite() {

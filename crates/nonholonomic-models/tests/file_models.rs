@@ -319,7 +319,7 @@ fn literals_powers_and_functions_evaluate() {
         "1.5e-1*x^2 + 2^0.5 + exp(ln(2)) + abs(-3) - -(x^3) + tan(0) + pi - pi",
     );
     let m = FileModel::from_str(&text, "t.toml").expect("file");
-    let (mut f, mut g) = ([0.0; 2], [0.0; 2]);
+    let (mut f, mut g) = ([0.0_f64; 2], [0.0_f64; 2]);
     m.fields(&[2.0, 0.0], &mut f, &mut g);
     let want = 0.15 * 4.0 + 2f64.sqrt() + 2.0 + 3.0 + 8.0;
     assert!((g[1] - want).abs() < 1e-12, "{} vs {want}", g[1]);
@@ -350,4 +350,84 @@ fn oversized_or_deeply_nested_files_are_refused() {
     let big = format!("# {}\n", "x".repeat(2 << 20));
     let e = FileModel::from_str(&big, "big.toml").expect_err("too big");
     assert!(e.to_string().contains("limited to"), "{e}");
+}
+
+#[test]
+fn the_pfaffian_constraint_21_gives_form_27() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/models/src-manipulator-pfaffian.toml"
+    );
+    for p3 in [0.0, 0.2, -0.3] {
+        let file = build(path, &[("p3".into(), p3)]).expect("file model");
+        let compiled = build("src-manipulator", &[("p3".into(), p3)]).expect("model");
+        assert_eq!(file.is_driftless(), compiled.is_driftless() || p3 == 0.0);
+        let mut seed = 7u64;
+        for _ in 0..50 {
+            let mut r = || {
+                seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+                (seed >> 11) as f64 / (1u64 << 53) as f64 * 6.0 - 3.0
+            };
+            let q = [r(), r(), r()];
+            let (mut f1, mut g1, mut f2, mut g2) = ([0.0; 3], [0.0; 6], [0.0; 3], [0.0; 6]);
+            file.fields(&q, &mut f1, &mut g1);
+            compiled.fields(&q, &mut f2, &mut g2);
+            for (a, b) in f1.iter().chain(&g1).zip(f2.iter().chain(&g2)) {
+                assert!((a - b).abs() <= 1e-12, "p3 = {p3}: {a} vs {b} at {q:?}");
+            }
+            let v1 = eval_field(&file, &Field::bracket(Field::Input(0), Field::Input(1)), &q)
+                .expect("bracket");
+            let v2 = eval_field(
+                &compiled,
+                &Field::bracket(Field::Input(0), Field::Input(1)),
+                &q,
+            )
+            .expect("bracket");
+            for (a, b) in v1.iter().zip(&v2) {
+                assert!((a - b).abs() <= 1e-12, "[g1, g2]: {a} vs {b}");
+            }
+        }
+    }
+}
+
+#[test]
+fn bad_constraints_are_clear_errors() {
+    let base =
+        "name = \"k\"\n[[state]]\nname = \"x\"\n[[state]]\nname = \"y\"\n[[input]]\nname = \"u\"\n";
+    let cases = [
+        (
+            "[constraints]\na = [[\"1\", \"0\"]]\ncontrols = [\"x\"]\n[task]\nstart = [0, 0]\ngoal = [1, 0]\n",
+            "singular",
+        ),
+        (
+            "[constraints]\na = [[\"1\", \"1\"]]\ncontrols = [\"z\"]\n",
+            "'z' is not a state",
+        ),
+        (
+            "[constraints]\na = [[\"1\", \"1\"], [\"1\", \"0\"]]\ncontrols = [\"x\"]\n",
+            "need 1 constraint rows",
+        ),
+        (
+            "[constraints]\na = [[\"1\"]]\ncontrols = [\"x\"]\n",
+            "row 0 has 1 entries",
+        ),
+        ("", "missing [fields]"),
+        (
+            "[fields]\ng = [[\"1\"], [\"0\"]]\n[constraints]\na = [[\"1\", \"1\"]]\ncontrols = [\"x\"]\n",
+            "not both",
+        ),
+    ];
+    for (tail, needle) in cases {
+        let e = FileModel::from_str(&format!("{base}{tail}"), "k.toml").expect_err("invalid");
+        assert!(e.to_string().contains(needle), "{tail}: {e}");
+    }
+    // A well-posed one: x·x' − y' = 0 with x' = u gives y' = x u.
+    let ok = format!("{base}[constraints]\na = [[\"x\", \"-1\"]]\ncontrols = [\"x\"]\n");
+    let m = FileModel::from_str(&ok, "k.toml").expect("valid");
+    let (mut f, mut g) = ([0.0_f64; 2], [0.0_f64; 2]);
+    m.fields(&[2.0, 0.0], &mut f, &mut g);
+    assert!(
+        (g[0] - 1.0).abs() < 1e-15 && (g[1] - 2.0).abs() < 1e-15,
+        "{g:?}"
+    );
 }
