@@ -431,3 +431,33 @@ fn bad_constraints_are_clear_errors() {
         "{g:?}"
     );
 }
+
+proptest::proptest! {
+    #![proptest_config(proptest::test_runner::Config { cases: 400, ..Default::default() })]
+    /// Mutated example files (bytes deleted, replaced or inserted) never make
+    /// the loader panic; whatever loads also evaluates without panicking.
+    #[test]
+    fn mutated_model_files_never_panic(
+        which in 0usize..6,
+        edits in proptest::collection::vec((0usize..4000, 0u8..128, 0u8..3), 1..12),
+    ) {
+        let files = ["unicycle", "brockett", "kinematic-car", "chained-form", "src-manipulator", "src-manipulator-pfaffian"];
+        let path = format!("{}/../../examples/models/{}.toml", env!("CARGO_MANIFEST_DIR"), files[which]);
+        let mut bytes = std::fs::read(path).expect("example");
+        for (pos, byte, kind) in edits {
+            let at = pos % (bytes.len() + 1);
+            match kind {
+                0 if at < bytes.len() => { bytes.remove(at); }
+                1 if at < bytes.len() => bytes[at] = byte,
+                _ => bytes.insert(at, byte),
+            }
+        }
+        if let Ok(text) = String::from_utf8(bytes)
+            && let Ok(m) = FileModel::from_str(&text, "mutated.toml")
+        {
+            let n = m.nx();
+            let (mut f, mut g) = (vec![0.0; n], vec![0.0; n * m.nu()]);
+            m.fields(&vec![0.3; n], &mut f, &mut g);
+        }
+    }
+}
