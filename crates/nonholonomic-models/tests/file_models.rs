@@ -138,7 +138,7 @@ fn file_models_plan_like_compiled() {
             rf.endpoint_error
         );
         let d = max_diff(&rf.lambda, &rc.lambda);
-        assert!(d <= 1e-9, "{file}: final lambda differs by {d:e}");
+        assert!(d <= 1e-12, "{file}: final lambda differs by {d:e}");
     }
 }
 
