@@ -101,7 +101,7 @@ pub enum FileModelError {
         message: String,
     },
     /// The TOML is malformed or does not have the expected shape.
-    #[error("{origin}:{line}:{column}: {message}")]
+    #[error("{origin}:{line}:{column}: {message} (in: {text})")]
     Syntax {
         /// The file.
         origin: String,
@@ -111,6 +111,8 @@ pub enum FileModelError {
         column: usize,
         /// The TOML parser's message.
         message: String,
+        /// The offending line of the file.
+        text: String,
     },
     /// The content is well-formed TOML but not a valid model.
     #[error("{origin}: {message}")]
@@ -240,12 +242,26 @@ struct StateSpec {
     name: String,
     #[serde(default)]
     angle: bool,
+    /// Optional documentation (not used by the model).
+    #[serde(default)]
+    #[allow(dead_code)]
+    unit: Option<String>,
+    #[serde(default)]
+    #[allow(dead_code)]
+    description: Option<String>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct InputSpec {
     name: String,
+    /// Optional documentation (not used by the model).
+    #[serde(default)]
+    #[allow(dead_code)]
+    unit: Option<String>,
+    #[serde(default)]
+    #[allow(dead_code)]
+    description: Option<String>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -635,6 +651,14 @@ impl FileModel {
                 line,
                 column,
                 message: e.message().trim().to_string(),
+                text: text
+                    .lines()
+                    .nth(line.saturating_sub(1))
+                    .unwrap_or("")
+                    .trim()
+                    .chars()
+                    .take(120)
+                    .collect(),
             }
         })?;
         Self::from_spec(spec, origin)
