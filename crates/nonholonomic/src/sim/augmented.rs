@@ -94,8 +94,7 @@ impl<'a, M: ControlAffine + ?Sized> Augmented<'a, M> {
 impl<M: ControlAffine + ?Sized> Augmented<'_, M> {
     /// The augmented right-hand side at time t.
     pub(super) fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
-        let sys = self.ev.system();
-        let (n, m) = (sys.nx(), sys.nu());
+        let (n, m) = (self.ev.nx(), self.ev.nu());
         let mut s = self.scratch.borrow_mut();
         let Scratch { phi, u, a, g } = &mut *s;
         let (w0, w1) = self.window.get();

@@ -12,6 +12,11 @@ use super::ControlAffine;
 /// coordinate, no finite differences.
 pub struct Evaluator<'a, M: ?Sized> {
     sys: &'a M,
+    /// nx, nu and the coordinates the fields depend on, read once: this is
+    /// the innermost loop of every integration.
+    n: usize,
+    m: usize,
+    depends: Vec<bool>,
     scratch: RefCell<Scratch>,
 }
 
@@ -29,6 +34,9 @@ impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
         let (n, m) = (sys.nx(), sys.nu());
         Self {
             sys,
+            n,
+            m,
+            depends: (0..n).map(|k| sys.depends_on(k)).collect(),
             scratch: RefCell::new(Scratch {
                 f: vec![0.0; n],
                 g: vec![0.0; n * m],
@@ -44,10 +52,20 @@ impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
         self.sys
     }
 
+    /// Its state dimension n.
+    pub fn nx(&self) -> usize {
+        self.n
+    }
+
+    /// Its number of inputs m.
+    pub fn nu(&self) -> usize {
+        self.m
+    }
+
     /// q' = f(q) + G(q) u into `out`; also returns G(q) (row-major) in `g_out`
     /// when given.
     pub fn velocity(&self, q: &[f64], u: &[f64], out: &mut [f64], g_out: Option<&mut [f64]>) {
-        let m = self.sys.nu();
+        let m = self.m;
         let mut s = self.scratch.borrow_mut();
         let Scratch { f, g, .. } = &mut *s;
         self.sys.fields(q, f, g);
@@ -75,12 +93,12 @@ impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
         g_out: Option<&mut [f64]>,
         a: &mut [f64],
     ) {
-        let (n, m) = (self.sys.nx(), self.sys.nu());
+        let (n, m) = (self.n, self.m);
         let mut s = self.scratch.borrow_mut();
         let Scratch { f, g, qd, fd, gd } = &mut *s;
         let mut have_values = false;
         for k in 0..n {
-            if !self.sys.depends_on(k) {
+            if !self.depends[k] {
                 for i in 0..n {
                     a[i * n + k] = 0.0;
                 }
