@@ -10,11 +10,13 @@
 //! control energy in the null space of J.
 
 mod endpoint;
+mod goal;
 mod newton;
 mod refine;
 
 pub use endpoint::{EndpointMap, singular_values};
-pub use newton::plan;
+pub use goal::{Goal, StateGoal};
+pub use newton::{plan, plan_to_goal};
 
 use serde::Serialize;
 

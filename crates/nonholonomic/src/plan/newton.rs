@@ -12,6 +12,8 @@ use crate::param::Parametrization;
 use crate::sim::{self, IntegratorOptions};
 use crate::system::{ControlAffine, state_error};
 
+use super::goal::{Goal, StateGoal};
+
 /// Most perturbations tried on a singular start before reporting `Singular`.
 const MAX_PERTURBATIONS: usize = 8;
 /// Most damping increases tried in one iteration before reporting `Stalled`.
@@ -28,10 +30,52 @@ pub fn plan<M: ControlAffine + ?Sized>(
     opts: &PlannerOptions,
 ) -> Result<PlanReport> {
     validate(sys, task, param, opts)?;
+    let goal = StateGoal::new(sys, &task.goal, opts.lift_angles)?;
+    run_plan(sys, task, &goal, param, opts)
+}
+
+/// Plan a motion that drives an output of the end point to its target:
+/// `goal.error(q(T)) = 0` (for example the attitude error, the position and
+/// the velocities of a mechanical system, leaving other coordinates free).
+///
+/// The iteration is that of [`plan`] on the composed map e ∘ K, with the
+/// Jacobian (∂e/∂q)·J; `opts.lift_angles` is not used (the goal decides how
+/// it measures angles).
+pub fn plan_to_goal<M: ControlAffine + ?Sized>(
+    sys: &M,
+    start: &[f64],
+    horizon: f64,
+    goal: &dyn Goal,
+    param: &Parametrization,
+    opts: &PlannerOptions,
+) -> Result<PlanReport> {
+    let task = Task {
+        name: "goal".into(),
+        start: start.to_vec(),
+        goal: start.to_vec(),
+        horizon,
+    };
+    validate(sys, &task, param, opts)?;
+    if goal.dim() == 0 {
+        return Err(Error::InvalidOption {
+            what: "goal".into(),
+            reason: "it has no outputs".into(),
+        });
+    }
+    run_plan(sys, &task, goal, param, opts)
+}
+
+fn run_plan<M: ControlAffine + ?Sized>(
+    sys: &M,
+    task: &Task,
+    goal: &dyn Goal,
+    param: &Parametrization,
+    opts: &PlannerOptions,
+) -> Result<PlanReport> {
     let lambda = initial_guess(sys, task, param, &opts.guess)?;
     let mut solver = Solver {
         map: EndpointMap::new(sys, param, &task.start, opts.integrator)?,
-        goal: task.goal.clone(),
+        goal,
         opts: opts.clone(),
         history: Vec::new(),
         iterations: 0,
@@ -229,7 +273,7 @@ impl Iterate {
 
 pub(crate) struct Solver<'a, M: ?Sized> {
     pub map: EndpointMap<'a, M>,
-    pub goal: Vec<f64>,
+    pub goal: &'a dyn Goal,
     pub opts: PlannerOptions,
     pub history: Vec<IterationRecord>,
     pub iterations: usize,
@@ -247,12 +291,8 @@ pub(crate) enum Outcome {
 impl<M: ControlAffine + ?Sized> Solver<'_, M> {
     pub fn evaluate(&self, lambda: Vec<f64>) -> Result<Iterate> {
         let (endpoint, jacobian) = self.map.eval_jacobian(&lambda)?;
-        let error = state_error(
-            self.map.system(),
-            &endpoint,
-            &self.goal,
-            self.opts.lift_angles,
-        );
+        let error = self.goal.error(&endpoint);
+        let jacobian = self.output_jacobian(&endpoint, jacobian);
         if error.iter().any(|v| !v.is_finite()) {
             return Err(Error::Integration {
                 t: self.map.param().horizon(),
@@ -270,10 +310,18 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         })
     }
 
+    /// The Jacobian of the goal's error, (∂e/∂q)·J.
+    fn output_jacobian(&self, endpoint: &[f64], j: DMatrix<f64>) -> DMatrix<f64> {
+        match self.goal.jacobian(endpoint) {
+            Some(d) => d * j,
+            None => j,
+        }
+    }
+
     /// The error at `lambda` from a state-only integration.
     pub fn state_error_at(&self, lambda: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
         let k = self.map.eval(lambda)?;
-        let e = state_error(self.map.system(), &k, &self.goal, self.opts.lift_angles);
+        let e = self.goal.error(&k);
         if e.iter().any(|v| !v.is_finite()) {
             return Err(Error::Integration {
                 t: self.map.param().horizon(),
@@ -316,6 +364,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         let j = self.map.eval_jacobian(&lambda);
         self.map.set_options(work);
         let (_, jacobian) = j.ok()?;
+        let jacobian = self.output_jacobian(&endpoint, jacobian);
         Some(Iterate {
             lambda,
             endpoint,
@@ -637,7 +686,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         let sys = self.map.system();
         let k = sim::endpoint(sys, self.map.param(), &it.lambda, self.map.start(), &tight)
             .map_err(|e| format!("verification failed: {e}"))?;
-        let e = state_error(sys, &k, &self.goal, self.opts.lift_angles);
+        let e = self.goal.error(&k);
         if norm(&e) <= self.opts.tol {
             self.verification = Some(Verification {
                 rtol: tight.rtol,

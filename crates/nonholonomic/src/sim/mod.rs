@@ -184,6 +184,92 @@ pub fn simulate<M: ControlAffine + ?Sized>(
     })
 }
 
+/// Simulate q' = f(q) + G(q) u under a control *law* u = k(t, q) (open loop
+/// in t, state feedback, or both), sampled at `samples + 1` equally spaced
+/// times in [0, `t_end`] (exact integrator stops). The integration restarts
+/// at `breakpoints` (times where the law is not smooth), so that the error
+/// control stays valid. Returns the trajectory with the applied u(tₖ).
+///
+/// ```
+/// use nonholonomic::sim::{simulate_law, IntegratorOptions};
+/// use nonholonomic::system::{ControlAffine, Scalar};
+/// /// x' = u.
+/// struct Integrator;
+/// impl ControlAffine for Integrator {
+///     fn nx(&self) -> usize { 1 }
+///     fn nu(&self) -> usize { 1 }
+///     fn fields<S: Scalar>(&self, _q: &[S], f: &mut [S], g: &mut [S]) {
+///         f[0] = S::from(0.0);
+///         g[0] = S::from(1.0);
+///     }
+/// }
+/// // The feedback u = −x decays like e^(−t).
+/// let law = |_t: f64, q: &[f64], u: &mut [f64]| u[0] = -q[0];
+/// let tr = simulate_law(&Integrator, &[1.0], 1.0, law, &[], 4, &IntegratorOptions::default())?;
+/// assert!((tr.final_state()[0] - (-1.0f64).exp()).abs() < 1e-11);
+/// # Ok::<(), nonholonomic::Error>(())
+/// ```
+pub fn simulate_law<M, L>(
+    sys: &M,
+    q0: &[f64],
+    t_end: f64,
+    law: L,
+    breakpoints: &[f64],
+    samples: usize,
+    opts: &IntegratorOptions,
+) -> Result<Trajectory>
+where
+    M: ControlAffine + ?Sized,
+    L: Fn(f64, &[f64], &mut [f64]),
+{
+    check_vector("start state", q0, sys.nx())?;
+    crate::error::check_positive("horizon", t_end)?;
+    check_finite("breakpoints", breakpoints)?;
+    let (n, m) = (sys.nx(), sys.nu());
+    let samples = samples.max(1);
+    let times: Vec<f64> = (0..=samples)
+        .map(|k| t_end * k as f64 / samples as f64)
+        .collect();
+    let mut grid: Vec<f64> = times
+        .iter()
+        .chain(breakpoints.iter().filter(|t| **t > 0.0 && **t < t_end))
+        .copied()
+        .collect();
+    grid.sort_by(f64::total_cmp);
+    grid.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * t_end);
+    let eval = crate::system::Evaluator::new(sys);
+    let mut u = vec![0.0; m];
+    let mut rhs = |t: f64, y: &[f64], dy: &mut [f64]| {
+        law(t, y, &mut u);
+        eval.velocity(y, &u, dy, None);
+    };
+    let mut y = q0.to_vec();
+    let mut ig = Dop853::new(n);
+    let mut out = Trajectory::default();
+    let mut record = |t: f64, y: &[f64]| {
+        let mut uk = vec![0.0; m];
+        law(t, y, &mut uk);
+        out.t.push(t);
+        out.q.push(y.to_vec());
+        out.u.push(uk);
+    };
+    record(0.0, &y);
+    let mut next = 1;
+    for w in grid.windows(2) {
+        ig.integrate(&mut rhs, w[0], w[1], &mut y, opts)
+            .map_err(|e| step_error(e, opts))?;
+        while next < times.len() && (w[1] - times[next]).abs() <= 1e-12 * t_end {
+            record(times[next], &y);
+            next += 1;
+        }
+    }
+    check_finite("integrated state", &y).map_err(|_| Error::Integration {
+        t: t_end,
+        reason: "the state became non-finite".into(),
+    })?;
+    Ok(out)
+}
+
 /// The fundamental matrices Φ(tₖ, 0) of the linear approximation (5) along
 /// u = Φλ (X' = A(t) X, X(0) = I), at the given times in [0, T]. With them,
 /// Φ(T, t) = Φ(T, 0) Φ(t, 0)⁻¹ and the Gramian of eq. (7) can be formed
@@ -320,24 +406,28 @@ fn integrate_segment<M: ControlAffine + ?Sized>(
     aug.set_window(t0, t1);
     let stats = ig
         .integrate(|t, y, dy| aug.rhs(t, y, dy), t0, t1, y, opts)
-        .map_err(|e| match e {
-            StepFailure::TooManySteps { t } => Error::Integration {
-                t,
-                reason: format!(
-                    "more than {} steps were needed; the control may be too large",
-                    opts.max_steps
-                ),
-            },
-            StepFailure::StepSizeUnderflow { t } => Error::Integration {
-                t,
-                reason: "the step size underflowed (the solution may blow up)".into(),
-            },
-            StepFailure::NonFinite { t } => Error::Integration {
-                t,
-                reason: "the state became non-finite".into(),
-            },
-        })?;
+        .map_err(|e| step_error(e, opts))?;
     Ok(stats.evaluations)
+}
+
+fn step_error(e: StepFailure, opts: &IntegratorOptions) -> Error {
+    match e {
+        StepFailure::TooManySteps { t } => Error::Integration {
+            t,
+            reason: format!(
+                "more than {} steps were needed; the control may be too large",
+                opts.max_steps
+            ),
+        },
+        StepFailure::StepSizeUnderflow { t } => Error::Integration {
+            t,
+            reason: "the step size underflowed (the solution may blow up)".into(),
+        },
+        StepFailure::NonFinite { t } => Error::Integration {
+            t,
+            reason: "the state became non-finite".into(),
+        },
+    }
 }
 
 #[cfg(test)]
