@@ -32,6 +32,7 @@
 //! control fields are Yᵢ = [−Aᵢ(Γ); eᵢ] (§4).
 
 mod linalg;
+pub mod perturbation;
 pub mod rotation;
 
 use nonholonomic::system::{ControlAffine, Scalar};
