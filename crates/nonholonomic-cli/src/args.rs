@@ -210,9 +210,9 @@ pub struct BasisArgs {
     /// Control basis (orthonormal on [0, T], so energy = |coefficients|²).
     #[arg(long, value_enum, default_value = "fourier")]
     pub basis: BasisArg,
-    /// Number of harmonics of the Fourier basis.
-    #[arg(long, default_value_t = 2)]
-    pub harmonics: usize,
+    /// Number of harmonics of the Fourier basis (default 2; 8 for the Chaplygin models).
+    #[arg(long)]
+    pub harmonics: Option<usize>,
     /// Highest degree of the Legendre basis.
     #[arg(long, default_value_t = 4)]
     pub degree: usize,
@@ -227,6 +227,45 @@ pub enum MethodArg {
     Pinv,
     /// Damped least squares with adaptive damping (singularity robust).
     Damped,
+    /// The Jacobian pseudoinverse planner (the same as `pinv`; the name used
+    /// for the Chaplygin models' exact planning).
+    Jacobian,
+    /// The perturbative two-stage planner of Shen–Schneider–Bloch Sec. 6
+    /// (Chaplygin models with three rotors only).
+    Perturbation,
+}
+
+/// A maneuver of a Chaplygin sphere/top (`--model chaplygin-sphere|chaplygin-top`):
+/// from rest at R = I, x = 0 to (R = expm(zf^), xf) at rest.
+#[derive(Debug, Args, Clone, Default)]
+pub struct ManeuverArgs {
+    /// Final exponential coordinates z = log(R(0)ᵀ R(T)), "z1,z2,z3" (default: the
+    /// paper's rotation maneuver when neither --zf nor --xf is given).
+    #[arg(long, allow_hyphen_values = true)]
+    pub zf: Option<String>,
+    /// Final contact position "x1,x2" [m] (default 0,0).
+    #[arg(long, allow_hyphen_values = true)]
+    pub xf: Option<String>,
+    /// Perturbative planner: the free third component of x̃ (default: the value
+    /// that minimises a1² + a2² + a31² + a32²).
+    #[arg(long = "x-tilde-3", allow_hyphen_values = true)]
+    pub x_tilde_3: Option<String>,
+    /// Perturbative planner: the integers k1,k2,k31,k32 of the sphere's
+    /// stage-1 family (default 4,3,2,2).
+    #[arg(long)]
+    pub k: Option<String>,
+    /// Perturbative planner: stage-1 frequency ω_v, T1 = 2π/ω_v (default: 1 for
+    /// the sphere, 5*pi for the top).
+    #[arg(long, allow_hyphen_values = true)]
+    pub omega_v: Option<String>,
+    /// Perturbative planner: stage-2 frequency ω̃, stage 2 lasts 2π/ω̃ (default:
+    /// 1 for the sphere, 20*pi for the top).
+    #[arg(long, allow_hyphen_values = true)]
+    pub omega_tilde: Option<String>,
+    /// Jacobian planner: start from the zero torque (perturbed) instead of the
+    /// perturbative plan projected on the basis.
+    #[arg(long)]
+    pub no_warm_start: bool,
 }
 
 #[derive(Debug, Args)]
@@ -289,10 +328,14 @@ pub struct PlanArgs {
     /// Plan this many times and report the median wall time (for benchmarks).
     #[arg(long, default_value_t = 1)]
     pub repeat: usize,
+    #[command(flatten)]
+    pub maneuver: ManeuverArgs,
 }
 
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
+    #[command(flatten)]
+    pub maneuver: ManeuverArgs,
     #[command(flatten)]
     pub model: ModelArgs,
     /// Start state, comma separated (default: the model's default task start).

@@ -13,7 +13,7 @@ use serde_json::json;
 use crate::commands::Resolved;
 use crate::control::ControlFile;
 
-fn status_name(s: PlanStatus) -> &'static str {
+pub fn status_name(s: PlanStatus) -> &'static str {
     match s {
         PlanStatus::Converged => "converged",
         PlanStatus::MaxIterations => "max_iterations",
@@ -23,7 +23,7 @@ fn status_name(s: PlanStatus) -> &'static str {
     }
 }
 
-fn params_json(r: &Resolved) -> serde_json::Value {
+pub fn params_json(r: &Resolved) -> serde_json::Value {
     serde_json::Value::Object(
         r.params
             .iter()
@@ -187,12 +187,22 @@ pub fn print_simulate_summary(
 
 /// Write t, states and controls as CSV with a header of their names.
 pub fn write_csv(path: &Path, model: &Model, t: &Trajectory) -> Result<()> {
+    write_csv_named(path, &model.state_names(), &model.input_names(), t)
+}
+
+/// Write t, states and controls as CSV with the given column names.
+pub fn write_csv_named(
+    path: &Path,
+    states: &[String],
+    inputs: &[String],
+    t: &Trajectory,
+) -> Result<()> {
     let file = std::fs::File::create(path)
         .with_context(|| format!("cannot create '{}'", path.display()))?;
     let mut w = std::io::BufWriter::new(file);
     let header: Vec<String> = std::iter::once("t".to_string())
-        .chain(model.state_names())
-        .chain(model.input_names())
+        .chain(states.iter().cloned())
+        .chain(inputs.iter().cloned())
         .collect();
     writeln!(w, "{}", header.join(","))?;
     for k in 0..t.t.len() {

@@ -6,6 +6,7 @@ use nonholonomic::plan::Task;
 use nonholonomic::system::{ControlAffine, Scalar};
 use thiserror::Error;
 
+use crate::chaplygin::{ChaplyginError, ChaplyginParams, ChaplyginRobot};
 use crate::file_model::{FileModel, FileModelError};
 use crate::reference::{Brockett, ChainedForm, KinematicCar, Unicycle};
 use crate::src_manipulator::{SrcForm, SrcManipulator, SrcParams};
@@ -41,6 +42,9 @@ pub enum ModelError {
         /// Why and how to fix it.
         reason: String,
     },
+    /// Chaplygin sphere/top parameters that do not describe a body.
+    #[error(transparent)]
+    Chaplygin(#[from] ChaplyginError),
     /// No built-in task of that name.
     #[error("unknown task '{name}'; known tasks: {known}")]
     UnknownTask {
@@ -117,6 +121,40 @@ fn src_params() -> Vec<ParamInfo> {
     ]
 }
 
+fn chaplygin_params(top: bool) -> Vec<ParamInfo> {
+    let mut v = vec![
+        param("a", 1.0, "radius of the ball [m]", true),
+        param("mT", 2.0, "total mass [kg]", true),
+        param(
+            "J",
+            5.0,
+            "locked inertia about the centre, J = diag(J, J, J) [kg m^2]",
+            true,
+        ),
+        param(
+            "Jr",
+            1.0,
+            "rotor axial inertias, M22 = diag(Jr, Jr, Jr) [kg m^2]",
+            true,
+        ),
+        param(
+            "g",
+            9.81,
+            "gravity [m/s^2] (the paper's top results need mT g = 1, i.e. g = 0.5)",
+            false,
+        ),
+    ];
+    if top {
+        v.push(param(
+            "rho3",
+            -0.1,
+            "centre of mass (0, 0, rho3) relative to the centre [m]",
+            false,
+        ));
+    }
+    v
+}
+
 /// Every built-in model.
 pub fn models() -> Vec<ModelInfo> {
     vec![
@@ -151,6 +189,16 @@ pub fn models() -> Vec<ModelInfo> {
             params: vec![],
         },
         ModelInfo {
+            name: "chaplygin-sphere",
+            description: "Chaplygin's sphere with three internal rotors (Shen, Schneider, Bloch 2008, Sec. 6.1): q = (quaternion, x1, x2, omega, r, rdot), u = rotor torques",
+            params: chaplygin_params(false),
+        },
+        ModelInfo {
+            name: "chaplygin-top",
+            description: "Chaplygin's top with three internal rotors (Sec. 6.2): the sphere with centre of mass (0, 0, rho3) under gravity g",
+            params: chaplygin_params(true),
+        },
+        ModelInfo {
             name: "chained-form",
             description: "4-state chained form q1' = u1, q2' = u2, q3' = q2 u1, q4' = q3 u1",
             params: vec![],
@@ -173,6 +221,8 @@ pub enum Model {
     Chained(ChainedForm),
     /// A model read from a TOML file ([`crate::file_model`]).
     File(Box<FileModel>),
+    /// Chaplygin's sphere or top with internal actuators ([`crate::chaplygin`]).
+    Chaplygin(Box<ChaplyginRobot>),
 }
 
 macro_rules! dispatch {
@@ -184,6 +234,7 @@ macro_rules! dispatch {
             Model::Brockett($m) => $e,
             Model::Chained($m) => $e,
             Model::File($m) => $e,
+            Model::Chaplygin($m) => $e,
         }
     };
 }
@@ -302,6 +353,28 @@ pub fn build(name: &str, overrides: &[(String, f64)]) -> Result<Model, ModelErro
             wheelbase: values[0],
         }),
         "brockett" => Model::Brockett(Brockett),
+        "chaplygin-sphere" | "chaplygin-top" => {
+            let mut p = if name == "chaplygin-top" {
+                ChaplyginParams::paper_top()
+            } else {
+                ChaplyginParams::paper_sphere()
+            };
+            p.radius = values[0];
+            p.mass = values[1];
+            p.inertia = [
+                [values[2], 0.0, 0.0],
+                [0.0, values[2], 0.0],
+                [0.0, 0.0, values[2]],
+            ];
+            if let crate::chaplygin::Actuators::Rotors { inertias, .. } = &mut p.actuators {
+                inertias.iter_mut().for_each(|v| *v = values[3]);
+            }
+            p.gravity = values[4];
+            if name == "chaplygin-top" {
+                p.com = [0.0, 0.0, values[5]];
+            }
+            Model::Chaplygin(Box::new(ChaplyginRobot::new(p)?))
+        }
         _ => Model::Chained(ChainedForm),
     })
 }

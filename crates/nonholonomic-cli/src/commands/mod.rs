@@ -2,6 +2,7 @@
 
 mod analyze;
 mod animate;
+mod chaplygin;
 mod check_model;
 mod models;
 mod normal_form;
@@ -66,7 +67,7 @@ pub fn resolve_model(
 pub fn basis_spec(b: &BasisArgs) -> BasisSpec {
     match b.basis {
         BasisArg::Fourier => BasisSpec::Fourier {
-            harmonics: b.harmonics,
+            harmonics: b.harmonics.unwrap_or(2),
         },
         BasisArg::Legendre => BasisSpec::Legendre { degree: b.degree },
         BasisArg::PiecewiseConstant => BasisSpec::PiecewiseConstant {

@@ -96,6 +96,15 @@ fn check_positive(flag: &str, v: f64) -> Result<()> {
 }
 
 pub fn run(a: &PlanArgs) -> Result<Outcome> {
+    if super::chaplygin::is_chaplygin(a.model.model.as_deref()) {
+        return super::chaplygin::plan(a);
+    }
+    super::chaplygin::reject_maneuver_args(&a.maneuver)?;
+    if a.method == MethodArg::Perturbation {
+        bail!(
+            "--method perturbation is the planner of the Chaplygin models (--model chaplygin-sphere|chaplygin-top); use pinv or damped"
+        );
+    }
     let (resolved, task) = resolve_task(a)?;
     check_positive("--tol", a.tol)?;
     check_positive("--rtol", a.rtol)?;
@@ -136,7 +145,9 @@ pub fn run(a: &PlanArgs) -> Result<Outcome> {
         max_iter: a.max_iter,
         gamma: a.gamma,
         method: match a.method {
-            MethodArg::Pinv => Method::Pseudoinverse,
+            MethodArg::Pinv | MethodArg::Jacobian | MethodArg::Perturbation => {
+                Method::Pseudoinverse
+            }
             MethodArg::Damped => Method::Damped,
         },
         lift_angles: a.lift_angles,

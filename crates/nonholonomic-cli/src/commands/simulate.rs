@@ -13,6 +13,10 @@ use crate::input;
 use crate::output;
 
 pub fn run(a: &SimulateArgs) -> Result<Outcome> {
+    if super::chaplygin::is_chaplygin(a.model.model.as_deref()) {
+        return super::chaplygin::simulate(a);
+    }
+    super::chaplygin::reject_maneuver_args(&a.maneuver)?;
     let name = a
         .model
         .model

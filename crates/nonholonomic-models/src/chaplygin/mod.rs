@@ -31,6 +31,7 @@
 //! [`ChaplyginRobot::with_shape_inputs`], the paper's ũ with u = Δ(Γ) ũ, whose
 //! control fields are Yᵢ = [−Aᵢ(Γ); eᵢ] (§4).
 
+pub mod exact;
 mod linalg;
 pub mod perturbation;
 pub mod rotation;

@@ -1,0 +1,528 @@
+//! `plan` and `simulate` for the Chaplygin sphere/top models: the
+//! perturbative planner of Sec. 6 and exact planning on the full dynamics,
+//! reported in the paper's coordinates (z = log(R(0)ᵀR), x, ω, r, ṙ).
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use nonholonomic::plan::{InitialGuess, Method, PlannerOptions};
+use nonholonomic::sim::{self, IntegratorOptions, Trajectory};
+use nonholonomic::system::ControlAffine;
+use nonholonomic_models::chaplygin::exact::{ExactOptions, plan_exact, torque_basis};
+use nonholonomic_models::chaplygin::perturbation::{
+    ManeuverResult, PerturbationOptions, PerturbativePlan, maneuver_result, plan_perturbative,
+    simulate_plan,
+};
+use nonholonomic_models::chaplygin::{ChaplyginRobot, OMEGA, POS, SHAPE};
+use nonholonomic_models::registry::Model;
+use serde_json::json;
+
+use super::{Resolved, resolve_model};
+use crate::Outcome;
+use crate::args::{ManeuverArgs, MethodArg, PlanArgs, SimulateArgs};
+use crate::control::ControlFile;
+use crate::input;
+
+/// Whether `--model` names a Chaplygin model.
+pub fn is_chaplygin(name: Option<&str>) -> bool {
+    name.is_some_and(|n| n.starts_with("chaplygin-"))
+}
+
+/// Reject the Chaplygin maneuver options on other models.
+pub fn reject_maneuver_args(m: &ManeuverArgs) -> Result<()> {
+    let given = [
+        ("--zf", m.zf.is_some()),
+        ("--xf", m.xf.is_some()),
+        ("--x-tilde-3", m.x_tilde_3.is_some()),
+        ("--k", m.k.is_some()),
+        ("--omega-v", m.omega_v.is_some()),
+        ("--omega-tilde", m.omega_tilde.is_some()),
+        ("--no-warm-start", m.no_warm_start),
+    ];
+    if let Some((flag, _)) = given.iter().find(|(_, g)| *g) {
+        bail!(
+            "{flag} is an option of the Chaplygin models (--model chaplygin-sphere|chaplygin-top)"
+        );
+    }
+    Ok(())
+}
+
+fn robot(r: &Resolved) -> Result<&ChaplyginRobot> {
+    match &r.model {
+        Model::Chaplygin(b) => Ok(b),
+        _ => bail!("model '{}' is not a Chaplygin model", r.name),
+    }
+}
+
+fn fixed<const N: usize>(what: &str, text: &str) -> Result<[f64; N]> {
+    let v = input::vector(what, text)?;
+    v.as_slice().try_into().map_err(|_| {
+        anyhow::anyhow!(
+            "{what} has {} entries but {N} are needed; give {N} comma-separated numbers",
+            v.len()
+        )
+    })
+}
+
+/// The maneuver and perturbative-planner options from the command line.
+fn maneuver(m: &ManeuverArgs, robot: &ChaplyginRobot) -> Result<PerturbationOptions> {
+    let sphere = robot.is_sphere();
+    let (zf, xf) = match (&m.zf, &m.xf) {
+        (None, None) => (
+            if sphere {
+                [0.006, -0.006, 0.006]
+            } else {
+                [0.0, 0.0, 0.1]
+            },
+            [0.0; 2],
+        ),
+        (z, x) => (
+            z.as_deref().map_or(Ok([0.0; 3]), |t| fixed("--zf", t))?,
+            x.as_deref().map_or(Ok([0.0; 2]), |t| fixed("--xf", t))?,
+        ),
+    };
+    let scalar = |flag: &str, t: &Option<String>, default: f64| -> Result<f64> {
+        t.as_deref().map_or(Ok(default), |t| input::number(flag, t))
+    };
+    let pi = std::f64::consts::PI;
+    let k = match &m.k {
+        None => [4, 3, 2, 2],
+        Some(t) => {
+            let v = fixed::<4>("--k", t)?;
+            if v.iter().any(|x| x.fract() != 0.0 || *x < 2.0 || *x > 1e6) {
+                bail!("--k {t}: give four integers greater than one, e.g. 4,3,2,2");
+            }
+            v.map(|x| x as u32)
+        }
+    };
+    Ok(PerturbationOptions {
+        zf,
+        xf,
+        x_tilde_3: m
+            .x_tilde_3
+            .as_deref()
+            .map(|t| input::number("--x-tilde-3", t))
+            .transpose()?,
+        k,
+        omega_v: scalar("--omega-v", &m.omega_v, if sphere { 1.0 } else { 5.0 * pi })?,
+        omega_tilde: scalar(
+            "--omega-tilde",
+            &m.omega_tilde,
+            if sphere { 1.0 } else { 20.0 * pi },
+        )?,
+        family: None,
+        start: [1.0, 0.0, 0.0, 0.0],
+    })
+}
+
+fn integrator(rtol: f64) -> Result<IntegratorOptions> {
+    if !(rtol.is_finite() && rtol > 0.0) {
+        bail!("--rtol {rtol} must be a finite number > 0");
+    }
+    Ok(IntegratorOptions {
+        rtol,
+        atol: rtol,
+        max_steps: 200_000,
+    })
+}
+
+/// The paper's coordinates of a trajectory: (z, x, ω, r, ṙ) and the torques.
+fn paper_trajectory(robot: &ChaplyginRobot, tr: &Trajectory, start: &[f64; 4]) -> Trajectory {
+    let n = robot.actuators();
+    let q =
+        tr.q.iter()
+            .map(|q| {
+                let mut v = robot.exponential_coordinates(q, start).to_vec();
+                v.extend_from_slice(&q[POS..POS + 2]);
+                v.extend_from_slice(&q[OMEGA..OMEGA + 3]);
+                v.extend_from_slice(&q[SHAPE..SHAPE + 2 * n]);
+                v
+            })
+            .collect();
+    Trajectory {
+        t: tr.t.clone(),
+        q,
+        u: tr.u.clone(),
+    }
+}
+
+fn paper_names(robot: &ChaplyginRobot) -> Vec<String> {
+    let n = robot.actuators();
+    let mut v: Vec<String> = ["z1", "z2", "z3", "x1", "x2", "w1", "w2", "w3"]
+        .map(String::from)
+        .to_vec();
+    v.extend((1..=n).map(|i| format!("r{i}")));
+    v.extend((1..=n).map(|i| format!("rdot{i}")));
+    v
+}
+
+fn write_outputs(
+    robot: &ChaplyginRobot,
+    tr: &Trajectory,
+    title: String,
+    csv: Option<&Path>,
+    plot: Option<&Path>,
+) -> Result<()> {
+    let paper = paper_trajectory(robot, tr, &[1.0, 0.0, 0.0, 0.0]);
+    let names = paper_names(robot);
+    let inputs: Vec<String> = (1..=robot.actuators()).map(|i| format!("u{i}")).collect();
+    if let Some(path) = csv {
+        crate::output::write_csv_named(path, &names, &inputs, &paper)?;
+    }
+    if let Some(path) = plot {
+        let spec = crate::plot::PlotSpec {
+            title,
+            states: &names,
+            inputs: &inputs,
+            goal: None,
+        };
+        crate::plot::write(path, &paper, &spec)?;
+    }
+    Ok(())
+}
+
+fn plan_json(p: &PerturbativePlan) -> serde_json::Value {
+    json!({
+        "a": p.a, "b": p.b, "x_tilde": p.x_tilde, "k": p.k,
+        "omega_v": p.omega_v, "omega_tilde": p.omega_tilde, "T": p.horizon,
+        "t1": p.t1, "family": p.family, "i_star": p.i_star, "relabel": p.relabel,
+        "z1_predicted": p.z1_predicted,
+    })
+}
+
+fn result_json(r: &ManeuverResult) -> serde_json::Value {
+    json!({
+        "z_final": r.z_final, "x_final": r.x_final,
+        "omega_final_inf": r.omega_final_inf, "rdot_final_inf": r.rdot_final_inf,
+        "configuration_error": r.configuration_error,
+    })
+}
+
+fn print_result(r: &ManeuverResult) {
+    println!(
+        "  z(T) = ({:+.6e}, {:+.6e}, {:+.6e})",
+        r.z_final[0], r.z_final[1], r.z_final[2]
+    );
+    println!("  x(T) = ({:+.6e}, {:+.6e})", r.x_final[0], r.x_final[1]);
+    println!(
+        "  |omega(T)|inf = {:.4e}, |rdot(T)|inf = {:.4e}",
+        r.omega_final_inf, r.rdot_final_inf
+    );
+    println!("  |(z, x)(T) - (zf, xf)| = {:.4e}", r.configuration_error);
+}
+
+/// `plan --model chaplygin-*`.
+pub fn plan(a: &PlanArgs) -> Result<Outcome> {
+    let name = a.model.model.clone().unwrap_or_default();
+    if a.task.is_some() || a.start.is_some() || a.goal.is_some() {
+        bail!(
+            "the Chaplygin models plan maneuvers from rest: give --zf and --xf (not --task/--start/--goal)"
+        );
+    }
+    let resolved = resolve_model(&name, &[], &a.model.params)?;
+    let robot = robot(&resolved)?;
+    let mopts = maneuver(&a.maneuver, robot)?;
+    let integ = integrator(a.rtol)?;
+    let params = super::super::output::params_json(&resolved);
+    let t0 = Instant::now();
+    let three_rotors = robot.has_rotors() && robot.actuators() == 3;
+    let perturbative = if three_rotors {
+        Some(plan_perturbative(robot, &mopts)?)
+    } else {
+        None
+    };
+    match a.method {
+        MethodArg::Perturbation => {
+            let p = perturbative.context("the perturbative planner needs three rotors")?;
+            let tr = simulate_plan(robot, &p, &mopts.start, a.samples.max(1), &integ)?;
+            let r = maneuver_result(robot, &tr, &mopts.start, &mopts.zf, &mopts.xf, &tr.u);
+            let wall = t0.elapsed().as_secs_f64();
+            let title = format!("{name} — perturbative plan, T = {:.4} s", p.horizon);
+            write_outputs(
+                robot,
+                &tr,
+                title,
+                a.trajectory.as_deref(),
+                a.plot.as_deref(),
+            )?;
+            if a.json {
+                let mut v = json!({
+                    "model": name, "params": params, "method": "perturbation",
+                    "status": "planned",
+                    "message": "perturbative plan (errors O(eps^2)); simulated on the full dynamics",
+                    "zf": mopts.zf, "xf": mopts.xf,
+                    "control_energy": r.control_energy, "wall_time_s": wall,
+                    "plan": plan_json(&p),
+                });
+                merge(&mut v, result_json(&r));
+                println!("{}", serde_json::to_string_pretty(&v)?);
+            } else {
+                println!("{name}: perturbative plan (Sec. 6), simulated on the full dynamics");
+                println!(
+                    "  zf = ({}, {}, {}), xf = ({}, {}), T = {:.6}",
+                    mopts.zf[0], mopts.zf[1], mopts.zf[2], mopts.xf[0], mopts.xf[1], p.horizon
+                );
+                println!(
+                    "  a = ({:.6}, {:.6}, {:.6}, {:.6}), b = ({:.6e}, {:.6e}, {:.6e})",
+                    p.a[0], p.a[1], p.a[2], p.a[3], p.b[0], p.b[1], p.b[2]
+                );
+                println!(
+                    "  x~ = ({:.6e}, {:.6e}, {:.6e}), k = {:?}, omega_v = {:.6}, omega~ = {:.6}",
+                    p.x_tilde[0], p.x_tilde[1], p.x_tilde[2], p.k, p.omega_v, p.omega_tilde
+                );
+                print_result(&r);
+                println!(
+                    "  control energy = {:.6e}, wall time = {:.1} ms",
+                    r.control_energy,
+                    wall * 1e3
+                );
+            }
+            Ok(Outcome::Success)
+        }
+        MethodArg::Jacobian | MethodArg::Pinv | MethodArg::Damped => {
+            let horizon = match (a.horizon, &perturbative) {
+                (Some(h), _) => h,
+                (None, Some(p)) => p.horizon,
+                (None, None) => bail!("give --horizon (no perturbative plan to take it from)"),
+            };
+            if !(horizon.is_finite() && horizon > 0.0) {
+                bail!("--horizon {horizon} must be a finite number > 0 (seconds)");
+            }
+            let warm = perturbative.as_ref().filter(|p| {
+                !a.maneuver.no_warm_start && (p.horizon - horizon).abs() <= 1e-12 * horizon
+            });
+            let harmonics = a.basis.harmonics.unwrap_or(8);
+            let opts = ExactOptions {
+                zf: mopts.zf,
+                xf: mopts.xf,
+                start: mopts.start,
+                horizon,
+                harmonics,
+                planner: PlannerOptions {
+                    tol: a.tol,
+                    max_iter: a.max_iter,
+                    gamma: a.gamma,
+                    method: if a.method == MethodArg::Damped {
+                        Method::Damped
+                    } else {
+                        Method::Pseudoinverse
+                    },
+                    // The top's Γ·K direction is reachable at second order
+                    // only (design note §11): σ_min/σ_max ≈ 1e-8 everywhere.
+                    singular_tol: if robot.is_sphere() { 1e-6 } else { 1e-12 },
+                    perturbation: a.perturbation,
+                    refine_energy: a.refine_energy,
+                    integrator: IntegratorOptions {
+                        max_steps: 200_000,
+                        ..integ
+                    },
+                    guess: InitialGuess::Zero,
+                    ..PlannerOptions::default()
+                },
+            };
+            let ex = plan_exact(robot, &opts, warm)?;
+            let wall = t0.elapsed().as_secs_f64();
+            let rep = &ex.report;
+            let param = torque_basis(robot, horizon, harmonics)?;
+            let tr = sim::simulate(
+                robot,
+                &param,
+                &rep.lambda,
+                &{
+                    let mut q0 = vec![0.0; robot.nx()];
+                    q0[0] = 1.0;
+                    q0
+                },
+                a.samples.max(1),
+                &integ.tightened(1e-2),
+            )
+            .context("re-simulating the plan failed")?;
+            let r = maneuver_result(robot, &tr, &mopts.start, &mopts.zf, &mopts.xf, &tr.u);
+            let title = format!("{name} — exact plan ({:?}), T = {horizon:.4} s", rep.status);
+            write_outputs(
+                robot,
+                &tr,
+                title,
+                a.trajectory.as_deref(),
+                a.plot.as_deref(),
+            )?;
+            let control = ControlFile::new(ex.basis, horizon, param.split(&rep.lambda));
+            if a.json {
+                let mut v = json!({
+                    "model": name, "params": params, "method": "jacobian",
+                    "status": crate::output::status_name(rep.status),
+                    "message": rep.message, "iterations": rep.iterations,
+                    "endpoint_error": rep.endpoint_error, "outputs": ex.outputs,
+                    "zf": mopts.zf, "xf": mopts.xf, "horizon": horizon,
+                    "warm_start": ex.warm_started,
+                    "sigma_min": rep.sigma_min, "sigma_max": rep.sigma_max,
+                    "control_energy": rep.control_energy, "wall_time_s": wall,
+                    "singular_start": rep.singular_start, "refinement": rep.refinement,
+                    "control": control,
+                    "perturbative_plan": perturbative.as_ref().map(plan_json),
+                });
+                merge(&mut v, result_json(&r));
+                println!("{}", serde_json::to_string_pretty(&v)?);
+            } else {
+                println!(
+                    "{name}: exact plan on the full dynamics (Jacobian pseudoinverse, {harmonics} harmonics per torque{})",
+                    if ex.warm_started {
+                        ", warm start: the perturbative plan"
+                    } else {
+                        ""
+                    }
+                );
+                println!("  status: {:?} — {}", rep.status, rep.message);
+                println!(
+                    "  iterations = {}, output error = {:.3e}, sigma_min/max = {:.3e}/{:.3e}",
+                    rep.iterations, rep.endpoint_error, rep.sigma_min, rep.sigma_max
+                );
+                print_result(&r);
+                println!(
+                    "  control energy = {:.6e}, wall time = {:.1} ms",
+                    rep.control_energy,
+                    wall * 1e3
+                );
+            }
+            Ok(if rep.status.is_success() {
+                Outcome::Success
+            } else {
+                Outcome::NotConverged
+            })
+        }
+    }
+}
+
+fn merge(v: &mut serde_json::Value, extra: serde_json::Value) {
+    if let (Some(o), serde_json::Value::Object(e)) = (v.as_object_mut(), extra) {
+        o.extend(e);
+    }
+}
+
+/// `simulate --model chaplygin-*`: the torques of a control file (or inline
+/// coefficients) from a start state, or, without a control, the perturbative
+/// plan of the maneuver options.
+pub fn simulate(a: &SimulateArgs) -> Result<Outcome> {
+    let name = a.model.model.clone().unwrap_or_default();
+    let resolved = resolve_model(&name, &[], &a.model.params)?;
+    let robot = robot(&resolved)?;
+    let integ = integrator(a.rtol)?;
+    let samples = a.samples.max(1);
+    let mut q0 = vec![0.0; robot.nx()];
+    q0[0] = 1.0;
+    if let Some(text) = &a.start {
+        q0 = input::vector("--start", text)?;
+        if q0.len() != robot.nx() {
+            bail!(
+                "--start has {} coordinates but the model has {} ({})",
+                q0.len(),
+                robot.nx(),
+                robot.state_names().join(", ")
+            );
+        }
+        let qn = q0[..4].iter().map(|v| v * v).sum::<f64>().sqrt();
+        if (qn - 1.0).abs() > 1e-9 {
+            bail!(
+                "--start: the attitude quaternion (first four numbers) has norm {qn}; give a unit quaternion"
+            );
+        }
+    }
+    let start: [f64; 4] = [q0[0], q0[1], q0[2], q0[3]];
+    let (tr, label, energy) = if a.control.is_none() && a.coefficients.is_none() {
+        if a.start.is_some() {
+            bail!(
+                "without --control the simulation runs the perturbative plan from rest; drop --start or give --control"
+            );
+        }
+        let mopts = maneuver(&a.maneuver, robot)?;
+        let p = plan_perturbative(robot, &mopts)?;
+        let tr = simulate_plan(robot, &p, &mopts.start, samples, &integ)?;
+        let r = maneuver_result(robot, &tr, &start, &mopts.zf, &mopts.xf, &tr.u);
+        (tr, "the perturbative plan".to_string(), r.control_energy)
+    } else {
+        reject_maneuver_args(&a.maneuver).context("with --control or --coefficients")?;
+        let control = match (&a.control, &a.coefficients) {
+            (Some(path), _) => ControlFile::read(path)?,
+            (None, Some(text)) => {
+                let coefficients = text
+                    .split(';')
+                    .map(|row| input::vector("--coefficients", row))
+                    .collect::<Result<Vec<_>>>()?;
+                ControlFile::new(
+                    super::basis_spec(&a.basis),
+                    a.horizon.unwrap_or(1.0),
+                    coefficients,
+                )
+            }
+            (None, None) => unreachable!("handled above"),
+        };
+        let param = super::parametrization(control.spec()?, control.horizon, &resolved.model)?;
+        let p = param.basis().len();
+        if control.coefficients.len() != robot.nu()
+            || control.coefficients.iter().any(|c| c.len() != p)
+        {
+            bail!(
+                "the control needs {} lists of {p} coefficients (one per torque)",
+                robot.nu()
+            );
+        }
+        let lambda = control.coefficients.concat();
+        if let Some(v) = lambda.iter().find(|v| !v.is_finite()) {
+            bail!("the control coefficients contain a non-finite value ({v})");
+        }
+        let tr = sim::simulate(robot, &param, &lambda, &q0, samples, &integ)
+            .context("the simulation failed")?;
+        (tr, "the given torques".to_string(), param.energy(&lambda))
+    };
+    let t_end = tr.t.last().copied().unwrap_or(0.0);
+    let title = format!("{name} — simulation of {label} over [0, {t_end:.4}] s");
+    write_outputs(
+        robot,
+        &tr,
+        title,
+        a.trajectory.as_deref(),
+        a.plot.as_deref(),
+    )?;
+    let q = tr.final_state();
+    let n = robot.actuators();
+    let z = robot.exponential_coordinates(q, &start);
+    let inf = |s: &[f64]| s.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let (e0, e1) = (robot.energy(&tr.q[0]), robot.energy(q));
+    if a.json {
+        let v = json!({
+            "model": name, "params": super::super::output::params_json(&resolved),
+            "control": label, "horizon": t_end, "final_state": q,
+            "z_final": z, "x_final": [q[POS], q[POS + 1]],
+            "omega_final": &q[OMEGA..OMEGA + 3], "r_final": &q[SHAPE..SHAPE + n],
+            "rdot_final": &q[SHAPE + n..SHAPE + 2 * n],
+            "omega_final_inf": inf(&q[OMEGA..OMEGA + 3]),
+            "rdot_final_inf": inf(&q[SHAPE + n..SHAPE + 2 * n]),
+            "energy_initial": e0, "energy_final": e1, "control_energy": energy,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!("{name}: simulation of {label} over [0, {t_end:.6}] s");
+        println!("  z(T) = ({:+.6e}, {:+.6e}, {:+.6e})", z[0], z[1], z[2]);
+        println!("  x(T) = ({:+.6e}, {:+.6e})", q[POS], q[POS + 1]);
+        println!(
+            "  omega(T) = ({:+.4e}, {:+.4e}, {:+.4e})",
+            q[OMEGA],
+            q[OMEGA + 1],
+            q[OMEGA + 2]
+        );
+        let fmt = |s: &[f64]| {
+            s.iter()
+                .map(|v| format!("{v:+.4e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        println!(
+            "  r(T) = ({}), rdot(T) = ({})",
+            fmt(&q[SHAPE..SHAPE + n]),
+            fmt(&q[SHAPE + n..SHAPE + 2 * n])
+        );
+        println!("  energy {e0:.6e} -> {e1:.6e}, control energy = {energy:.6e}");
+    }
+    Ok(Outcome::Success)
+}
