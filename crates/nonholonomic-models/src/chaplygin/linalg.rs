@@ -76,7 +76,7 @@ pub fn cholesky_solve<S: Scalar, const K: usize>(
         for p in 0..j {
             s -= a[j][p] * a[j][p];
         }
-        if !(s.re() > 0.0) {
+        if s.re().is_nan() || s.re() <= 0.0 {
             return false;
         }
         let l = s.sqrt();

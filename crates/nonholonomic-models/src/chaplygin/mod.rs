@@ -31,6 +31,10 @@
 //! [`ChaplyginRobot::with_shape_inputs`], the paper's ũ with u = Δ(Γ) ũ, whose
 //! control fields are Yᵢ = [−Aᵢ(Γ); eᵢ] (§4).
 
+// Index loops mirror the matrix formulas they implement (rows, columns,
+// actuators); iterator chains would hide them.
+#![allow(clippy::needless_range_loop)]
+
 pub mod exact;
 mod linalg;
 pub mod perturbation;

@@ -210,7 +210,7 @@ fn solve_cols(cols: &[[f64; 3]; 3], b: &[f64; 3]) -> Option<[f64; 3]> {
     ];
     let d = det3(&m);
     let scale: f64 = m.iter().flatten().map(|v| v.abs()).fold(0.0, f64::max);
-    if !(d.abs() > 1e-13 * scale.powi(3)) {
+    if d.is_nan() || d.abs() <= 1e-13 * scale.powi(3) {
         return None;
     }
     let mut x = [0.0; 3];
