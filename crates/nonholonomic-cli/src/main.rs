@@ -22,7 +22,28 @@ pub enum Outcome {
     NotConverged,
 }
 
+/// Piping into a program that stops reading (`| head`) closes stdout; Rust
+/// ignores SIGPIPE, so `println!` would panic. Exit quietly instead, as
+/// command-line tools do (without `unsafe`, which the workspace forbids, the
+/// signal disposition cannot be reset; the panic hook is the safe route).
+fn quiet_broken_pipe() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let msg = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if msg.contains("Broken pipe") {
+            std::process::exit(0);
+        }
+        default(info);
+    }));
+}
+
 fn main() -> ExitCode {
+    quiet_broken_pipe();
     let cli = args::Cli::parse();
     match commands::run(cli) {
         Ok(Outcome::Success) => ExitCode::SUCCESS,

@@ -48,7 +48,7 @@ pub fn reject_maneuver_args(m: &ManeuverArgs) -> Result<()> {
     Ok(())
 }
 
-fn robot(r: &Resolved) -> Result<&ChaplyginRobot> {
+pub fn robot(r: &Resolved) -> Result<&ChaplyginRobot> {
     match &r.model {
         Model::Chaplygin(b) => Ok(b),
         _ => bail!("model '{}' is not a Chaplygin model", r.name),
@@ -66,7 +66,7 @@ fn fixed<const N: usize>(what: &str, text: &str) -> Result<[f64; N]> {
 }
 
 /// The maneuver and perturbative-planner options from the command line.
-fn maneuver(m: &ManeuverArgs, robot: &ChaplyginRobot) -> Result<PerturbationOptions> {
+pub fn maneuver(m: &ManeuverArgs, robot: &ChaplyginRobot) -> Result<PerturbationOptions> {
     let sphere = robot.is_sphere();
     let (zf, xf) = match (&m.zf, &m.xf) {
         (None, None) => (
@@ -116,7 +116,7 @@ fn maneuver(m: &ManeuverArgs, robot: &ChaplyginRobot) -> Result<PerturbationOpti
     })
 }
 
-fn integrator(rtol: f64) -> Result<IntegratorOptions> {
+pub fn integrator(rtol: f64) -> Result<IntegratorOptions> {
     if !(rtol.is_finite() && rtol > 0.0) {
         bail!("--rtol {rtol} must be a finite number > 0");
     }

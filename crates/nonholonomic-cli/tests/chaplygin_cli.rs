@@ -1,0 +1,241 @@
+//! End-to-end tests of `plan` and `simulate` on the Chaplygin sphere/top:
+//! JSON keys, re-simulation of a returned plan, CSV columns, exit codes.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_nonholonomic"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("nh-chaplygin-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir.join(name)
+}
+
+fn json(o: &Output) -> serde_json::Value {
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(o));
+    serde_json::from_slice(&o.stdout).expect("stdout is one JSON object")
+}
+
+fn vec_of(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
+}
+
+fn assert_bad_input(args: &[&str], needle: &str) {
+    let o = run(args);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert!(err.contains(needle), "{args:?}: '{needle}' not in: {err}");
+    assert!(
+        err.starts_with("error:") && !err.contains("panicked"),
+        "{err}"
+    );
+}
+
+#[test]
+fn perturbative_plan_json_has_the_paper_parameters() {
+    let v = json(&run(&[
+        "plan",
+        "--model",
+        "chaplygin-sphere",
+        "--method",
+        "perturbation",
+        "--zf=0.006,-0.006,0.006",
+        "--x-tilde-3",
+        "0",
+        "--json",
+    ]));
+    for key in [
+        "z_final",
+        "x_final",
+        "omega_final_inf",
+        "rdot_final_inf",
+        "status",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key}: {v}");
+    }
+    let plan = &v["plan"];
+    for key in ["a", "b", "x_tilde", "k", "omega_v", "omega_tilde", "T"] {
+        assert!(plan.get(key).is_some(), "missing plan.{key}: {plan}");
+    }
+    let a = vec_of(&plan["a"]);
+    assert!(
+        (a[0] - 0.2965).abs() < 1e-4 && (a[3] - 0.1762).abs() < 1e-4,
+        "{a:?}"
+    );
+    assert_eq!(vec_of(&plan["k"]), vec![4.0, 3.0, 2.0, 2.0]);
+    assert!((plan["T"].as_f64().expect("T") - 4.0 * std::f64::consts::PI).abs() < 1e-12);
+    let w = v["omega_final_inf"].as_f64().expect("number");
+    assert!((w - 1.212e-5).abs() < 1e-8, "{w}");
+}
+
+#[test]
+fn exact_plan_reaches_the_goal_and_resimulates() {
+    let out = temp("exact.json");
+    let o = run(&[
+        "plan",
+        "--model",
+        "chaplygin-top",
+        "-p",
+        "g=0.5",
+        "--method",
+        "jacobian",
+        "--xf=-1e-6,1e-6",
+        "--x-tilde-3=-7e-7",
+        "--json",
+    ]);
+    let v = json(&o);
+    std::fs::write(&out, &o.stdout).expect("write plan");
+    assert_eq!(v["status"], "converged", "{v}");
+    assert!(v["endpoint_error"].as_f64().expect("error") <= 1e-9);
+    assert!(
+        v["control"]["coefficients"]
+            .as_array()
+            .expect("coefficients")
+            .len()
+            == 3
+    );
+    let x = vec_of(&v["x_final"]);
+    assert!(
+        (x[0] + 1e-6).abs() < 1e-12 && (x[1] - 1e-6).abs() < 1e-12,
+        "{x:?}"
+    );
+    // Re-simulate the returned torques with `simulate --control`.
+    let csv = temp("exact.csv");
+    let s = json(&run(&[
+        "simulate",
+        "--model",
+        "chaplygin-top",
+        "-p",
+        "g=0.5",
+        "--control",
+        out.to_str().expect("path"),
+        "--trajectory",
+        csv.to_str().expect("path"),
+        "--json",
+    ]));
+    let z = vec_of(&s["z_final"]);
+    let xs = vec_of(&s["x_final"]);
+    assert!(z.iter().all(|v| v.abs() < 1e-9), "{z:?}");
+    assert!(
+        (xs[0] + 1e-6).abs() < 1e-9 && (xs[1] - 1e-6).abs() < 1e-9,
+        "{xs:?}"
+    );
+    assert!(s["omega_final_inf"].as_f64().expect("w") < 1e-9);
+    assert!(s["rdot_final_inf"].as_f64().expect("rdot") < 1e-9);
+    let text = std::fs::read_to_string(&csv).expect("csv");
+    let header = text.lines().next().expect("header");
+    assert_eq!(
+        header,
+        "t,z1,z2,z3,x1,x2,w1,w2,w3,r1,r2,r3,rdot1,rdot2,rdot3,u1,u2,u3"
+    );
+    assert_eq!(text.lines().count(), 202, "200 samples + t = 0 + header");
+}
+
+#[test]
+fn simulate_without_control_runs_the_perturbative_plan() {
+    let v = json(&run(&[
+        "simulate",
+        "--model",
+        "chaplygin-sphere",
+        "--xf=-0.0025,0.0025",
+        "--x-tilde-3=-0.00075",
+        "--k",
+        "2,3,4,4",
+        "--json",
+    ]));
+    let x = vec_of(&v["x_final"]);
+    assert!(
+        (x[0] + 0.00274).abs() < 1e-5 && (x[1] - 0.00224).abs() < 1e-5,
+        "{x:?}"
+    );
+    // The sphere's energy starts at 0 (rest) and ends small but positive.
+    assert_eq!(v["energy_initial"].as_f64(), Some(0.0));
+}
+
+#[test]
+fn text_output_names_the_method() {
+    let o = run(&[
+        "plan",
+        "--model",
+        "chaplygin-sphere",
+        "--method",
+        "perturbation",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.contains("perturbative plan") && s.contains("z(T)"), "{s}");
+}
+
+#[test]
+fn bad_chaplygin_input_is_a_clear_error() {
+    // Non-positive-definite inertia: J below the rotors' share.
+    assert_bad_input(
+        &["plan", "--model", "chaplygin-sphere", "-p", "J=0.5"],
+        "not positive definite",
+    );
+    assert_bad_input(
+        &["plan", "--model", "chaplygin-sphere", "-p", "J=-1"],
+        "parameter 'J'",
+    );
+    assert_bad_input(
+        &["plan", "--model", "chaplygin-sphere", "--zf", "nan,0,0"],
+        "not finite",
+    );
+    assert_bad_input(
+        &["plan", "--model", "chaplygin-sphere", "--zf", "0.1,0"],
+        "--zf has 2 entries",
+    );
+    assert_bad_input(
+        &[
+            "plan",
+            "--model",
+            "chaplygin-sphere",
+            "--method",
+            "perturbation",
+            "--k",
+            "3,3,2,2",
+        ],
+        "k1 != k2",
+    );
+    assert_bad_input(
+        &["plan", "--model", "chaplygin-sphere", "--omega-v", "0"],
+        "must be > 0",
+    );
+    assert_bad_input(
+        &["plan", "--model", "chaplygin-sphere", "--task", "T01"],
+        "from rest",
+    );
+    // Chaplygin options on another model, and the planner on another model.
+    assert_bad_input(&["plan", "--zf", "0,0,0.1"], "Chaplygin");
+    assert_bad_input(&["plan", "--method", "perturbation"], "Chaplygin");
+    assert_bad_input(
+        &[
+            "simulate",
+            "--model",
+            "chaplygin-sphere",
+            "--start",
+            "2,0,0,0,0,0,0,0,0,0,0,0,0,0,0",
+            "--coefficients",
+            "0;0;0",
+            "--basis",
+            "piecewise-constant",
+            "--segments",
+            "1",
+        ],
+        "unit quaternion",
+    );
+}
