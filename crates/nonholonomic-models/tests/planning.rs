@@ -293,6 +293,9 @@ proptest::proptest! {
     fn declared_field_sparsity_is_true(seed in proptest::array::uniform8(-3.0f64..3.0)) {
         for info in models() {
             let m = build(info.name, &[("p3".into(), 0.3)]).or_else(|_| build(info.name, &[])).expect("model");
+            if info.name.starts_with("chaplygin-") {
+                continue; // 15 states, 3 inputs: checked in tests/chaplygin_dynamics.rs
+            }
             let n = m.nx();
             let q = &seed[..n];
             let u = &seed[6..8];

@@ -196,6 +196,7 @@ fn result_json(r: &ManeuverResult) -> serde_json::Value {
         "z_final": r.z_final, "x_final": r.x_final,
         "omega_final_inf": r.omega_final_inf, "rdot_final_inf": r.rdot_final_inf,
         "configuration_error": r.configuration_error,
+        "output_error": r.output_error,
     })
 }
 

@@ -734,6 +734,8 @@ pub struct ManeuverResult {
     pub rdot_final_inf: f64,
     /// ‖(z, x)(T) − (zf, xf)‖₂.
     pub configuration_error: f64,
+    /// ‖(z − zf, x − xf, ω, ṙ)(T)‖₂: everything a maneuver should zero.
+    pub output_error: f64,
     /// ∫|u|² dt of the applied torques (trapezoid on the samples).
     pub control_energy: f64,
 }
@@ -774,6 +776,13 @@ pub fn maneuver_result(
         omega_final_inf: inf(&q[super::OMEGA..super::OMEGA + 3]),
         rdot_final_inf: inf(&q[SHAPE + n..SHAPE + 2 * n]),
         configuration_error: err,
+        output_error: (err * err
+            + q[super::OMEGA..super::OMEGA + 3]
+                .iter()
+                .chain(&q[SHAPE + n..SHAPE + 2 * n])
+                .map(|v| v * v)
+                .sum::<f64>())
+        .sqrt(),
         control_energy: energy,
     }
 }

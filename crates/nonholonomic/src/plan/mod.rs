@@ -159,7 +159,8 @@ pub struct SingularStart {
     pub sigma_ratio: f64,
     /// Smallest eigenvalue σ_min(J)² of the Galerkin Gramian J Jᵀ there.
     pub gramian_min_eigenvalue: f64,
-    /// Number of perturbations applied.
+    /// Number of perturbations applied (0 when the error lay in the range
+    /// of J, so that the iteration could go on without one).
     pub perturbations: usize,
     /// σ_min(J)/σ_max(J) after them.
     pub sigma_ratio_after: f64,

@@ -16,6 +16,9 @@ use super::goal::{Goal, StateGoal};
 
 /// Most perturbations tried on a singular start before reporting `Singular`.
 const MAX_PERTURBATIONS: usize = 8;
+/// Relative size of the error outside the range of J below which a singular
+/// start is iterated on without perturbation.
+const IN_RANGE: f64 = 1e-6;
 /// Most damping increases tried in one iteration before reporting `Stalled`.
 const MAX_DAMPING_TRIES: usize = 14;
 
@@ -226,6 +229,25 @@ impl Svd {
         let max = self.max();
         let min = self.s.iter().copied().fold(f64::INFINITY, f64::min);
         if max > 0.0 { min / max } else { 0.0 }
+    }
+    /// ‖e − J J⁺ e‖ / ‖e‖: the part of `e` outside the range of J (its
+    /// singular values below `cutoff`·σ_max dropped).
+    pub fn range_residual(&self, e: &[f64], cutoff: f64) -> f64 {
+        let smax = self.max();
+        let ev = DVector::from_column_slice(e);
+        let mut proj = DVector::zeros(e.len());
+        for (i, &si) in self.s.iter().enumerate() {
+            if si > cutoff * smax {
+                let col = self.u.column(i);
+                proj += col * col.dot(&ev);
+            }
+        }
+        let en = ev.norm();
+        if en > 0.0 {
+            (ev - proj).norm() / en
+        } else {
+            0.0
+        }
     }
     /// Jᵀ(JJᵀ + μ²I)⁻¹ e (μ = 0: J⁺ e with singular values below
     /// `cutoff`·σ_max dropped).
@@ -479,6 +501,17 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             return Ok(None);
         }
         let sigma_min0 = it.svd.sigmas().last().copied().unwrap_or(0.0);
+        // A singular control is harmless when the error lies in the range of
+        // J (e.g. a symmetric maneuver that stays in an invariant set): the
+        // pseudoinverse steps then work in that range without a perturbation.
+        if it.svd.range_residual(&it.error, self.opts.singular_tol) <= IN_RANGE {
+            return Ok(Some(SingularStart {
+                sigma_ratio: ratio,
+                gramian_min_eigenvalue: sigma_min0 * sigma_min0,
+                perturbations: 0,
+                sigma_ratio_after: ratio,
+            }));
+        }
         let base = it.lambda.clone();
         for k in 1..=MAX_PERTURBATIONS {
             let v = unit_direction(base.len(), k as u64);
