@@ -94,6 +94,13 @@ pub struct AnimateArgs {
     /// Number of frames.
     #[arg(long, default_value_t = 60)]
     pub frames: usize,
+    /// Chaplygin models: the planner of the animated maneuver (default:
+    /// perturbation; jacobian plans exactly on the full dynamics, as `plan`).
+    #[arg(long, value_enum)]
+    pub method: Option<MethodArg>,
+    // Chaplygin models: the maneuver (default: the one `plan` uses).
+    #[command(flatten)]
+    pub maneuver: ManeuverArgs,
 }
 
 #[derive(Debug, Args)]
@@ -180,9 +187,29 @@ pub struct AnalyzeArgs {
     /// Relative rank tolerance on singular values.
     #[arg(long, default_value_t = 1e-10, allow_hyphen_values = true)]
     pub rank_tol: f64,
+    /// Chaplygin models: the internal actuators analysed (Sec. 5): the model's
+    /// three rotors, or the paper's cases two-rotors, one-slider, two-sliders.
+    #[arg(long, value_enum, default_value = "three-rotors")]
+    pub actuators: ActuatorsArg,
+    /// Chaplygin models, one slider: its axis ν (default 1,2,2; 0,0,1 is the
+    /// vertical axis that passes Lemma A.1).
+    #[arg(long, allow_hyphen_values = true)]
+    pub slider_axis: Option<String>,
+    /// Chaplygin models: the equilibrium Γe = Rᵀe3 (default 0,0,1).
+    #[arg(long, allow_hyphen_values = true)]
+    pub gamma_e: Option<String>,
     /// Print one JSON object instead of a summary.
     #[arg(long)]
     pub json: bool,
+}
+
+/// The actuators of a Chaplygin analysis.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum ActuatorsArg {
+    ThreeRotors,
+    TwoRotors,
+    OneSlider,
+    TwoSliders,
 }
 
 /// Which model, with which parameters.

@@ -239,3 +239,74 @@ fn bad_chaplygin_input_is_a_clear_error() {
         "unit quaternion",
     );
 }
+
+#[test]
+fn analyze_reports_the_papers_cases_with_their_numbers() {
+    let cases: [(&[&str], &str, &str); 5] = [
+        (&["--model", "chaplygin-sphere"], "controllable", "Sec. 5.1"),
+        (
+            &["--model", "chaplygin-top", "--actuators", "two-rotors"],
+            "controllable",
+            "Lemma 5.2",
+        ),
+        (
+            &["--model", "chaplygin-sphere", "--actuators", "two-rotors"],
+            "controllable",
+            "Appendix 8.2",
+        ),
+        (
+            &["--model", "chaplygin-top", "--actuators", "one-slider"],
+            "not_controllable",
+            "Lemma A.1",
+        ),
+        (
+            &["--model", "chaplygin-top", "--actuators", "two-sliders"],
+            "inconclusive",
+            "Case 2",
+        ),
+    ];
+    for (args, verdict, source) in cases {
+        let mut all = vec!["analyze"];
+        all.extend_from_slice(args);
+        all.push("--json");
+        let v = json(&run(&all));
+        assert_eq!(v["verdict"], verdict, "{args:?}: {v}");
+        assert!(
+            v["source"].as_str().expect("source").contains(source),
+            "{args:?}"
+        );
+        assert!(v["reason"].as_str().is_some_and(|r| !r.is_empty()));
+    }
+    // The Appendix determinant comes with its corrected closed form.
+    let v = json(&run(&[
+        "analyze",
+        "--model",
+        "chaplygin-sphere",
+        "--actuators",
+        "two-rotors",
+        "--json",
+    ]));
+    let d = &v["fibre_determinant"];
+    let (num, closed) = (
+        d["numeric"].as_f64().expect("num"),
+        d["closed_form"].as_f64().expect("closed"),
+    );
+    assert!(num != 0.0 && ((num - closed) / closed).abs() < 1e-10, "{d}");
+    // A vertical slider passes Lemma A.1's necessary condition.
+    let v = json(&run(&[
+        "analyze",
+        "--model",
+        "chaplygin-top",
+        "--actuators",
+        "one-slider",
+        "--slider-axis",
+        "0,0,1",
+        "--json",
+    ]));
+    assert_eq!(v["single_input"]["holds"], true, "{v}");
+    assert_bad_input(
+        &["analyze", "--model", "chaplygin-top", "--gamma-e", "1,0,0"],
+        "not an equilibrium",
+    );
+    assert_bad_input(&["analyze", "--actuators", "two-rotors"], "Chaplygin");
+}

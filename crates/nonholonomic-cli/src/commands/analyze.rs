@@ -12,6 +12,17 @@ use crate::args::AnalyzeArgs;
 use crate::input;
 
 pub fn run(a: &AnalyzeArgs) -> Result<Outcome> {
+    if super::chaplygin::is_chaplygin(a.model.model.as_deref()) {
+        return super::chaplygin::analyze(a);
+    }
+    if a.actuators != crate::args::ActuatorsArg::ThreeRotors
+        || a.slider_axis.is_some()
+        || a.gamma_e.is_some()
+    {
+        bail!(
+            "--actuators, --slider-axis and --gamma-e are options of the Chaplygin models (--model chaplygin-sphere|chaplygin-top)"
+        );
+    }
     let name = a
         .model
         .model

@@ -527,3 +527,106 @@ pub fn simulate(a: &SimulateArgs) -> Result<Outcome> {
     }
     Ok(Outcome::Success)
 }
+
+/// `analyze --model chaplygin-*`: the controllability results of Sec. 5 and
+/// the Appendix at the equilibrium Γe, with the numbers behind each verdict.
+pub fn analyze(a: &crate::args::AnalyzeArgs) -> Result<Outcome> {
+    use crate::args::ActuatorsArg;
+    use nonholonomic_models::chaplygin::controllability::{self as ctrl, ControllabilityOptions};
+    let name = a.model.model.clone().unwrap_or_default();
+    if a.at.is_some() {
+        bail!("the Chaplygin analysis is at an equilibrium at rest: give --gamma-e, not --at");
+    }
+    let resolved = resolve_model(&name, &[], &a.model.params)?;
+    let model_robot = robot(&resolved)?;
+    let sphere = model_robot.is_sphere();
+    if a.actuators != ActuatorsArg::ThreeRotors && !a.model.params.is_empty() {
+        bail!(
+            "--param applies to the model's three rotors; the paper's {:?} case has its own parameters (see `nonholonomic_models::chaplygin::controllability`)",
+            a.actuators
+        );
+    }
+    if a.slider_axis.is_some() && a.actuators != ActuatorsArg::OneSlider {
+        bail!("--slider-axis needs --actuators one-slider");
+    }
+    let params = match a.actuators {
+        ActuatorsArg::ThreeRotors => model_robot.params().clone(),
+        ActuatorsArg::TwoRotors if sphere => ctrl::two_rotor_sphere(),
+        ActuatorsArg::TwoRotors => ctrl::two_rotor_top(),
+        ActuatorsArg::OneSlider => {
+            let axis = a
+                .slider_axis
+                .as_deref()
+                .map_or(Ok([1.0, 2.0, 2.0]), |t| fixed("--slider-axis", t))?;
+            ctrl::one_slider_top(axis)
+        }
+        ActuatorsArg::TwoSliders => ctrl::two_slider_top(),
+    };
+    let robot = ChaplyginRobot::new(params)?;
+    let gamma_e = a
+        .gamma_e
+        .as_deref()
+        .map_or(Ok([0.0, 0.0, 1.0]), |t| fixed("--gamma-e", t))?;
+    if !(a.rank_tol > 0.0 && a.rank_tol < 1.0) {
+        bail!("--rank-tol {} must be in (0, 1)", a.rank_tol);
+    }
+    let opts = ControllabilityOptions {
+        rank_tol: a.rank_tol,
+        bracket_degree: a.depth.clamp(1, 4),
+        ..ControllabilityOptions::default()
+    };
+    let rep = ctrl::analyze(&robot, gamma_e, &opts)?;
+    if a.json {
+        let mut v = serde_json::to_value(&rep)?;
+        merge(
+            &mut v,
+            json!({"model": name, "actuators": format!("{:?}", a.actuators)}),
+        );
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "{name}: controllability of the {} at Γe = ({:.4}, {:.4}, {:.4})",
+            rep.case, rep.gamma_e[0], rep.gamma_e[1], rep.gamma_e[2]
+        );
+        println!("  verdict: {:?} ({})", rep.verdict, rep.source);
+        println!("  reason:  {}", rep.reason);
+        println!(
+            "  A(Γe) singular values: {}",
+            rep.connection
+                .singular_values
+                .iter()
+                .map(|s| format!("{s:.4e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        println!(
+            "  fibre accessibility (kinematic brackets to degree {}): rank {} of 5",
+            rep.fibre_accessibility.degree, rep.fibre_accessibility.rank.rank
+        );
+        if let Some(d) = &rep.fibre_determinant {
+            println!(
+                "  Appendix 8.2 determinant: {:.6e} (closed form {:?}), Δ12 = {:.4e}",
+                d.numeric, d.closed_form, d.delta12
+            );
+        }
+        if let Some(t) = &rep.two_actuators {
+            println!(
+                "  Lemma 5.2: Γe·(A1×A2) = {:.6e}, JΓe·(M12(1)×M12(2))/det M11 residual {:.1e}",
+                t.gamma_dot_a1_a2, t.identity_residual
+            );
+        }
+        if let Some(s) = &rep.single_input {
+            println!(
+                "  Lemma A.1: <Y:Y> in the Krylov span: {} (relative residual {:.3e}; scalar {:?})",
+                s.holds, s.span.relative, s.seed_scalar
+            );
+        }
+        if let Some(s) = &rep.sliders {
+            println!(
+                "  Sec. 5.3 Case 2 condition holds: {} (identity residuals {:?})",
+                s.holds, s.identity_residuals
+            );
+        }
+    }
+    Ok(Outcome::Success)
+}

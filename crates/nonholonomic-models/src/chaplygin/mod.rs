@@ -35,6 +35,7 @@
 // actuators); iterator chains would hide them.
 #![allow(clippy::needless_range_loop)]
 
+pub mod controllability;
 pub mod exact;
 mod linalg;
 pub mod perturbation;
