@@ -335,7 +335,15 @@ pub fn write_animation(
             .first()
             .map(|q| [q[0], q[1], q[2], q[3]])
             .context("the trajectory is empty")?;
-        let m = ManeuverView::new(robot, traj, start, None, 1, title.to_string(), String::new());
+        let m = ManeuverView::new(
+            robot,
+            traj,
+            start,
+            None,
+            1,
+            title.to_string(),
+            String::new(),
+        );
         return write_maneuver(&m, path);
     }
     let all = scenes(model, traj);
@@ -398,7 +406,13 @@ fn run_chaplygin(a: &AnimateArgs) -> Result<Outcome> {
     let integ = chaplygin::integrator(1e-12)?;
     let method = a.method.unwrap_or(MethodArg::Perturbation);
     if !(robot.has_rotors() && robot.actuators() == 3) {
-        bail!("animate plans Chaplygin maneuvers for three rotors only (use plan --horizon)");
+        bail!(
+            "animate takes the maneuver's horizon from the perturbative plan, which needs three rotors (this model has {} actuators)",
+            robot.actuators()
+        );
+    }
+    if method == MethodArg::Perturbation && a.maneuver.no_warm_start {
+        bail!("--no-warm-start is an option of --method jacobian");
     }
     let intervals = a.frames - 1;
     let step = FINE_INTERVALS.div_ceil(intervals);
@@ -492,8 +506,13 @@ fn run_chaplygin(a: &AnimateArgs) -> Result<Outcome> {
         goal_line,
     );
     let frames = write_maneuver(&view, &a.output)?;
+    let what = if format(&a.output, &[Format::Gif]).is_ok() {
+        format!("{frames} frames")
+    } else {
+        "one picture of the whole motion".to_string()
+    };
     println!(
-        "wrote {frames} frames of {title} to {} (rotation drawn magnified ×{}; end error {:.2e})",
+        "wrote {what} of {title} to {} (rotation drawn magnified ×{}; end error {:.2e})",
         a.output.display(),
         view.mag,
         r.configuration_error
@@ -532,18 +551,29 @@ fn drawn_axes(start: &[f64; 4], z: &[f64; 3], mag: f64) -> [[f64; 3]; 3] {
     [0, 1, 2].map(|i| [r[0][i], r[1][i], r[2][i]])
 }
 
-/// The largest of 1, 2, 5, 10, 20, ... with `mag * zmax <= DRAWN_ANGLE`.
+/// The largest of 1, 2, 5, 10, 20, ... with `mag * zmax <= DRAWN_ANGLE`
+/// (to a relative 1e-6).
 fn magnification(zmax: f64) -> f64 {
     let mut best = 1.0;
     for e in 0..7 {
         for m in [1.0, 2.0, 5.0] {
             let v = m * 10f64.powi(e);
-            if v * zmax <= DRAWN_ANGLE {
+            // (With a margin, so that sampling does not change M.)
+            if v * zmax <= DRAWN_ANGLE * (1.0 + 1e-6) {
                 best = v;
             }
         }
     }
     best
+}
+
+/// An angle [rad] with four significant digits.
+fn angle(v: f64) -> String {
+    if v == 0.0 || v.abs() >= 1e-3 {
+        format!("{v:.4}")
+    } else {
+        format!("{v:.3e}")
+    }
 }
 
 fn norm3(v: &[f64; 3]) -> f64 {
@@ -560,11 +590,10 @@ impl ManeuverView {
         title: String,
         subtitle: String,
     ) -> Self {
-        let z: Vec<[f64; 3]> = tr
-            .q
-            .iter()
-            .map(|q| robot.exponential_coordinates(q, &start))
-            .collect();
+        let z: Vec<[f64; 3]> =
+            tr.q.iter()
+                .map(|q| robot.exponential_coordinates(q, &start))
+                .collect();
         let zmax = z
             .iter()
             .chain(goal.as_ref().map(|g| &g.0))
@@ -580,7 +609,11 @@ impl ManeuverView {
         }
         Self {
             t: tr.t.clone(),
-            x: tr.q.iter().map(|q| (q[POS] * 1e3, q[POS + 1] * 1e3)).collect(),
+            x: tr
+                .q
+                .iter()
+                .map(|q| (q[POS] * 1e3, q[POS + 1] * 1e3))
+                .collect(),
             z,
             goal: goal.map(|(z, x)| (z, (x[0] * 1e3, x[1] * 1e3))),
             radius: robot.params().radius,
@@ -710,11 +743,7 @@ where
     )?;
     let (w, h) = area.dim_in_pixel();
     let inner = area.split_vertically(HEADER).1;
-    let (xr, yr) = equal_aspect(
-        (-1.3 * a, 1.3 * a),
-        (-1.3 * a, 1.3 * a),
-        plotting_px(w, h),
-    );
+    let (xr, yr) = equal_aspect((-1.3 * a, 1.3 * a), (-1.3 * a, 1.3 * a), plotting_px(w, h));
     let mut chart = ChartBuilder::on(&inner)
         .margin(MARGIN)
         .x_label_area_size(X_LABELS)
@@ -759,7 +788,11 @@ where
     // The goal attitude's tips.
     if let Some(g) = &m.goal_axes {
         for (v, color) in g.iter().zip(AXIS_COLORS) {
-            chart.draw_series(std::iter::once(Cross::new(tip(v), 6, color.stroke_width(2))))?;
+            chart.draw_series(std::iter::once(Cross::new(
+                tip(v),
+                6,
+                color.stroke_width(2),
+            )))?;
         }
     }
     // The axes at the chosen instants; "now" (the last) fully drawn.
@@ -813,8 +846,8 @@ where
         &plot,
         Corner::LowerLeft,
         &[
-            (&format!("true |z| = {zn:.4} rad"), 13),
-            (&format!("drawn: {:.3} rad", m.mag * zn), 13),
+            (&format!("true |z| = {} rad", angle(zn)), 13),
+            (&format!("drawn: {} rad", angle(m.mag * zn)), 13),
         ],
     )?;
     corner_text(
@@ -1028,16 +1061,15 @@ where
 {
     let t_end = m.t.last().copied().unwrap_or(0.0).max(f64::MIN_POSITIVE);
     let goal_values = m.goal.iter().flat_map(|g| g.0);
-    let (lo, hi) = m
-        .z
-        .iter()
-        .flatten()
-        .copied()
-        .chain(goal_values)
-        .map(|v| v * 1e3)
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-            (a.min(v), b.max(v))
-        });
+    let (lo, hi) =
+        m.z.iter()
+            .flatten()
+            .copied()
+            .chain(goal_values)
+            .map(|v| v * 1e3)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(v), b.max(v))
+            });
     let pad = ((hi - lo) * 0.08).max(1e-6);
     let ystep = nice_step((hi - lo + 2.0 * pad) / 6.0);
     let yfmt = |v: &f64| tick_label(*v, ystep);

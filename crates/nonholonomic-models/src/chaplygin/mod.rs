@@ -30,6 +30,23 @@
 //! at every step. The inputs are the actuator torques (forces) u, or, with
 //! [`ChaplyginRobot::with_shape_inputs`], the paper's ũ with u = Δ(Γ) ũ, whose
 //! control fields are Yᵢ = [−Aᵢ(Γ); eᵢ] (§4).
+//!
+//! # Choices where the seed is silent or garbled (design note [?] items)
+//!
+//! - **Gravity torque** m_T g Γ × ρ_c (the torque of m_T g about the contact
+//!   point; the seed's "m_T a g Γ × ρ_c" is not a torque unless a = 1). The
+//!   paper's top results need a torque coefficient m_T g = 1 (g = 0.5 with
+//!   m_T = 2); the physical default here is g = 9.81.
+//! - **Rolling sign** ċ = −a e₃ × Rω as in Sec. 6 (a positive spin about the
+//!   spatial x-axis moves the ball towards −y); Appendix 8.2's "+a e₃ × Rω" is
+//!   inconsistent with it and changes no rank or determinant.
+//! - **Sliders' locked inertia** sums over the base body *and* the sliders,
+//!   M₁₁ = J₀ − Σ_{k=0..n} m_k (ρ_k + aΓ)^(ρ_k + aΓ)^ (the seed's sum leaves out
+//!   the base's aΓ terms); checked against an independent Newton–Euler
+//!   formulation with a contact-force multiplier to 1e-14
+//!   (`tests/chaplygin_dynamics.rs`).
+//! - **J is about the centre C**, not about the centre of mass: only that
+//!   reading reproduces the paper's top amplitudes.
 
 // Index loops mirror the matrix formulas they implement (rows, columns,
 // actuators); iterator chains would hide them.
