@@ -21,7 +21,8 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Plan a motion with the Jacobian pseudoinverse algorithm (default: task T01).
+    /// Plan a motion with the Jacobian pseudoinverse algorithm (default: task T01);
+    /// Chaplygin models: --method perturbation|jacobian with --zf/--xf.
     Plan(PlanArgs),
     /// Simulate a model under a given control.
     Simulate(SimulateArgs),
@@ -35,7 +36,8 @@ pub enum Command {
     /// (31)–(34) at a point, with the eq. (18) residual.
     NormalForm(NormalFormArgs),
     /// Animate a planned (or given) motion: the SRC manipulator's base and links
-    /// in the barycentric frame, a planar robot's ground track (GIF or SVG).
+    /// in the barycentric frame, a planar robot's ground track, a Chaplygin
+    /// sphere/top maneuver (magnified body axes, ground track, z(t)) (GIF or SVG).
     Animate(AnimateArgs),
     /// Plan a task and write one self-contained HTML report (task, results,
     /// time-response plot, animation, and the command that reproduces it).
