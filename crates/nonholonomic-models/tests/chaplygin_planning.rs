@@ -437,7 +437,8 @@ fn bad_planner_input_is_reported() {
         inertias: vec![1.0; 3],
     };
     let singular = ChaplyginRobot::new(p).expect("valid body");
-    let err = plan_perturbative(&singular, &PerturbationOptions::default()).expect_err("singular A");
+    let err =
+        plan_perturbative(&singular, &PerturbationOptions::default()).expect_err("singular A");
     assert!(matches!(err, PerturbationError::Singular { .. }), "{err}");
 }
 
