@@ -264,6 +264,14 @@ pub enum MethodArg {
     Perturbation,
 }
 
+/// The initial control of the Chaplygin models' exact planner.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum InitialArg {
+    Auto,
+    Zero,
+    Perturbative,
+}
+
 /// A maneuver of a Chaplygin sphere/top (`--model chaplygin-sphere|chaplygin-top`):
 /// from rest at R = I, x = 0 to (R = expm(zf^), xf) at rest.
 #[derive(Debug, Args, Clone, Default)]
@@ -291,10 +299,11 @@ pub struct ManeuverArgs {
     /// 1 for the sphere, 20*pi for the top).
     #[arg(long, allow_hyphen_values = true)]
     pub omega_tilde: Option<String>,
-    /// Jacobian planner: start from the zero torque (perturbed) instead of the
-    /// perturbative plan projected on the basis.
-    #[arg(long)]
-    pub no_warm_start: bool,
+    /// Jacobian planner: the initial torque: auto (zero, falling back to the
+    /// perturbative plan if that does not converge in 30 iterations), zero, or
+    /// perturbative (the perturbative plan projected on the basis).
+    #[arg(long, value_enum)]
+    pub initial: Option<InitialArg>,
 }
 
 #[derive(Debug, Args)]

@@ -182,7 +182,7 @@ fn bad_animation_requests_exit_2() {
     assert_bad_input(&with(&["--task", "T01"]), "--zf");
     assert_bad_input(&with(&["--zf", "0.1,0.2"]), "--zf");
     assert_bad_input(&with(&["--k", "1,2,3,4"]), "--k");
-    assert_bad_input(&with(&["--no-warm-start"]), "--method jacobian");
+    assert_bad_input(&with(&["--initial", "zero"]), "--method jacobian");
     assert_bad_input(
         &["animate", "--model", "src-manipulator", "--zf", "0,0,0.1"],
         "Chaplygin",

@@ -13,10 +13,11 @@
 use std::f64::consts::PI;
 
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
-use nonholonomic::plan::PlannerOptions;
 use nonholonomic::sim::{IntegratorOptions, Mode, endpoint, flow};
 use nonholonomic::system::ControlAffine;
-use nonholonomic_models::chaplygin::exact::{ExactOptions, plan_exact, torque_basis};
+use nonholonomic_models::chaplygin::exact::{
+    ExactOptions, InitialControl, plan_exact, torque_basis,
+};
 use nonholonomic_models::chaplygin::perturbation::{
     PerturbationOptions, PerturbativePlan, plan_perturbative, simulate_plan,
 };
@@ -66,26 +67,16 @@ fn sim_tol() -> IntegratorOptions {
     }
 }
 
-/// The CLI's exact-planning options (`plan --method jacobian`, defaults).
+/// Exact-planning options: the defaults, warm-started from the perturbative plan.
 fn exact_opts(
     robot: &ChaplyginRobot,
     m: &PerturbationOptions,
     warm: &PerturbativePlan,
 ) -> ExactOptions {
     ExactOptions {
-        zf: m.zf,
-        xf: m.xf,
-        start: IDENTITY,
-        horizon: warm.horizon,
+        initial: InitialControl::Perturbative,
         harmonics: HARMONICS,
-        planner: PlannerOptions {
-            singular_tol: if robot.is_sphere() { 1e-6 } else { 1e-12 },
-            integrator: IntegratorOptions {
-                max_steps: 200_000,
-                ..IntegratorOptions::default()
-            },
-            ..PlannerOptions::default()
-        },
+        ..ExactOptions::new(robot, m.zf, m.xf, warm.horizon)
     }
 }
 

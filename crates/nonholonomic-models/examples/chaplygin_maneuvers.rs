@@ -11,9 +11,8 @@
 use std::f64::consts::PI;
 use std::time::Instant;
 
-use nonholonomic::plan::PlannerOptions;
 use nonholonomic::sim::IntegratorOptions;
-use nonholonomic_models::chaplygin::exact::{ExactOptions, plan_exact};
+use nonholonomic_models::chaplygin::exact::{ExactOptions, InitialControl, plan_exact};
 use nonholonomic_models::chaplygin::perturbation::{
     PerturbationOptions, maneuver_result, plan_perturbative, simulate_plan,
 };
@@ -109,53 +108,46 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             r.control_energy,
             tp
         );
-        let t0 = Instant::now();
-        let ex = plan_exact(
-            robot,
-            &ExactOptions {
-                zf: c.opts.zf,
-                xf: c.opts.xf,
-                start,
-                horizon: plan.horizon,
-                harmonics: 8,
-                planner: PlannerOptions {
-                    singular_tol: if robot.is_sphere() { 1e-6 } else { 1e-12 },
-                    integrator: IntegratorOptions {
-                        max_steps: 200_000,
-                        ..IntegratorOptions::default()
-                    },
-                    ..PlannerOptions::default()
+        for warm in [true, false] {
+            let t0 = Instant::now();
+            let opts = ExactOptions {
+                initial: if warm {
+                    InitialControl::Perturbative
+                } else {
+                    InitialControl::Zero
                 },
-            },
-            Some(&plan),
-        )?;
-        let te = t0.elapsed().as_secs_f64() * 1e3;
-        let q = &ex.report.final_state;
-        let z = robot.exponential_coordinates(q, &start);
-        let n = robot.actuators();
-        let inf = |s: &[f64]| s.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        println!(
-            "| {} | exact ({:?}, {} it.) | ({:.4e}, {:.4e}, {:.4e}) | ({:.4e}, {:.4e}) | {:.1e} | {:.1e} | {:.1e} | {:.4e} | {:.1} ms |",
-            c.name,
-            ex.report.status,
-            ex.report.iterations,
-            z[0],
-            z[1],
-            z[2],
-            q[4],
-            q[5],
-            inf(&q[6..9]),
-            inf(&q[9 + n..9 + 2 * n]),
-            ex.report.endpoint_error,
-            ex.report.control_energy,
-            te
-        );
+                ..ExactOptions::new(robot, c.opts.zf, c.opts.xf, plan.horizon)
+            };
+            let ex = plan_exact(robot, &opts, Some(&plan))?;
+            let te = t0.elapsed().as_secs_f64() * 1e3;
+            let q = &ex.report.final_state;
+            let z = robot.exponential_coordinates(q, &start);
+            let n = robot.actuators();
+            let inf = |s: &[f64]| s.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            println!(
+                "| {} | exact, {} ({:?}, {} it.) | ({:.4e}, {:.4e}, {:.4e}) | ({:.4e}, {:.4e}) | {:.1e} | {:.1e} | {:.1e} | {:.4e} | {:.1} ms |",
+                c.name,
+                if warm { "warm start" } else { "zero start" },
+                ex.report.status,
+                ex.report.iterations,
+                z[0],
+                z[1],
+                z[2],
+                q[4],
+                q[5],
+                inf(&q[6..9]),
+                inf(&q[9 + n..9 + 2 * n]),
+                ex.report.endpoint_error,
+                ex.report.control_energy,
+                te
+            );
+        }
     }
     println!(
         "\nerror: perturbative = |(z − zf, x − xf, ω, ṙ)(T)| (2-norm); exact = the planner's output error (verified at rtol 1e-14)."
     );
     println!(
-        "time: perturbative = plan + one simulation (2000 samples); exact = the whole Newton iteration incl. the warm start."
+        "time: perturbative = plan + one simulation (2000 samples); exact = the whole Newton iteration incl. the warm start\n(warm start: the perturbative plan projected on the basis; zero start: zero torque, perturbed when singular)."
     );
     Ok(())
 }

@@ -5,10 +5,9 @@
 
 use std::f64::consts::PI;
 
-use nonholonomic::plan::PlannerOptions;
 use nonholonomic::sim::IntegratorOptions;
 use nonholonomic::system::ControlAffine;
-use nonholonomic_models::chaplygin::exact::{ExactOptions, plan_exact};
+use nonholonomic_models::chaplygin::exact::{ExactOptions, InitialControl, plan_exact};
 use nonholonomic_models::chaplygin::perturbation::{
     Family, ManeuverResult, PerturbationError, PerturbationOptions, PerturbativePlan,
     maneuver_result, plan_perturbative, simulate_plan,
@@ -446,21 +445,7 @@ fn bad_planner_input_is_reported() {
 // Exact planning.
 
 fn exact_opts(robot: &ChaplyginRobot, zf: [f64; 3], xf: [f64; 2], horizon: f64) -> ExactOptions {
-    ExactOptions {
-        zf,
-        xf,
-        start: IDENTITY,
-        horizon,
-        harmonics: 8,
-        planner: PlannerOptions {
-            singular_tol: if robot.is_sphere() { 1e-6 } else { 1e-12 },
-            integrator: IntegratorOptions {
-                max_steps: 200_000,
-                ..IntegratorOptions::default()
-            },
-            ..PlannerOptions::default()
-        },
-    }
+    ExactOptions::new(robot, zf, xf, horizon)
 }
 
 /// Fourier torques written out independently of `nonholonomic::param`:
@@ -524,22 +509,31 @@ fn independent_error(robot: &ChaplyginRobot, q: &[f64], zf: &[f64; 3], xf: &[f64
 fn exact_planning_reaches_the_paper_maneuvers() {
     for e in examples() {
         let warm = plan_perturbative(&e.robot, &e.opts).expect(e.name);
-        let o = exact_opts(&e.robot, e.opts.zf, e.opts.xf, warm.horizon);
-        let ex = plan_exact(&e.robot, &o, Some(&warm)).expect(e.name);
-        let rep = &ex.report;
-        assert!(rep.status.is_success(), "{}: {}", e.name, rep.message);
-        assert!(
-            rep.endpoint_error <= 1e-9,
-            "{}: {:e}",
-            e.name,
-            rep.endpoint_error
-        );
-        // Independent re-simulation (RK4, 4000 steps per unit of the fastest
-        // time scale) of the returned torques: the goal within 1e-9, ω included.
-        let steps = if e.robot.is_sphere() { 40_000 } else { 20_000 };
-        let q = rk4(&e.robot, &rep.lambda, o.harmonics, o.horizon, steps);
-        let err = independent_error(&e.robot, &q, &e.opts.zf, &e.opts.xf);
-        assert!(err <= 1e-9, "{}: RK4 re-simulation error {err:e}", e.name);
+        for initial in [InitialControl::Perturbative, InitialControl::Auto] {
+            let o = ExactOptions {
+                initial: initial.clone(),
+                ..exact_opts(&e.robot, e.opts.zf, e.opts.xf, warm.horizon)
+            };
+            let ex = plan_exact(&e.robot, &o, Some(&warm)).expect(e.name);
+            let rep = &ex.report;
+            assert!(rep.status.is_success(), "{}: {}", e.name, rep.message);
+            assert!(
+                rep.endpoint_error <= 1e-9,
+                "{}: {:e}",
+                e.name,
+                rep.endpoint_error
+            );
+            // Independent re-simulation (RK4, 4000 steps per unit of the fastest
+            // time scale) of the returned torques: the goal within 1e-9, ω included.
+            let steps = if e.robot.is_sphere() { 40_000 } else { 20_000 };
+            let q = rk4(&e.robot, &rep.lambda, o.harmonics, o.horizon, steps);
+            let err = independent_error(&e.robot, &q, &e.opts.zf, &e.opts.xf);
+            assert!(
+                err <= 1e-9,
+                "{} ({initial:?}): RK4 re-simulation error {err:e}",
+                e.name
+            );
+        }
     }
 }
 
@@ -574,7 +568,15 @@ fn exact_planning_reaches_random_small_maneuvers() {
         let warm = plan_perturbative(&robot, &popts).expect("plan");
         let o = exact_opts(&robot, zf, xf, warm.horizon);
         let use_warm = trial < 2;
-        let ex = plan_exact(&robot, &o, use_warm.then_some(&warm)).expect("exact");
+        let o = ExactOptions {
+            initial: if use_warm {
+                InitialControl::Perturbative
+            } else {
+                InitialControl::Zero
+            },
+            ..o
+        };
+        let ex = plan_exact(&robot, &o, Some(&warm)).expect("exact");
         assert!(
             ex.report.status.is_success() && ex.report.endpoint_error <= 1e-9,
             "trial {trial} (sphere {sphere_case}, warm {use_warm}): {} {:e}",

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use nonholonomic::plan::{self, InitialGuess, Method, PlannerOptions};
+use nonholonomic::plan::{self, Method, PlannerOptions};
 use nonholonomic::sim::{self, IntegratorOptions, Trajectory};
 use nonholonomic_models::SrcManipulator;
 use nonholonomic_models::chaplygin::exact::{ExactOptions, plan_exact, torque_basis};
@@ -411,8 +411,8 @@ fn run_chaplygin(a: &AnimateArgs) -> Result<Outcome> {
             robot.actuators()
         );
     }
-    if method == MethodArg::Perturbation && a.maneuver.no_warm_start {
-        bail!("--no-warm-start is an option of --method jacobian");
+    if method == MethodArg::Perturbation && a.maneuver.initial.is_some() {
+        bail!("--initial is an option of --method jacobian");
     }
     let intervals = a.frames - 1;
     let step = FINE_INTERVALS.div_ceil(intervals);
@@ -428,31 +428,14 @@ fn run_chaplygin(a: &AnimateArgs) -> Result<Outcome> {
         }
         MethodArg::Jacobian | MethodArg::Pinv | MethodArg::Damped => {
             // The defaults of `plan --method jacobian`.
-            let harmonics = 8;
-            let opts = ExactOptions {
-                zf: mopts.zf,
-                xf: mopts.xf,
-                start: mopts.start,
-                horizon: p.horizon,
-                harmonics,
-                planner: PlannerOptions {
-                    tol: 1e-10,
-                    max_iter: 100,
-                    gamma: 1.0,
-                    method: if method == MethodArg::Damped {
-                        Method::Damped
-                    } else {
-                        Method::Pseudoinverse
-                    },
-                    singular_tol: if robot.is_sphere() { 1e-6 } else { 1e-12 },
-                    perturbation: 0.5,
-                    refine_energy: false,
-                    integrator: integ,
-                    guess: InitialGuess::Zero,
-                    ..PlannerOptions::default()
-                },
-            };
-            let warm = (!a.maneuver.no_warm_start).then_some(&p);
+            let mut opts = ExactOptions::new(robot, mopts.zf, mopts.xf, p.horizon);
+            opts.start = mopts.start;
+            opts.initial = chaplygin::initial_from(a.maneuver.initial);
+            if method == MethodArg::Damped {
+                opts.planner.method = Method::Damped;
+            }
+            let harmonics = opts.harmonics;
+            let warm = Some(&p);
             let ex = plan_exact(robot, &opts, warm)?;
             let param = torque_basis(robot, p.horizon, harmonics)?;
             let mut q0 = robot.rest_state(&[0.0; 3], &[0.0; 2]);

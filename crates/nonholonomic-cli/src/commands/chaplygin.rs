@@ -6,10 +6,13 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
-use nonholonomic::plan::{InitialGuess, Method, PlannerOptions};
+use nonholonomic::param::BasisSpec;
+use nonholonomic::plan::{Method, PlannerOptions};
 use nonholonomic::sim::{self, IntegratorOptions, Trajectory};
 use nonholonomic::system::ControlAffine;
-use nonholonomic_models::chaplygin::exact::{ExactOptions, plan_exact, torque_basis};
+use nonholonomic_models::chaplygin::exact::{
+    ExactOptions, InitialControl, plan_exact, torque_basis,
+};
 use nonholonomic_models::chaplygin::perturbation::{
     ManeuverResult, PerturbationOptions, PerturbativePlan, maneuver_result, plan_perturbative,
     simulate_plan,
@@ -20,7 +23,7 @@ use serde_json::json;
 
 use super::{Resolved, resolve_model};
 use crate::Outcome;
-use crate::args::{ManeuverArgs, MethodArg, PlanArgs, SimulateArgs};
+use crate::args::{InitialArg, ManeuverArgs, MethodArg, PlanArgs, SimulateArgs};
 use crate::control::ControlFile;
 use crate::input;
 
@@ -38,7 +41,7 @@ pub fn reject_maneuver_args(m: &ManeuverArgs) -> Result<()> {
         ("--k", m.k.is_some()),
         ("--omega-v", m.omega_v.is_some()),
         ("--omega-tilde", m.omega_tilde.is_some()),
-        ("--no-warm-start", m.no_warm_start),
+        ("--initial", m.initial.is_some()),
     ];
     if let Some((flag, _)) = given.iter().find(|(_, g)| *g) {
         bail!(
@@ -213,6 +216,57 @@ fn print_result(r: &ManeuverResult) {
     println!("  |(z, x)(T) - (zf, xf)| = {:.4e}", r.configuration_error);
 }
 
+/// The exact planner's initial control from `--initial` and `--guess FILE`.
+fn initial_control(
+    a: &PlanArgs,
+    opts: &ExactOptions,
+    robot: &ChaplyginRobot,
+) -> Result<InitialControl> {
+    let from_file = match a.guess.as_str() {
+        "default" => None,
+        "zero" => Some(InitialControl::Zero),
+        path => {
+            let c = ControlFile::read(Path::new(path))?;
+            let param = torque_basis(robot, opts.horizon, opts.harmonics)?;
+            if c.spec()?
+                != (BasisSpec::Fourier {
+                    harmonics: opts.harmonics,
+                })
+                || (c.horizon - opts.horizon).abs() > 1e-12 * opts.horizon
+            {
+                bail!(
+                    "--guess {path}: the control must be Fourier with {} harmonics on [0, {}] (give --harmonics/--horizon to match it)",
+                    opts.harmonics,
+                    opts.horizon
+                );
+            }
+            let l = c.coefficients.concat();
+            if l.len() != param.n_params() {
+                bail!(
+                    "--guess {path}: {} coefficients given, {} needed",
+                    l.len(),
+                    param.n_params()
+                );
+            }
+            Some(InitialControl::Given(l))
+        }
+    };
+    Ok(match (from_file, a.maneuver.initial) {
+        (Some(_), Some(_)) => bail!("give either --guess or --initial, not both"),
+        (Some(c), None) => c,
+        (None, arg) => initial_from(arg),
+    })
+}
+
+/// The exact planner's initial control named by `--initial` (default auto).
+pub fn initial_from(arg: Option<InitialArg>) -> InitialControl {
+    match arg {
+        None | Some(InitialArg::Auto) => InitialControl::Auto,
+        Some(InitialArg::Zero) => InitialControl::Zero,
+        Some(InitialArg::Perturbative) => InitialControl::Perturbative,
+    }
+}
+
 /// `plan --model chaplygin-*`.
 pub fn plan(a: &PlanArgs) -> Result<Outcome> {
     let name = a.model.model.clone().unwrap_or_default();
@@ -290,38 +344,30 @@ pub fn plan(a: &PlanArgs) -> Result<Outcome> {
             if !(horizon.is_finite() && horizon > 0.0) {
                 bail!("--horizon {horizon} must be a finite number > 0 (seconds)");
             }
-            let warm = perturbative.as_ref().filter(|p| {
-                !a.maneuver.no_warm_start && (p.horizon - horizon).abs() <= 1e-12 * horizon
-            });
-            let harmonics = a.basis.harmonics.unwrap_or(8);
-            let opts = ExactOptions {
-                zf: mopts.zf,
-                xf: mopts.xf,
-                start: mopts.start,
-                horizon,
-                harmonics,
-                planner: PlannerOptions {
-                    tol: a.tol,
-                    max_iter: a.max_iter,
-                    gamma: a.gamma,
-                    method: if a.method == MethodArg::Damped {
-                        Method::Damped
-                    } else {
-                        Method::Pseudoinverse
-                    },
-                    // The top's Γ·K direction is reachable at second order
-                    // only (design note §11): σ_min/σ_max ≈ 1e-8 everywhere.
-                    singular_tol: if robot.is_sphere() { 1e-6 } else { 1e-12 },
-                    perturbation: a.perturbation,
-                    refine_energy: a.refine_energy,
-                    integrator: IntegratorOptions {
-                        max_steps: 200_000,
-                        ..integ
-                    },
-                    guess: InitialGuess::Zero,
-                    ..PlannerOptions::default()
+            let warm = perturbative
+                .as_ref()
+                .filter(|p| (p.horizon - horizon).abs() <= 1e-12 * horizon);
+            let mut opts = ExactOptions::new(robot, mopts.zf, mopts.xf, horizon);
+            opts.harmonics = a.basis.harmonics.unwrap_or(8);
+            opts.initial = initial_control(a, &opts, robot)?;
+            opts.planner = PlannerOptions {
+                tol: a.tol,
+                max_iter: a.max_iter,
+                gamma: a.gamma,
+                method: if a.method == MethodArg::Damped {
+                    Method::Damped
+                } else {
+                    Method::Pseudoinverse
                 },
+                perturbation: a.perturbation,
+                refine_energy: a.refine_energy,
+                integrator: IntegratorOptions {
+                    max_steps: 200_000,
+                    ..integ
+                },
+                ..opts.planner
             };
+            let harmonics = opts.harmonics;
             let ex = plan_exact(robot, &opts, warm)?;
             let wall = t0.elapsed().as_secs_f64();
             let rep = &ex.report;
@@ -356,7 +402,7 @@ pub fn plan(a: &PlanArgs) -> Result<Outcome> {
                     "message": rep.message, "iterations": rep.iterations,
                     "endpoint_error": rep.endpoint_error, "outputs": ex.outputs,
                     "zf": mopts.zf, "xf": mopts.xf, "horizon": horizon,
-                    "warm_start": ex.warm_started,
+                    "warm_start": ex.warm_started, "initial": ex.initial,
                     "sigma_min": rep.sigma_min, "sigma_max": rep.sigma_max,
                     "control_energy": rep.control_energy, "wall_time_s": wall,
                     "singular_start": rep.singular_start, "refinement": rep.refinement,
@@ -367,12 +413,8 @@ pub fn plan(a: &PlanArgs) -> Result<Outcome> {
                 println!("{}", serde_json::to_string_pretty(&v)?);
             } else {
                 println!(
-                    "{name}: exact plan on the full dynamics (Jacobian pseudoinverse, {harmonics} harmonics per torque{})",
-                    if ex.warm_started {
-                        ", warm start: the perturbative plan"
-                    } else {
-                        ""
-                    }
+                    "{name}: exact plan on the full dynamics (Jacobian pseudoinverse, {harmonics} harmonics per torque, start: {})",
+                    ex.initial
                 );
                 println!("  status: {:?} — {}", rep.status, rep.message);
                 println!(

@@ -108,6 +108,28 @@ impl Goal for ManeuverGoal {
     }
 }
 
+/// Where the exact iteration starts.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InitialControl {
+    /// The zero torque (perturbed by the core planner when singular); if that
+    /// does not converge within [`AUTO_ZERO_ITERATIONS`] iterations, the
+    /// perturbative plan. The zero start usually gives far lower energies
+    /// (the paper's families use high frequencies), the warm start is the
+    /// more robust (README, "The paper's four examples").
+    Auto,
+    /// The zero torque.
+    Zero,
+    /// The perturbative plan's torques projected on the basis.
+    Perturbative,
+    /// Given coefficients.
+    Given(Vec<f64>),
+}
+
+/// Iterations allowed to the zero start of [`InitialControl::Auto`] before
+/// it falls back to the perturbative plan.
+pub const AUTO_ZERO_ITERATIONS: usize = 30;
+
 /// Options of [`plan_exact`].
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ExactOptions {
@@ -121,8 +143,35 @@ pub struct ExactOptions {
     pub horizon: f64,
     /// Harmonics of the Fourier basis of each torque.
     pub harmonics: usize,
-    /// Planner options (tolerance 1e-10 by default).
+    /// The initial control.
+    pub initial: InitialControl,
+    /// Planner options (its `guess` is set from `initial`).
     pub planner: PlannerOptions,
+}
+
+impl ExactOptions {
+    /// The defaults for `robot`: 8 harmonics, tolerance 1e-10, start `Auto`,
+    /// and a singular tolerance of 1e-12 for the top, whose Γ·K direction is
+    /// reachable at second order only (σ_min/σ_max ≈ 1e-8 at every control;
+    /// design note §11), 1e-6 (the core's default) for the sphere.
+    pub fn new(robot: &ChaplyginRobot, zf: [f64; 3], xf: [f64; 2], horizon: f64) -> Self {
+        Self {
+            zf,
+            xf,
+            start: [1.0, 0.0, 0.0, 0.0],
+            horizon,
+            harmonics: 8,
+            initial: InitialControl::Auto,
+            planner: PlannerOptions {
+                singular_tol: if robot.is_sphere() { 1e-6 } else { 1e-12 },
+                integrator: IntegratorOptions {
+                    max_steps: 200_000,
+                    ..IntegratorOptions::default()
+                },
+                ..PlannerOptions::default()
+            },
+        }
+    }
 }
 
 /// An exact plan: the core planner's report with the outputs named.
@@ -135,8 +184,11 @@ pub struct ExactPlan {
     pub outputs: Vec<String>,
     /// The basis.
     pub basis: BasisSpec,
-    /// Whether the perturbative plan was the initial guess.
+    /// Whether the perturbative plan was the initial guess (of the run reported).
     pub warm_started: bool,
+    /// How the run started: "zero", "perturbative", "given", or
+    /// "zero, then perturbative" (an `Auto` start that fell back).
+    pub initial: String,
 }
 
 /// The orthonormal Fourier parametrization of the torques on [0, T].
@@ -156,7 +208,7 @@ pub fn project_plan(
     start: &[f64; 4],
     param: &Parametrization,
 ) -> Result<Vec<f64>, super::perturbation::PerturbationError> {
-    let samples = 4000;
+    let samples = 800;
     let opts = IntegratorOptions {
         rtol: 1e-10,
         atol: 1e-12,
@@ -175,27 +227,77 @@ pub fn project_plan(
 }
 
 /// Plan the maneuver exactly (see the module docs). `warm` is a perturbative
-/// plan of the same maneuver and horizon to start from.
+/// plan of the same maneuver and horizon, needed by
+/// [`InitialControl::Perturbative`] and used as the fallback of `Auto`.
 pub fn plan_exact(
     robot: &ChaplyginRobot,
     opts: &ExactOptions,
     warm: Option<&PerturbativePlan>,
 ) -> Result<ExactPlan, super::perturbation::PerturbationError> {
+    use super::perturbation::PerturbationError as E;
     if robot.has_shape_inputs() {
-        return Err(super::perturbation::PerturbationError::Unsupported(
+        return Err(E::Unsupported(
             "exact planning works on the torque inputs; use the robot without shape inputs".into(),
         ));
     }
-    let param = torque_basis(robot, opts.horizon, opts.harmonics)?;
-    let mut popts = opts.planner.clone();
-    let warm_started = warm.is_some();
-    if let Some(p) = warm {
-        popts.guess = InitialGuess::Given(project_plan(robot, p, &opts.start, &param)?);
+    if let Some(p) = warm
+        && (p.horizon - opts.horizon).abs() > 1e-12 * opts.horizon
+    {
+        return Err(E::Invalid {
+            what: "horizon".into(),
+            reason: format!(
+                "the perturbative plan lasts {} s but the exact plan {} s; a warm start needs the same horizon",
+                p.horizon, opts.horizon
+            ),
+        });
     }
+    let param = torque_basis(robot, opts.horizon, opts.harmonics)?;
     let goal = ManeuverGoal::new(robot, opts.start, opts.zf, opts.xf);
     let mut q0 = vec![0.0; robot.nx()];
     q0[..4].copy_from_slice(&opts.start);
-    let report = plan_to_goal(robot, &q0, opts.horizon, &goal, &param, &popts)?;
+    let run = |guess: InitialGuess, max_iter: usize| {
+        let popts = PlannerOptions {
+            guess,
+            max_iter,
+            ..opts.planner.clone()
+        };
+        plan_to_goal(robot, &q0, opts.horizon, &goal, &param, &popts)
+    };
+    let warm_guess = |p: &PerturbativePlan| -> Result<InitialGuess, E> {
+        Ok(InitialGuess::Given(project_plan(
+            robot,
+            p,
+            &opts.start,
+            &param,
+        )?))
+    };
+    let max_iter = opts.planner.max_iter;
+    let (report, warm_started, initial) = match &opts.initial {
+        InitialControl::Zero => (run(InitialGuess::Zero, max_iter)?, false, "zero"),
+        InitialControl::Given(l) => (
+            run(InitialGuess::Given(l.clone()), max_iter)?,
+            false,
+            "given",
+        ),
+        InitialControl::Perturbative => {
+            let p = warm.ok_or_else(|| E::Invalid {
+                what: "initial control".into(),
+                reason: "a perturbative start needs the perturbative plan (three rotors)".into(),
+            })?;
+            (run(warm_guess(p)?, max_iter)?, true, "perturbative")
+        }
+        InitialControl::Auto => {
+            let first = run(InitialGuess::Zero, max_iter.min(AUTO_ZERO_ITERATIONS))?;
+            match warm {
+                Some(p) if !first.status.is_success() => (
+                    run(warm_guess(p)?, max_iter)?,
+                    true,
+                    "zero, then perturbative",
+                ),
+                _ => (first, false, "zero"),
+            }
+        }
+    };
     Ok(ExactPlan {
         report,
         outputs: goal.names(),
@@ -203,5 +305,6 @@ pub fn plan_exact(
             harmonics: opts.harmonics,
         },
         warm_started,
+        initial: initial.to_string(),
     })
 }
