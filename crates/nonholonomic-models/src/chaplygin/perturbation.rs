@@ -531,7 +531,11 @@ pub fn plan_perturbative(
     let geo = geometry(&rob, &gamma_e);
     let x_tilde = to_body(spatial(c));
     let d: [f64; 3] = std::array::from_fn(|k| x_tilde[k] - o.zf[k]);
-    let i_star = solve_cols(&geo.pe, &d).expect("Pe invertible (checked)");
+    let i_star = solve_cols(&geo.pe, &d).ok_or_else(|| PerturbationError::Singular {
+        what: "Pe = [A1×A2, A1×A3, A2×A3] at Γe".into(),
+        det: 0.0,
+        hint: "the rotors' connection A(Γe) must be nonsingular".into(),
+    })?;
     let nu = i_star.map(|v| v * o.omega_v * o.omega_v / std::f64::consts::PI);
     let nu_norm = nu.iter().map(|v| v * v).sum::<f64>().sqrt();
     let skip = nu_norm <= 1e-300
