@@ -188,6 +188,102 @@ where
     Ok(())
 }
 
+/// One panel of [`write_panels`]: a caption and named series over the
+/// common time axis, each with an optional goal level (dashed at the end).
+pub struct Panel {
+    /// Caption (quantity and unit).
+    pub caption: String,
+    /// (name, values at the sample times, goal).
+    pub series: Vec<(String, Vec<f64>, Option<f64>)>,
+}
+
+/// Stacked panels against time, each on its own scale (for quantities of
+/// different sizes, e.g. attitude, position and velocities), into `path`
+/// (.svg or .png).
+pub fn write_panels(path: &Path, title: &str, t: &[f64], panels: &[Panel]) -> Result<()> {
+    register_font();
+    let err = |e: String| anyhow::anyhow!("cannot draw the plot '{}': {e}", path.display());
+    let size = (SIZE.0, 230 * panels.len().max(1) as u32 + 40);
+    if format(path, &[Format::Svg, Format::Png])? == Format::Svg {
+        let root = SVGBackend::new(path, size).into_drawing_area();
+        draw_panels(&root, title, t, panels).map_err(|e| err(e.to_string()))?;
+        root.present().map_err(|e| err(e.to_string()))?;
+    } else {
+        let root = BitMapBackend::new(path, size).into_drawing_area();
+        draw_panels(&root, title, t, panels).map_err(|e| err(e.to_string()))?;
+        root.present().map_err(|e| err(e.to_string()))?;
+    }
+    Ok(())
+}
+
+fn draw_panels<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    t: &[f64],
+    panels: &[Panel],
+) -> DrawResult
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let root = root.titled(title, ("sans-serif", 22))?;
+    let t_end = t.last().copied().unwrap_or(1.0).max(f64::MIN_POSITIVE);
+    for (area, panel) in root
+        .split_evenly((panels.len().max(1), 1))
+        .iter()
+        .zip(panels)
+    {
+        let values = panel
+            .series
+            .iter()
+            .flat_map(|(_, v, g)| v.iter().copied().chain(*g));
+        let (lo, hi) = bounds(values);
+        let mut chart = ChartBuilder::on(area)
+            .margin(8)
+            .caption(&panel.caption, ("sans-serif", 16))
+            .x_label_area_size(28)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..t_end, lo..hi)?;
+        // Ticks at 0 come out as ±1e-17 noise: print them as 0.
+        let span = hi - lo;
+        let label = move |v: &f64| {
+            if v.abs() < 1e-9 * span {
+                "0".to_string()
+            } else {
+                format!("{v:.3e}")
+            }
+        };
+        chart
+            .configure_mesh()
+            .x_desc("t [s]")
+            .y_label_formatter(&label)
+            .draw()?;
+        for (i, (name, v, goal)) in panel.series.iter().enumerate() {
+            let color = PALETTE[i % PALETTE.len()];
+            chart
+                .draw_series(LineSeries::new(
+                    t.iter().copied().zip(v.iter().copied()),
+                    color.stroke_width(2),
+                ))?
+                .label(name.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+            if let Some(g) = *goal {
+                let dashes = (0..5).map(|k| {
+                    let a = t_end * (0.9 + 0.02 * k as f64);
+                    PathElement::new(vec![(a, g), (a + 0.01 * t_end, g)], color.stroke_width(3))
+                });
+                chart.draw_series(dashes)?;
+            }
+        }
+        chart
+            .configure_series_labels()
+            .border_style(BLACK)
+            .background_style(WHITE.mix(0.8))
+            .draw()?;
+    }
+    Ok(())
+}
+
 /// A heat map of log10(ratio) over a (coordinate, parameter) grid given as
 /// (x, y, ratio) cells of an nx × ny grid; `mark_s` draws the singular set
 /// S = {θ₂ = kπ} as vertical lines.

@@ -310,3 +310,43 @@ fn analyze_reports_the_papers_cases_with_their_numbers() {
     );
     assert_bad_input(&["analyze", "--actuators", "two-rotors"], "Chaplygin");
 }
+
+#[test]
+fn plots_show_each_quantity_on_its_own_scale() {
+    let svg = temp("plan.svg");
+    let o = run(&[
+        "plan",
+        "--model",
+        "chaplygin-sphere",
+        "--method",
+        "perturbation",
+        "--plot",
+        svg.to_str().expect("path"),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&svg).expect("svg");
+    for caption in [
+        "attitude z",
+        "contact point x",
+        "body angular velocity",
+        "shape velocity",
+        "actuator torques",
+    ] {
+        assert!(text.contains(caption), "missing panel '{caption}'");
+    }
+    let png = temp("sim.png");
+    let o = run(&[
+        "simulate",
+        "--model",
+        "chaplygin-top",
+        "--plot",
+        png.to_str().expect("path"),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let img = image::open(&png).expect("png").to_rgb8();
+    let drawn = img.pixels().filter(|p| p.0 != [255, 255, 255]).count();
+    assert!(
+        img.height() > 1000 && drawn > img.len() / 3 / 50,
+        "{drawn} drawn pixels"
+    );
+}

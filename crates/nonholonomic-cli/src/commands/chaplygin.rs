@@ -164,6 +164,7 @@ fn write_outputs(
     robot: &ChaplyginRobot,
     tr: &Trajectory,
     title: String,
+    goal: Option<(&[f64; 3], &[f64; 2])>,
     csv: Option<&Path>,
     plot: Option<&Path>,
 ) -> Result<()> {
@@ -174,13 +175,53 @@ fn write_outputs(
         crate::output::write_csv_named(path, &names, &inputs, &paper)?;
     }
     if let Some(path) = plot {
-        let spec = crate::plot::PlotSpec {
-            title,
-            states: &names,
-            inputs: &inputs,
-            goal: None,
+        let n = robot.actuators();
+        let column = |k: usize| paper.q.iter().map(|q| q[k]).collect::<Vec<f64>>();
+        let series = |range: std::ops::Range<usize>, goal: &dyn Fn(usize) -> Option<f64>| {
+            range
+                .map(|k| (names[k].clone(), column(k), goal(k)))
+                .collect::<Vec<_>>()
         };
-        crate::plot::write(path, &paper, &spec)?;
+        let zgoal = |k: usize| goal.map(|g| g.0[k]);
+        let xgoal = |k: usize| goal.map(|g| g.1[k - 3]);
+        let zero = |_: usize| goal.map(|_| 0.0);
+        let none = |_: usize| None;
+        let torques = (0..n)
+            .map(|j| {
+                (
+                    inputs[j].clone(),
+                    paper.u.iter().map(|u| u[j]).collect(),
+                    None,
+                )
+            })
+            .collect();
+        let panels = [
+            crate::plot::Panel {
+                caption: "attitude z = log(R(0)ᵀR(t)) [rad]".into(),
+                series: series(0..3, &zgoal),
+            },
+            crate::plot::Panel {
+                caption: "contact point x [m]".into(),
+                series: series(3..5, &xgoal),
+            },
+            crate::plot::Panel {
+                caption: "body angular velocity ω [rad/s]".into(),
+                series: series(5..8, &zero),
+            },
+            crate::plot::Panel {
+                caption: "shape r [rad or m] (free at T)".into(),
+                series: series(8..8 + n, &none),
+            },
+            crate::plot::Panel {
+                caption: "shape velocity ṙ".into(),
+                series: series(8 + n..8 + 2 * n, &zero),
+            },
+            crate::plot::Panel {
+                caption: "actuator torques u".into(),
+                series: torques,
+            },
+        ];
+        crate::plot::write_panels(path, &title, &paper.t, &panels)?;
     }
     Ok(())
 }
@@ -298,6 +339,7 @@ pub fn plan(a: &PlanArgs) -> Result<Outcome> {
                 robot,
                 &tr,
                 title,
+                Some((&mopts.zf, &mopts.xf)),
                 a.trajectory.as_deref(),
                 a.plot.as_deref(),
             )?;
@@ -391,6 +433,7 @@ pub fn plan(a: &PlanArgs) -> Result<Outcome> {
                 robot,
                 &tr,
                 title,
+                Some((&mopts.zf, &mopts.xf)),
                 a.trajectory.as_deref(),
                 a.plot.as_deref(),
             )?;
@@ -524,6 +567,7 @@ pub fn simulate(a: &SimulateArgs) -> Result<Outcome> {
         robot,
         &tr,
         title,
+        None,
         a.trajectory.as_deref(),
         a.plot.as_deref(),
     )?;
