@@ -190,8 +190,8 @@ pub struct AnalyzeArgs {
     #[arg(long, default_value_t = 1e-10, allow_hyphen_values = true)]
     pub rank_tol: f64,
     /// Chaplygin models: the internal actuators analysed (Sec. 5): the model's
-    /// three rotors, or the paper's cases two-rotors, one-slider, two-sliders.
-    #[arg(long, value_enum, default_value = "three-rotors")]
+    /// own, or the paper's cases two-rotors, one-slider, two-sliders.
+    #[arg(long, value_enum, default_value = "model")]
     pub actuators: ActuatorsArg,
     /// Chaplygin models, one slider: its axis ν (default 1,2,2; 0,0,1 is the
     /// vertical axis that passes Lemma A.1).
@@ -208,7 +208,7 @@ pub struct AnalyzeArgs {
 /// The actuators of a Chaplygin analysis.
 #[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
 pub enum ActuatorsArg {
-    ThreeRotors,
+    Model,
     TwoRotors,
     OneSlider,
     TwoSliders,

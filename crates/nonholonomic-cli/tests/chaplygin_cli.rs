@@ -350,3 +350,32 @@ fn plots_show_each_quantity_on_its_own_scale() {
         "{drawn} drawn pixels"
     );
 }
+
+#[test]
+fn two_rotors_are_planned_exactly_and_the_perturbative_planner_refuses() {
+    // The sphere with two rotors is controllable (Appendix 8.2); the
+    // perturbative planner of Sec. 6 needs three.
+    let v = json(&run(&[
+        "plan",
+        "--model",
+        "chaplygin-sphere-2rotors",
+        "--xf=-0.0025,0.0025",
+        "--json",
+    ]));
+    assert_eq!(v["status"], "converged", "{v}");
+    assert!(v["endpoint_error"].as_f64().expect("error") <= 1e-9);
+    assert_eq!(
+        v["control"]["coefficients"].as_array().map(Vec::len),
+        Some(2)
+    );
+    assert_bad_input(
+        &[
+            "plan",
+            "--model",
+            "chaplygin-sphere-2rotors",
+            "--method",
+            "perturbation",
+        ],
+        "three rotors",
+    );
+}

@@ -199,6 +199,16 @@ pub fn models() -> Vec<ModelInfo> {
             params: chaplygin_params(true),
         },
         ModelInfo {
+            name: "chaplygin-sphere-2rotors",
+            description: "Chaplygin's sphere with two rotors, M12 columns (1, .1, .1), (.1, 1, .1) (Sec. 5.2.1, Appendix 8.2): controllable, planned exactly (--method jacobian)",
+            params: vec![],
+        },
+        ModelInfo {
+            name: "chaplygin-top-2sliders",
+            description: "Chaplygin's top with two sliders (Sec. 5.3, Case 2; parameters in chaplygin::controllability::two_slider_top)",
+            params: vec![param("g", 9.81, "gravity [m/s^2]", false)],
+        },
+        ModelInfo {
             name: "chained-form",
             description: "4-state chained form q1' = u1, q2' = u2, q3' = q2 u1, q4' = q3 u1",
             params: vec![],
@@ -373,6 +383,14 @@ pub fn build(name: &str, overrides: &[(String, f64)]) -> Result<Model, ModelErro
             if name == "chaplygin-top" {
                 p.com = [0.0, 0.0, values[5]];
             }
+            Model::Chaplygin(Box::new(ChaplyginRobot::new(p)?))
+        }
+        "chaplygin-sphere-2rotors" => Model::Chaplygin(Box::new(ChaplyginRobot::new(
+            crate::chaplygin::controllability::two_rotor_sphere(),
+        )?)),
+        "chaplygin-top-2sliders" => {
+            let mut p = crate::chaplygin::controllability::two_slider_top();
+            p.gravity = values[0];
             Model::Chaplygin(Box::new(ChaplyginRobot::new(p)?))
         }
         _ => Model::Chained(ChainedForm),

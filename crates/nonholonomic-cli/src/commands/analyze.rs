@@ -15,7 +15,7 @@ pub fn run(a: &AnalyzeArgs) -> Result<Outcome> {
     if super::chaplygin::is_chaplygin(a.model.model.as_deref()) {
         return super::chaplygin::analyze(a);
     }
-    if a.actuators != crate::args::ActuatorsArg::ThreeRotors
+    if a.actuators != crate::args::ActuatorsArg::Model
         || a.slider_axis.is_some()
         || a.gamma_e.is_some()
     {

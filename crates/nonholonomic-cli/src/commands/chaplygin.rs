@@ -381,7 +381,8 @@ pub fn plan(a: &PlanArgs) -> Result<Outcome> {
             let horizon = match (a.horizon, &perturbative) {
                 (Some(h), _) => h,
                 (None, Some(p)) => p.horizon,
-                (None, None) => bail!("give --horizon (no perturbative plan to take it from)"),
+                // No perturbative plan (not three rotors): the paper's T = 4π.
+                (None, None) => 4.0 * std::f64::consts::PI,
             };
             if !(horizon.is_finite() && horizon > 0.0) {
                 bail!("--horizon {horizon} must be a finite number > 0 (seconds)");
@@ -626,9 +627,9 @@ pub fn analyze(a: &crate::args::AnalyzeArgs) -> Result<Outcome> {
     let resolved = resolve_model(&name, &[], &a.model.params)?;
     let model_robot = robot(&resolved)?;
     let sphere = model_robot.is_sphere();
-    if a.actuators != ActuatorsArg::ThreeRotors && !a.model.params.is_empty() {
+    if a.actuators != ActuatorsArg::Model && !a.model.params.is_empty() {
         bail!(
-            "--param applies to the model's three rotors; the paper's {:?} case has its own parameters (see `nonholonomic_models::chaplygin::controllability`)",
+            "--param applies to the model's own actuators; the paper's {:?} case has its own parameters (see `nonholonomic_models::chaplygin::controllability`)",
             a.actuators
         );
     }
@@ -636,7 +637,7 @@ pub fn analyze(a: &crate::args::AnalyzeArgs) -> Result<Outcome> {
         bail!("--slider-axis needs --actuators one-slider");
     }
     let params = match a.actuators {
-        ActuatorsArg::ThreeRotors => model_robot.params().clone(),
+        ActuatorsArg::Model => model_robot.params().clone(),
         ActuatorsArg::TwoRotors if sphere => ctrl::two_rotor_sphere(),
         ActuatorsArg::TwoRotors => ctrl::two_rotor_top(),
         ActuatorsArg::OneSlider => {
