@@ -229,6 +229,19 @@ pub fn project_plan(
 /// Plan the maneuver exactly (see the module docs). `warm` is a perturbative
 /// plan of the same maneuver and horizon, needed by
 /// [`InitialControl::Perturbative`] and used as the fallback of `Auto`.
+///
+/// ```
+/// use nonholonomic_models::chaplygin::{ChaplyginParams, ChaplyginRobot};
+/// use nonholonomic_models::chaplygin::exact::{ExactOptions, plan_exact};
+/// let sphere = ChaplyginRobot::new(ChaplyginParams::paper_sphere())?;
+/// // Roll 2.5 mm along both axes and come back to the start attitude, at rest, in T = 4π.
+/// let opts = ExactOptions::new(&sphere, [0.0; 3], [-0.0025, 0.0025], 4.0 * std::f64::consts::PI);
+/// let plan = plan_exact(&sphere, &opts, None)?;
+/// assert!(plan.report.status.is_success() && plan.report.endpoint_error <= 1e-10);
+/// let q = &plan.report.final_state;
+/// assert!((q[4] + 0.0025).abs() < 1e-10 && (q[5] - 0.0025).abs() < 1e-10);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub fn plan_exact(
     robot: &ChaplyginRobot,
     opts: &ExactOptions,
