@@ -61,12 +61,18 @@ pub struct ReportArgs {
     /// Built-in task (default: T01).
     #[arg(long, default_value = "T01")]
     pub task: String,
+    /// A Chaplygin model (chaplygin-sphere, chaplygin-top, ...): report a
+    /// maneuver, planned perturbatively and exactly, instead of a task.
+    #[arg(long, short = 'm')]
+    pub model: Option<String>,
     /// Parameter override NAME=VALUE (repeatable).
     #[arg(long = "param", short = 'p', value_name = "NAME=VALUE")]
     pub params: Vec<String>,
-    /// Number of Fourier harmonics.
-    #[arg(long, default_value_t = 2)]
-    pub harmonics: usize,
+    /// Number of Fourier harmonics (default 2; 8 for the Chaplygin models).
+    #[arg(long)]
+    pub harmonics: Option<usize>,
+    #[command(flatten)]
+    pub maneuver: ManeuverArgs,
     /// Output folder (created if needed); the page is DIR/index.html.
     #[arg(long, short = 'o', value_name = "DIR", default_value = "report")]
     pub output: PathBuf,

@@ -379,3 +379,43 @@ fn two_rotors_are_planned_exactly_and_the_perturbative_planner_refuses() {
         "three rotors",
     );
 }
+
+#[test]
+fn report_puts_both_planners_side_by_side_in_one_page() {
+    use base64::Engine;
+    let dir = temp("report");
+    let o = run(&[
+        "report",
+        "--model",
+        "chaplygin-top",
+        "-p",
+        "g=0.5",
+        "--xf=-1e-6,1e-6",
+        "--x-tilde-3=-7e-7",
+        "--output",
+        dir.to_str().expect("path"),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let html = std::fs::read_to_string(dir.join("index.html")).expect("page");
+    for needle in [
+        "perturbative (Sec. 6)",
+        "exact (Converged",
+        "x = (-0.000001, 0.000001)",
+        "nonholonomic report --model chaplygin-top --param g=0.5",
+    ] {
+        assert!(html.contains(needle), "missing '{needle}'");
+    }
+    // Three embedded images (two plots, one animation), each decodable.
+    let images: Vec<&str> = html.split("base64,").skip(1).collect();
+    assert_eq!(images.len(), 3);
+    for chunk in images {
+        let data = &chunk[..chunk.find('"').expect("end of the data URI")];
+        let bytes = base64::engine::general_purpose::STANDARD
+            .decode(data)
+            .expect("base64");
+        let img = image::load_from_memory(&bytes).expect("an image");
+        assert!(img.width() >= 900, "{}", img.width());
+    }
+    assert_bad_input(&["report", "--model", "unicycle"], "Chaplygin");
+    assert_bad_input(&["report", "--zf", "0,0,0.1"], "Chaplygin");
+}

@@ -160,7 +160,7 @@ fn paper_names(robot: &ChaplyginRobot) -> Vec<String> {
     v
 }
 
-fn write_outputs(
+pub fn write_outputs(
     robot: &ChaplyginRobot,
     tr: &Trajectory,
     title: String,

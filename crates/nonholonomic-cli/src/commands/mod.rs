@@ -3,6 +3,7 @@
 mod analyze;
 mod animate;
 mod chaplygin;
+mod chaplygin_report;
 mod check_model;
 mod models;
 mod normal_form;

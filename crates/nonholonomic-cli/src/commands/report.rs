@@ -17,24 +17,63 @@ use crate::Outcome;
 use crate::args::ReportArgs;
 use crate::plot::{self, PlotSpec};
 
-fn escape(s: &str) -> String {
+pub(super) fn escape(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")
         .replace('"', "&quot;")
 }
 
-fn vec_str(v: &[f64]) -> String {
+pub(super) fn vec_str(v: &[f64]) -> String {
     let items: Vec<String> = v.iter().map(|x| format!("{x:.6}")).collect();
     format!("({})", items.join(", "))
 }
 
+/// The bytes of `p` as base64 (for data URIs).
+pub(super) fn b64(p: &std::path::Path) -> Result<String> {
+    let bytes = std::fs::read(p).with_context(|| format!("cannot read '{}'", p.display()))?;
+    Ok(base64::engine::general_purpose::STANDARD.encode(bytes))
+}
+
+/// A self-contained page around `body`: the style, and an onload check that
+/// sets `data-images="ok"` on the body when every image decoded (tested in a
+/// headless browser).
+pub(super) fn html_page(title: &str, body: &str) -> String {
+    format!(
+        r#"<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>{title}</title>
+<style>body{{font-family:sans-serif;max-width:1050px;margin:2em auto;color:#222}}
+table{{border-collapse:collapse;margin:1em 0}}td,th{{border:1px solid #bbb;padding:4px 10px;text-align:left}}
+code{{background:#f3f3f3;padding:2px 5px}}img{{max-width:100%;border:1px solid #ddd}}</style></head>
+<body data-images="pending">
+{body}
+<script>
+window.addEventListener("load", function () {{
+  var imgs = Array.prototype.slice.call(document.images);
+  var ok = imgs.length > 0 && imgs.every(function (i) {{ return i.complete && i.naturalWidth > 0; }});
+  document.body.setAttribute("data-images", ok ? "ok" : "broken");
+}});
+</script>
+</body></html>
+"#,
+        title = escape(title),
+    )
+}
+
 pub fn run(a: &ReportArgs) -> Result<Outcome> {
+    if super::chaplygin::is_chaplygin(a.model.as_deref()) {
+        return super::chaplygin_report::run(a);
+    }
+    if let Some(m) = &a.model {
+        anyhow::bail!(
+            "report --model is for the Chaplygin models; for '{m}' give a built-in task with --task"
+        );
+    }
+    super::chaplygin::reject_maneuver_args(&a.maneuver)?;
+    let harmonics = a.harmonics.unwrap_or(2);
     let bt = registry::builtin_task(&a.task)?;
     let resolved = resolve_model(&bt.model, &bt.params, &a.params)?;
-    let spec = BasisSpec::Fourier {
-        harmonics: a.harmonics,
-    };
+    let spec = BasisSpec::Fourier { harmonics };
     let param = parametrization(spec, bt.task.horizon, &resolved.model)?;
     let clock = std::time::Instant::now();
     let report = plan::plan(
@@ -87,10 +126,6 @@ pub fn run(a: &ReportArgs) -> Result<Outcome> {
         &format!("{} — task {}", resolved.name, bt.task.name),
         &anim_path,
     )?;
-    let b64 = |p: &std::path::Path| -> Result<String> {
-        let bytes = std::fs::read(p).with_context(|| format!("cannot read '{}'", p.display()))?;
-        Ok(base64::engine::general_purpose::STANDARD.encode(bytes))
-    };
     let params: Vec<String> = resolved
         .params
         .iter()
@@ -98,7 +133,7 @@ pub fn run(a: &ReportArgs) -> Result<Outcome> {
         .collect();
     let mut command = format!(
         "nonholonomic report --task {} --harmonics {}",
-        bt.task.name, a.harmonics
+        bt.task.name, harmonics
     );
     for p in &a.params {
         let _ = write!(command, " --param {p}");
@@ -122,13 +157,7 @@ pub fn run(a: &ReportArgs) -> Result<Outcome> {
     let mut html = String::new();
     let _ = write!(
         html,
-        r#"<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>nonholonomic report: {task}</title>
-<style>body{{font-family:sans-serif;max-width:1050px;margin:2em auto;color:#222}}
-table{{border-collapse:collapse;margin:1em 0}}td,th{{border:1px solid #bbb;padding:4px 10px;text-align:left}}
-code{{background:#f3f3f3;padding:2px 5px}}img{{max-width:100%;border:1px solid #ddd}}</style></head>
-<body data-images="pending">
-<h1>Motion plan: task {task} on {model}</h1>
+        r#"<h1>Motion plan: task {task} on {model}</h1>
 <h2>Task</h2>
 <table><tr><th>model</th><td>{model} ({params})</td></tr>
 <tr><th>state</th><td>{names}</td></tr>
@@ -142,7 +171,7 @@ code{{background:#f3f3f3;padding:2px 5px}}img{{max-width:100%;border:1px solid #
         start = vec_str(&bt.task.start),
         goal = vec_str(&bt.task.goal),
         horizon = bt.task.horizon,
-        nh = a.harmonics,
+        nh = harmonics,
         np = param.n_params(),
     );
     for (k, v) in rows {
@@ -159,19 +188,12 @@ code{{background:#f3f3f3;padding:2px 5px}}img{{max-width:100%;border:1px solid #
 <h2>Time responses</h2><img id="plot" alt="states and controls against time" src="data:image/png;base64,{plot}">
 <h2>Motion</h2><img id="animation" alt="animation of the motion" src="data:image/gif;base64,{anim}">
 <h2>Reproduce</h2><p><code>{command}</code></p>
-<script>
-window.addEventListener("load", function () {{
-  var imgs = Array.prototype.slice.call(document.images);
-  var ok = imgs.length > 0 && imgs.every(function (i) {{ return i.complete && i.naturalWidth > 0; }});
-  document.body.setAttribute("data-images", ok ? "ok" : "broken");
-}});
-</script>
-</body></html>
 "#,
         plot = b64(&plot_path)?,
         anim = b64(&anim_path)?,
         command = escape(&command),
     );
+    let html = html_page(&format!("nonholonomic report: {}", bt.task.name), &html);
     let page = a.output.join("index.html");
     std::fs::write(&page, html).with_context(|| format!("cannot write '{}'", page.display()))?;
     println!(

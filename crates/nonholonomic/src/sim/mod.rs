@@ -165,7 +165,7 @@ pub fn simulate<M: ControlAffine + ?Sized>(
     let samples = samples.max(1);
     let t_end = param.horizon();
     let times: Vec<f64> = (0..=samples)
-        .map(|k| t_end * k as f64 / samples as f64)
+        .map(|k| (t_end * k as f64 / samples as f64).min(t_end))
         .collect();
     let states = sample(sys, param, lambda, q0, Mode::State, &times, opts)?;
     let mut phi = vec![0.0; param.basis().len()];
@@ -228,7 +228,7 @@ where
     let (n, m) = (sys.nx(), sys.nu());
     let samples = samples.max(1);
     let times: Vec<f64> = (0..=samples)
-        .map(|k| t_end * k as f64 / samples as f64)
+        .map(|k| (t_end * k as f64 / samples as f64).min(t_end))
         .collect();
     let mut grid: Vec<f64> = times
         .iter()
