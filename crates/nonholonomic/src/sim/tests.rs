@@ -206,7 +206,10 @@ fn sample_times_end_exactly_at_the_horizon() {
     // T·k/k rounds above T for some k (T = 4π, k = 47): the last sample must
     // still be T, not an "outside [0, T]" error.
     let t_end = 4.0 * std::f64::consts::PI;
-    assert!(t_end * 47.0 / 47.0 > t_end, "the rounding this test is about");
+    assert!(
+        t_end * 47.0 / 47.0 > t_end,
+        "the rounding this test is about"
+    );
     let p = param(BasisSpec::Fourier { harmonics: 1 }, t_end);
     let opts = IntegratorOptions::default();
     let tr = simulate(&Oscillator, &p, &[0.0; 3], &[1.0, 0.0], 47, &opts).expect("simulate");
