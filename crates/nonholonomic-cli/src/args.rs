@@ -270,6 +270,13 @@ pub enum MethodArg {
     Perturbation,
 }
 
+/// The stage-1 family of the perturbative planner.
+#[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
+pub enum FamilyArg {
+    Sphere,
+    Top,
+}
+
 /// The initial control of the Chaplygin models' exact planner.
 #[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
 pub enum InitialArg {
@@ -305,6 +312,10 @@ pub struct ManeuverArgs {
     /// 1 for the sphere, 20*pi for the top).
     #[arg(long, allow_hyphen_values = true)]
     pub omega_tilde: Option<String>,
+    /// Perturbative planner: the stage-1 control family, sphere (Sec. 6.1.2)
+    /// or top (Sec. 6.2, also v⁽³⁾, v⁽⁴⁾ = 0 at T1) (default: sphere for ρc = 0).
+    #[arg(long, value_enum)]
+    pub family: Option<FamilyArg>,
     /// Jacobian planner: the initial torque: auto (zero, falling back to the
     /// perturbative plan if that does not converge in 30 iterations), zero, or
     /// perturbative (the perturbative plan projected on the basis).

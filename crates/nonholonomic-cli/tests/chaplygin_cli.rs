@@ -419,3 +419,28 @@ fn report_puts_both_planners_side_by_side_in_one_page() {
     assert_bad_input(&["report", "--model", "unicycle"], "Chaplygin");
     assert_bad_input(&["report", "--zf", "0,0,0.1"], "Chaplygin");
 }
+
+#[test]
+fn the_stage_one_family_is_an_option() {
+    let v = json(&run(&[
+        "plan",
+        "--model",
+        "chaplygin-top",
+        "--method",
+        "perturbation",
+        "--family",
+        "sphere",
+        "--json",
+    ]));
+    assert_eq!(v["plan"]["family"], "sphere");
+    let v = json(&run(&[
+        "plan",
+        "--model",
+        "chaplygin-top",
+        "--method",
+        "perturbation",
+        "--json",
+    ]));
+    assert_eq!(v["plan"]["family"], "top");
+    assert_bad_input(&["plan", "--family", "top"], "Chaplygin");
+}

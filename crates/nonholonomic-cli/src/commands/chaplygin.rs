@@ -14,8 +14,8 @@ use nonholonomic_models::chaplygin::exact::{
     ExactOptions, InitialControl, plan_exact, torque_basis,
 };
 use nonholonomic_models::chaplygin::perturbation::{
-    ManeuverResult, PerturbationOptions, PerturbativePlan, maneuver_result, plan_perturbative,
-    simulate_plan,
+    Family, ManeuverResult, PerturbationOptions, PerturbativePlan, maneuver_result,
+    plan_perturbative, simulate_plan,
 };
 use nonholonomic_models::chaplygin::{ChaplyginRobot, OMEGA, POS, SHAPE};
 use nonholonomic_models::registry::Model;
@@ -42,6 +42,7 @@ pub fn reject_maneuver_args(m: &ManeuverArgs) -> Result<()> {
         ("--omega-v", m.omega_v.is_some()),
         ("--omega-tilde", m.omega_tilde.is_some()),
         ("--initial", m.initial.is_some()),
+        ("--family", m.family.is_some()),
     ];
     if let Some((flag, _)) = given.iter().find(|(_, g)| *g) {
         bail!(
@@ -114,7 +115,10 @@ pub fn maneuver(m: &ManeuverArgs, robot: &ChaplyginRobot) -> Result<Perturbation
             &m.omega_tilde,
             if sphere { 1.0 } else { 20.0 * pi },
         )?,
-        family: None,
+        family: m.family.map(|f| match f {
+            crate::args::FamilyArg::Sphere => Family::Sphere,
+            crate::args::FamilyArg::Top => Family::Top,
+        }),
         start: [1.0, 0.0, 0.0, 0.0],
     })
 }
