@@ -444,3 +444,38 @@ fn the_stage_one_family_is_an_option() {
     assert_eq!(v["plan"]["family"], "top");
     assert_bad_input(&["plan", "--family", "top"], "Chaplygin");
 }
+
+#[test]
+fn a_maneuver_too_large_for_the_perturbative_planner_is_flagged() {
+    let v = json(&run(&[
+        "plan",
+        "--model",
+        "chaplygin-sphere",
+        "--method",
+        "perturbation",
+        "--xf",
+        "10,10",
+        "--json",
+    ]));
+    assert!(
+        v["message"]
+            .as_str()
+            .expect("message")
+            .starts_with("warning:"),
+        "{v}"
+    );
+    let v = json(&run(&[
+        "plan",
+        "--model",
+        "chaplygin-sphere",
+        "--method",
+        "perturbation",
+        "--x-tilde-3",
+        "0",
+        "--json",
+    ]));
+    assert!(
+        !v["message"].as_str().expect("message").contains("warning"),
+        "{v}"
+    );
+}

@@ -312,6 +312,25 @@ pub fn initial_from(arg: Option<InitialArg>) -> InitialControl {
     }
 }
 
+/// What the perturbative result means: its error is O(ε²) (10–11% of the
+/// maneuver's size in the paper's sphere examples), so a maneuver whose final
+/// error exceeds half its size is outside the planner's range.
+fn perturbative_message(r: &ManeuverResult, m: &PerturbationOptions) -> String {
+    let size = m.zf.iter().chain(&m.xf).map(|v| v * v).sum::<f64>().sqrt();
+    if r.output_error > 0.5 * size {
+        format!(
+            "warning: the error {:.3e} exceeds half the maneuver's size {size:.3e}: the maneuver is too large \
+             for the perturbative planner (errors O(eps^2)); use --method jacobian",
+            r.output_error
+        )
+    } else {
+        format!(
+            "perturbative plan (errors O(eps^2): {:.1}% of the maneuver's size), simulated on the full dynamics",
+            100.0 * r.output_error / size.max(f64::MIN_POSITIVE)
+        )
+    }
+}
+
 /// `plan --model chaplygin-*`.
 pub fn plan(a: &PlanArgs) -> Result<Outcome> {
     let name = a.model.model.clone().unwrap_or_default();
@@ -351,7 +370,7 @@ pub fn plan(a: &PlanArgs) -> Result<Outcome> {
                 let mut v = json!({
                     "model": name, "params": params, "method": "perturbation",
                     "status": "planned",
-                    "message": "perturbative plan (errors O(eps^2)); simulated on the full dynamics",
+                    "message": perturbative_message(&r, &mopts),
                     "zf": mopts.zf, "xf": mopts.xf,
                     "control_energy": r.control_energy, "wall_time_s": wall,
                     "plan": plan_json(&p),
@@ -378,6 +397,7 @@ pub fn plan(a: &PlanArgs) -> Result<Outcome> {
                     r.control_energy,
                     wall * 1e3
                 );
+                println!("  {}", perturbative_message(&r, &mopts));
             }
             Ok(Outcome::Success)
         }
