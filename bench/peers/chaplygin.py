@@ -10,7 +10,7 @@ paper's sphere rotation maneuver (T = 4 pi) under fixed Fourier torques, by
            integrated by scipy.integrate.solve_ivp (DOP853).
 
 The torques are those of our exact plan
-(`nonholonomic plan --model chaplygin-sphere --method jacobian --x-tilde-3 0 --json`):
+(`nonholonomic plan --model chaplygin-sphere --method jacobian --initial perturbative --x-tilde-3 0 --json`):
 8 harmonics per rotor in the orthonormal Fourier basis on [0, T]. The script
 checks that both final states agree and that they reach the plan's goal
 z = (0.006, -0.006, 0.006), x = 0, rdot = 0, omega = 0. See README.md.
@@ -306,7 +306,7 @@ def main():
 
     # 1. The torques: our exact plan of the paper's sphere rotation.
     plan_cmd = [args.bin, "plan", "--model", "chaplygin-sphere", "--method", "jacobian",
-                "--x-tilde-3", "0", "--json"]
+                "--initial", "perturbative", "--x-tilde-3", "0", "--json"]
     plan, _ = run_json(plan_cmd)
     ctrl = plan["control"]
     if ctrl.get("basis") != "fourier":
