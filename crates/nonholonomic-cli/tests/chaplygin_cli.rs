@@ -479,3 +479,42 @@ fn a_maneuver_too_large_for_the_perturbative_planner_is_flagged() {
         "{v}"
     );
 }
+
+#[test]
+fn a_chaplygin_model_file_plans_like_the_built_in_model() {
+    let file = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/models/chaplygin-top.toml"
+    );
+    let args = |model: &'static str| {
+        vec![
+            "plan",
+            "--model",
+            model,
+            "-p",
+            "g=0.5",
+            "--method",
+            "perturbation",
+            "--xf=-1e-6,1e-6",
+            "--x-tilde-3=-7e-7",
+            "--json",
+        ]
+    };
+    let (f, b) = (json(&run(&args(file))), json(&run(&args("chaplygin-top"))));
+    assert_eq!(f["z_final"], b["z_final"]);
+    assert_eq!(f["plan"]["b"], b["plan"]["b"]);
+    let o = run(&["check-model", file]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("Chaplygin top with 3 rotors is valid"));
+    let bad = temp("bad-ball.toml");
+    std::fs::write(
+        &bad,
+        "[chaplygin]\nradius = 1.0\nmass = 2.0\ninertia = [[0.5,0,0],[0,0.5,0],[0,0,0.5]]\n\
+         [[chaplygin.rotor]]\ncolumn = [1.0, 0, 0]\ninertia = 1.0\n",
+    )
+    .expect("write");
+    assert_bad_input(
+        &["plan", "--model", bad.to_str().expect("path")],
+        "not positive definite",
+    );
+}

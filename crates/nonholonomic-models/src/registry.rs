@@ -297,6 +297,10 @@ pub fn is_file(name: &str) -> bool {
 /// ```
 pub fn build(name: &str, overrides: &[(String, f64)]) -> Result<Model, ModelError> {
     if is_file(name) {
+        if crate::chaplygin::file::is_chaplygin_file(name) {
+            let robot = crate::chaplygin::file::load(name, overrides)?;
+            return Ok(Model::Chaplygin(Box::new(robot)));
+        }
         let model = FileModel::load(name)?.with_params(overrides)?;
         return Ok(Model::File(Box::new(model)));
     }

@@ -461,3 +461,41 @@ proptest::proptest! {
         }
     }
 }
+
+/// The Chaplygin example files load through the same registry path as every
+/// model file, equal the built-in bodies, and evaluate identically.
+#[test]
+fn chaplygin_files_equal_the_built_in_models() {
+    use nonholonomic_models::chaplygin::ChaplyginParams;
+    let path = format!("{EXAMPLES}/chaplygin-top.toml");
+    let file = build(&path, &[("g".into(), 0.5)]).expect("chaplygin file");
+    let builtin = build("chaplygin-top", &[("g".into(), 0.5)]).expect("built in");
+    let (Model::Chaplygin(f), Model::Chaplygin(b)) = (&file, &builtin) else {
+        panic!("both are Chaplygin models");
+    };
+    assert_eq!(f.params(), b.params());
+    assert_eq!(
+        f.params(),
+        &ChaplyginParams {
+            gravity: 0.5,
+            ..ChaplyginParams::paper_top()
+        }
+    );
+    let n = file.nx();
+    let (mut f1, mut g1, mut f2, mut g2) = (
+        vec![0.0; n],
+        vec![0.0; n * 3],
+        vec![0.0; n],
+        vec![0.0; n * 3],
+    );
+    let q: Vec<f64> = (0..n).map(|i| 0.1 * (i as f64 + 1.0).sin()).collect();
+    file.fields(&q, &mut f1, &mut g1);
+    builtin.fields(&q, &mut f2, &mut g2);
+    assert_eq!((f1, g1), (f2, g2));
+    // The sliders example is a valid two-slider top; other parameters than g
+    // are an error naming the one allowed.
+    let sliders = build(&format!("{EXAMPLES}/chaplygin-sliders.toml"), &[]).expect("sliders");
+    assert_eq!((sliders.nx(), sliders.nu()), (13, 2));
+    let e = build(&path, &[("J".into(), 3.0)]).expect_err("J is not a file parameter");
+    assert!(e.to_string().contains("--param g=VALUE"), "{e}");
+}

@@ -29,7 +29,11 @@ use crate::input;
 
 /// Whether `--model` names a Chaplygin model.
 pub fn is_chaplygin(name: Option<&str>) -> bool {
-    name.is_some_and(|n| n.starts_with("chaplygin-"))
+    name.is_some_and(|n| {
+        n.starts_with("chaplygin-")
+            || (nonholonomic_models::registry::is_file(n)
+                && nonholonomic_models::chaplygin::file::is_chaplygin_file(n))
+    })
 }
 
 /// Reject the Chaplygin maneuver options on other models.

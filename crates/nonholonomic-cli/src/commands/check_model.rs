@@ -20,6 +20,9 @@ pub fn run(file: &Path, params: &[String], as_json: bool) -> Result<Outcome> {
     }
     let overrides = input::params(params)?;
     let model = registry::build(name, &overrides)?;
+    if let Model::Chaplygin(robot) = &model {
+        return chaplygin_summary(name, robot, as_json);
+    }
     let Model::File(fm) = &model else {
         bail!("'{name}' did not load as a model file");
     };
@@ -107,5 +110,53 @@ pub fn run(file: &Path, params: &[String], as_json: bool) -> Result<Outcome> {
         ),
         _ => println!("  no default task ([task] table)"),
     }
+    Ok(Outcome::Success)
+}
+
+/// A `[chaplygin]` file: the body, its actuators, and the connection at rest
+/// with Γ = e₃ (the model's constructor has checked that M(Γ) is positive
+/// definite).
+fn chaplygin_summary(
+    name: &str,
+    robot: &nonholonomic_models::chaplygin::ChaplyginRobot,
+    as_json: bool,
+) -> Result<Outcome> {
+    let p = robot.params();
+    let (a, delta) = robot.connection(&[0.0, 0.0, 1.0], &vec![0.0; robot.actuators()]);
+    let kind = if robot.has_rotors() {
+        "rotors"
+    } else {
+        "sliders"
+    };
+    if as_json {
+        let v = json!({
+            "file": name,
+            "kind": "chaplygin",
+            "params": p,
+            "states": robot.state_names(),
+            "inputs": robot.input_names(),
+            "connection_at_e3": a,
+            "delta_at_e3": delta,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(Outcome::Success);
+    }
+    println!(
+        "{name}: Chaplygin {} with {} {kind} is valid (M(Γ) positive definite)",
+        if p.com == [0.0; 3] { "sphere" } else { "top" },
+        robot.actuators()
+    );
+    println!(
+        "  radius {}, mass {}, centre of mass {:?}, gravity {}",
+        p.radius, p.mass, p.com, p.gravity
+    );
+    println!("  J = {:?}", p.inertia);
+    println!(
+        "  {} states: {}",
+        robot.nx(),
+        robot.state_names().join(", ")
+    );
+    println!("  A(e3) columns: {a:?}");
+    println!("  plan, simulate, analyze, animate and report take it with --model {name}");
     Ok(Outcome::Success)
 }

@@ -54,6 +54,7 @@
 
 pub mod controllability;
 pub mod exact;
+pub mod file;
 mod linalg;
 pub mod perturbation;
 pub mod rotation;

@@ -1,0 +1,211 @@
+//! Chaplygin sphere/top models from TOML files: a user's own ball (any J,
+//! centre of mass, rotor columns or sliders) for every command that takes
+//! `--model FILE.toml`.
+//!
+//! ```toml
+//! [chaplygin]
+//! description = "the paper's top"        # optional
+//! radius = 1.0                           # a [m]
+//! mass = 2.0                             # m_T, sliders included [kg]
+//! inertia = [[5, 0, 0], [0, 5, 0], [0, 0, 5]]   # J about the centre C (sliders at r = 0)
+//! com = [0, 0, -0.1]                     # ρ_c relative to C (optional, default 0)
+//! gravity = 9.81                         # g (optional, default 9.81)
+//!
+//! [[chaplygin.rotor]]                    # one table per rotor ...
+//! column = [1.0, 0.1, 0.1]               # its column of M12 (J_i b_i)
+//! inertia = 1.0                          # its axial inertia (M22 entry)
+//!
+//! # ... or one per slider (not both):
+//! # [[chaplygin.slider]]
+//! # axis = [0, 0, 1]                     # ν_i (normalised)
+//! # offset = [0.3, 0.2, -0.4]            # ρ_i0, position at r = 0
+//! # mass = 0.2                           # m_i
+//! ```
+//!
+//! Overrides: `--param g=VALUE` (gravity). Validation is the model's
+//! ([`ChaplyginRobot::new`]): a non-physical body is an error naming why.
+
+use serde::Deserialize;
+
+use super::{Actuators, ChaplyginError, ChaplyginParams, ChaplyginRobot};
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File {
+    chaplygin: Body,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Body {
+    #[serde(default)]
+    description: Option<String>,
+    radius: f64,
+    mass: f64,
+    inertia: [[f64; 3]; 3],
+    #[serde(default)]
+    com: [f64; 3],
+    #[serde(default = "default_gravity")]
+    gravity: f64,
+    #[serde(default)]
+    rotor: Vec<Rotor>,
+    #[serde(default)]
+    slider: Vec<Slider>,
+}
+
+fn default_gravity() -> f64 {
+    9.81
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Rotor {
+    column: [f64; 3],
+    inertia: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Slider {
+    axis: [f64; 3],
+    offset: [f64; 3],
+    mass: f64,
+}
+
+/// Largest file read (the same limit as the other model files).
+const MAX_BYTES: u64 = 1 << 20;
+
+fn invalid(path: &str, reason: String) -> ChaplyginError {
+    ChaplyginError::Invalid {
+        what: format!("file '{path}'"),
+        reason,
+    }
+}
+
+/// Whether `path` is a TOML file with a `[chaplygin]` table (read errors and
+/// other files: false, so that they go to the general model-file loader,
+/// which reports them).
+pub fn is_chaplygin_file(path: &str) -> bool {
+    let Ok(meta) = std::fs::metadata(path) else {
+        return false;
+    };
+    if meta.len() > MAX_BYTES {
+        return false;
+    }
+    std::fs::read_to_string(path)
+        .ok()
+        .and_then(|t| toml::from_str::<toml::Table>(&t).ok())
+        .is_some_and(|t| t.contains_key("chaplygin"))
+}
+
+/// Parse a `[chaplygin]` model from TOML text (`path` names it in errors).
+pub fn parse(path: &str, text: &str) -> Result<(ChaplyginParams, Option<String>), ChaplyginError> {
+    let f: File = toml::from_str(text).map_err(|e| invalid(path, e.to_string()))?;
+    let b = f.chaplygin;
+    let actuators = match (b.rotor.is_empty(), b.slider.is_empty()) {
+        (false, true) => Actuators::Rotors {
+            columns: b.rotor.iter().map(|r| r.column).collect(),
+            inertias: b.rotor.iter().map(|r| r.inertia).collect(),
+        },
+        (true, false) => Actuators::Sliders {
+            axes: b.slider.iter().map(|s| s.axis).collect(),
+            offsets: b.slider.iter().map(|s| s.offset).collect(),
+            masses: b.slider.iter().map(|s| s.mass).collect(),
+        },
+        (true, true) => {
+            return Err(invalid(
+                path,
+                "no actuators: add [[chaplygin.rotor]] tables (column, inertia) or [[chaplygin.slider]] tables (axis, offset, mass)".into(),
+            ));
+        }
+        (false, false) => {
+            return Err(invalid(
+                path,
+                "both rotors and sliders: a model has one kind of internal actuator".into(),
+            ));
+        }
+    };
+    Ok((
+        ChaplyginParams {
+            radius: b.radius,
+            mass: b.mass,
+            inertia: b.inertia,
+            com: b.com,
+            gravity: b.gravity,
+            actuators,
+        },
+        b.description,
+    ))
+}
+
+/// Load a `[chaplygin]` model file with overrides (`g` only).
+pub fn load(path: &str, overrides: &[(String, f64)]) -> Result<ChaplyginRobot, ChaplyginError> {
+    let size = std::fs::metadata(path)
+        .map_err(|e| invalid(path, format!("cannot read it: {e}")))?
+        .len();
+    if size > MAX_BYTES {
+        return Err(invalid(
+            path,
+            format!("{size} bytes; model files are limited to 1 MiB"),
+        ));
+    }
+    let text =
+        std::fs::read_to_string(path).map_err(|e| invalid(path, format!("cannot read it: {e}")))?;
+    let (mut p, _) = parse(path, &text)?;
+    for (k, v) in overrides {
+        match k.as_str() {
+            "g" => p.gravity = *v,
+            other => {
+                return Err(invalid(
+                    path,
+                    format!(
+                        "it has no parameter '{other}'; a Chaplygin file takes --param g=VALUE only (edit the file for the rest)"
+                    ),
+                ));
+            }
+        }
+    }
+    ChaplyginRobot::new(p)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TOP: &str = r#"
+[chaplygin]
+radius = 1.0
+mass = 2.0
+inertia = [[5, 0, 0], [0, 5, 0], [0, 0, 5]]
+com = [0, 0, -0.1]
+[[chaplygin.rotor]]
+column = [1.0, 0.1, 0.1]
+inertia = 1.0
+[[chaplygin.rotor]]
+column = [0.1, 1.0, 0.1]
+inertia = 1.0
+[[chaplygin.rotor]]
+column = [0.1, 0.1, 1.0]
+inertia = 1.0
+"#;
+
+    #[test]
+    fn the_paper_top_file_equals_the_built_in_parameters() {
+        let (p, _) = parse("top.toml", TOP).expect("parses");
+        assert_eq!(p, ChaplyginParams::paper_top());
+    }
+
+    #[test]
+    fn bad_files_name_the_problem() {
+        let cases = [
+            (TOP.replace("mass = 2.0", "mas = 2.0"), "mas"),
+            (TOP.replace("[[chaplygin.rotor]]\ncolumn = [0.1, 0.1, 1.0]", "[[chaplygin.slider]]\naxis = [0.1, 0.1, 1.0]\noffset = [0, 0, 0]\nmass = 0.1\n[[chaplygin.rotor]]\ncolumn = [0.1, 0.1, 1.0]"), "both rotors and sliders"),
+            ("[chaplygin]\nradius = 1.0\nmass = 2.0\ninertia = [[5,0,0],[0,5,0],[0,0,5]]\n".to_string(), "no actuators"),
+            (TOP.replace("inertia = [[5, 0, 0]", "inertia = [[5, 0]"), "inertia"),
+        ];
+        for (text, needle) in cases {
+            let e = parse("x.toml", &text).expect_err(needle).to_string();
+            assert!(e.contains(needle) && e.contains("x.toml"), "{needle}: {e}");
+        }
+    }
+}
