@@ -591,3 +591,83 @@ fn exact_planning_reaches_random_small_maneuvers() {
         );
     }
 }
+
+/// The plan parameters recomputed here from scratch — M₁₁ written out with
+/// nalgebra, A = M₁₁⁻¹M₁₂ by a dense inverse, its Γ-derivatives by central
+/// differences, the formulas of §5 — agree with the planner to 1e-6
+/// relative (the bar; the design note prints only 4–6 digits).
+#[test]
+fn plan_amplitudes_match_an_independent_computation() {
+    use nalgebra::{Matrix3, Rotation3, Vector3};
+    let hat = |v: &Vector3<f64>| v.cross_matrix();
+    for e in examples() {
+        let p = e.robot.params().clone();
+        let nonholonomic_models::chaplygin::Actuators::Rotors { columns, .. } = &p.actuators else {
+            panic!("rotors");
+        };
+        let m12 = Matrix3::from_columns(
+            &columns
+                .iter()
+                .map(|c| Vector3::from(*c))
+                .collect::<Vec<_>>(),
+        );
+        let j = Matrix3::from_fn(|r, c| p.inertia[r][c]);
+        let rc = Vector3::from(p.com);
+        let (mt, a) = (p.mass, p.radius);
+        let conn = |g: &Vector3<f64>| -> Matrix3<f64> {
+            let m11 =
+                j - mt * a * (hat(&rc) * hat(g) + hat(g) * hat(&rc)) - mt * a * a * hat(g) * hat(g);
+            m11.try_inverse().expect("M11 invertible") * m12
+        };
+        let ge = Vector3::z();
+        let ae = conn(&ge);
+        let h = 1e-6;
+        let da = |i: usize, dir: &Vector3<f64>| -> Vector3<f64> {
+            (conn(&(ge + h * dir)).column(i) - conn(&(ge - h * dir)).column(i)) / (2.0 * h)
+        };
+        let col = |i: usize| -> Vector3<f64> { ae.column(i).into() };
+        let pairs = [(0, 1), (0, 2), (1, 2)];
+        let pe = Matrix3::from_columns(&pairs.map(|(i, k)| col(i).cross(&col(k))));
+        let dae = Matrix3::from_columns(&pairs.map(|(i, k)| {
+            col(i).cross(&col(k)) + da(k, &ge.cross(&col(i))) - da(i, &ge.cross(&col(k)))
+        }));
+        let plan = plan_perturbative(&e.robot, &e.opts).expect(e.name);
+        let xt = Vector3::new(-e.opts.xf[1] / a, e.opts.xf[0] / a, plan.x_tilde[2]);
+        let zf = Vector3::from(e.opts.zf);
+        let istar = pe.try_inverse().expect("Pe invertible") * (xt - zf);
+        let rel = |x: f64, y: f64| (x - y).abs() / y.abs().max(1e-300);
+        if plan.t1 > 0.0 {
+            let nu = istar * e.opts.omega_v.powi(2) / PI;
+            let a1 = ((nu[0].powi(2) + nu[1].powi(2)) * nu[0].powi(2)
+                / (nu[0].powi(2) + nu[2].powi(2)))
+            .powf(0.25);
+            let a2 = -nu[0] / a1;
+            let want = [a1, a2, nu[2] / a2, -nu[1] / a1];
+            let worst = (0..4).map(|k| rel(plan.a[k], want[k])).fold(0.0, f64::max);
+            eprintln!("{}: a agrees to {worst:.1e} relative", e.name);
+            for k in 0..4 {
+                assert!(
+                    rel(plan.a[k], want[k]) < 1e-6,
+                    "{}: a = {:?}, independent {want:?}",
+                    e.name,
+                    plan.a
+                );
+            }
+        }
+        let z1 = dae * istar;
+        let gamma1 = Rotation3::new(z1).transpose() * ge;
+        let b = -(e.opts.omega_tilde / (2.0 * PI))
+            * conn(&gamma1).try_inverse().expect("A(Γ1) invertible")
+            * (zf - z1);
+        let worst_b = (0..3).map(|k| rel(plan.b[k], b[k])).fold(0.0, f64::max);
+        eprintln!("{}: b agrees to {worst_b:.1e} relative", e.name);
+        for k in 0..3 {
+            assert!(
+                rel(plan.b[k], b[k]) < 1e-6,
+                "{}: b = {:?}, independent {b:?}",
+                e.name,
+                plan.b
+            );
+        }
+    }
+}
