@@ -11,7 +11,7 @@ use nonholonomic_models::registry::Model;
 use serde_json::json;
 
 use crate::commands::Resolved;
-use crate::control::ControlFile;
+use nonholonomic::param::Control;
 
 pub fn status_name(s: PlanStatus) -> &'static str {
     match s {
@@ -49,7 +49,7 @@ pub fn print_plan_json(
     r: &Resolved,
     task: &Task,
     rep: &PlanReport,
-    control: &ControlFile,
+    control: &Control,
     wall: f64,
 ) -> Result<()> {
     let v = json!({
@@ -83,7 +83,7 @@ pub fn print_plan_summary(
     r: &Resolved,
     task: &Task,
     rep: &PlanReport,
-    control: &ControlFile,
+    control: &Control,
     wall: f64,
 ) {
     let params: Vec<String> = r.params.iter().map(|(k, v)| format!("{k} = {v}")).collect();
@@ -103,7 +103,9 @@ pub fn print_plan_summary(
     let n: usize = control.coefficients.iter().map(Vec::len).sum();
     println!(
         "  control: {} basis, {} coefficients, T = {} s",
-        control.basis, n, task.horizon
+        control.spec.name(),
+        n,
+        task.horizon
     );
     if let Some(s) = &rep.singular_start {
         println!(
@@ -150,7 +152,7 @@ pub fn print_plan_summary(
 pub fn print_simulate_json(
     r: &Resolved,
     start: &[f64],
-    c: &ControlFile,
+    c: &Control,
     t: &Trajectory,
     energy: f64,
 ) -> Result<()> {
@@ -171,14 +173,16 @@ pub fn print_simulate_json(
 pub fn print_simulate_summary(
     r: &Resolved,
     start: &[f64],
-    c: &ControlFile,
+    c: &Control,
     t: &Trajectory,
     energy: f64,
 ) {
     let names = r.model.state_names().join(", ");
     println!(
         "nonholonomic simulate: {} under a {} control on [0, {}] s",
-        r.name, c.basis, c.horizon
+        r.name,
+        c.spec.name(),
+        c.horizon
     );
     println!("  start ({names}) = {}", fmt_vec(start));
     println!("  final ({names}) = {}", fmt_vec(t.final_state()));

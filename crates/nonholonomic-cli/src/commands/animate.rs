@@ -18,7 +18,6 @@ use plotters::prelude::*;
 use super::{chaplygin, check_state, parametrization, resolve_model};
 use crate::Outcome;
 use crate::args::{AnimateArgs, MethodArg};
-use crate::control::ControlFile;
 use crate::input;
 use crate::plot::{Format, format, register_font};
 
@@ -238,8 +237,8 @@ pub fn run(a: &AnimateArgs) -> Result<Outcome> {
     let opts = IntegratorOptions::default();
     let (param, lambda, start, label) = match &a.control {
         Some(path) => {
-            let c = ControlFile::read(path)?;
-            let param = parametrization(c.spec()?, c.horizon, &resolved.model)?;
+            let c = crate::control::read(path)?;
+            let param = parametrization(c.spec, c.horizon, &resolved.model)?;
             let start = match &a.start {
                 Some(t) => input::vector("--start", t)?,
                 None => bt.task.start.clone(),

@@ -24,8 +24,8 @@ use serde_json::json;
 use super::{Resolved, resolve_model};
 use crate::Outcome;
 use crate::args::{InitialArg, ManeuverArgs, MethodArg, PlanArgs, SimulateArgs};
-use crate::control::ControlFile;
 use crate::input;
+use nonholonomic::param::Control;
 
 /// Whether `--model` names a Chaplygin model.
 pub fn is_chaplygin(name: Option<&str>) -> bool {
@@ -275,9 +275,9 @@ fn initial_control(
         "default" => None,
         "zero" => Some(InitialControl::Zero),
         path => {
-            let c = ControlFile::read(Path::new(path))?;
+            let c = crate::control::read(Path::new(path))?;
             let param = torque_basis(robot, opts.horizon, opts.harmonics)?;
-            if c.spec()?
+            if c.spec
                 != (BasisSpec::Fourier {
                     harmonics: opts.harmonics,
                 })
@@ -466,7 +466,7 @@ pub fn plan(a: &PlanArgs) -> Result<Outcome> {
                 a.trajectory.as_deref(),
                 a.plot.as_deref(),
             )?;
-            let control = ControlFile::new(ex.basis, horizon, param.split(&rep.lambda));
+            let control = Control::new(ex.basis, horizon, param.split(&rep.lambda));
             if a.json {
                 let mut v = json!({
                     "model": name, "params": params, "method": "jacobian",
@@ -558,13 +558,13 @@ pub fn simulate(a: &SimulateArgs) -> Result<Outcome> {
     } else {
         reject_maneuver_args(&a.maneuver).context("with --control or --coefficients")?;
         let control = match (&a.control, &a.coefficients) {
-            (Some(path), _) => ControlFile::read(path)?,
+            (Some(path), _) => crate::control::read(path)?,
             (None, Some(text)) => {
                 let coefficients = text
                     .split(';')
                     .map(|row| input::vector("--coefficients", row))
                     .collect::<Result<Vec<_>>>()?;
-                ControlFile::new(
+                Control::new(
                     super::basis_spec(&a.basis),
                     a.horizon.unwrap_or(1.0),
                     coefficients,
@@ -572,7 +572,7 @@ pub fn simulate(a: &SimulateArgs) -> Result<Outcome> {
             }
             (None, None) => unreachable!("handled above"),
         };
-        let param = super::parametrization(control.spec()?, control.horizon, &resolved.model)?;
+        let param = super::parametrization(control.spec, control.horizon, &resolved.model)?;
         let p = param.basis().len();
         if control.coefficients.len() != robot.nu()
             || control.coefficients.iter().any(|c| c.len() != p)

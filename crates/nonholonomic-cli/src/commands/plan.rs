@@ -11,9 +11,9 @@ use nonholonomic_models::registry;
 use super::{Resolved, basis_spec, check_state, parametrization, resolve_model};
 use crate::Outcome;
 use crate::args::{MethodArg, PlanArgs};
-use crate::control::ControlFile;
 use crate::input;
 use crate::output;
+use nonholonomic::param::Control;
 
 /// The task to plan: from `--task`, the model's default task, or
 /// `--start`/`--goal`/`--horizon`.
@@ -126,12 +126,12 @@ pub fn run(a: &PlanArgs) -> Result<Outcome> {
         },
         "zero" => InitialGuess::Zero,
         path => {
-            let c = ControlFile::read(std::path::Path::new(path))?;
-            if c.spec()? != spec || (c.horizon - task.horizon).abs() > 1e-12 * task.horizon {
+            let c = crate::control::read(std::path::Path::new(path))?;
+            if c.spec != spec || (c.horizon - task.horizon).abs() > 1e-12 * task.horizon {
                 bail!(
                     "the initial control in '{path}' is a {} control on [0, {}] but the plan uses {:?} on [0, {}]; \
                      pass the matching --basis/--harmonics/--horizon",
-                    c.basis,
+                    c.spec.name(),
                     c.horizon,
                     spec,
                     task.horizon
@@ -201,7 +201,7 @@ pub fn run(a: &PlanArgs) -> Result<Outcome> {
             crate::plot::write(path, &traj, &spec)?;
         }
     }
-    let control = ControlFile::new(spec, task.horizon, param.split(&report.lambda));
+    let control = Control::new(spec, task.horizon, param.split(&report.lambda));
     if a.json {
         output::print_plan_json(&resolved, &task, &report, &control, wall)?;
     } else {

@@ -8,9 +8,9 @@ use nonholonomic_models::registry;
 use super::{basis_spec, check_state, parametrization, resolve_model};
 use crate::Outcome;
 use crate::args::SimulateArgs;
-use crate::control::ControlFile;
 use crate::input;
 use crate::output;
+use nonholonomic::param::Control;
 
 pub fn run(a: &SimulateArgs) -> Result<Outcome> {
     if super::chaplygin::is_chaplygin(a.model.model.as_deref()) {
@@ -43,7 +43,7 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome> {
     }
     let control = match (&a.control, &a.coefficients) {
         (Some(path), _) => {
-            let c = ControlFile::read(path)?;
+            let c = crate::control::read(path)?;
             if let Some(h) = a.horizon
                 && (h - c.horizon).abs() > 1e-12 * h
             {
@@ -59,7 +59,7 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome> {
                 .split(';')
                 .map(|row| input::vector("--coefficients", row))
                 .collect::<Result<Vec<_>>>()?;
-            ControlFile::new(basis_spec(&a.basis), a.horizon.unwrap_or(1.0), coefficients)
+            Control::new(basis_spec(&a.basis), a.horizon.unwrap_or(1.0), coefficients)
         }
         (None, None) => {
             bail!("give the control: --control FILE.json or --coefficients \"a,b,...;c,d,...\"")
@@ -71,7 +71,7 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome> {
             control.horizon
         );
     }
-    let spec = control.spec()?;
+    let spec = control.spec;
     let param = parametrization(spec, control.horizon, &resolved.model)?;
     let m = resolved.model.nu();
     let p = param.basis().len();

@@ -15,18 +15,17 @@ use serde_json::json;
 use super::{basis_spec, check_state, parametrization, resolve_model};
 use crate::Outcome;
 use crate::args::SingularityArgs;
-use crate::control::ControlFile;
 use crate::input;
 
 /// The control coefficients for `--control` / `--family` on `model`.
 fn control(a: &SingularityArgs, model: &Model, param: &Parametrization) -> Result<Vec<f64>> {
     if let Some(path) = &a.control {
-        let c = ControlFile::read(path)?;
-        if c.spec()? != basis_spec(&a.basis) || (c.horizon - a.horizon).abs() > 1e-12 * a.horizon {
+        let c = crate::control::read(path)?;
+        if c.spec != basis_spec(&a.basis) || (c.horizon - a.horizon).abs() > 1e-12 * a.horizon {
             bail!(
                 "the control in '{}' is a {} control on [0, {}]; pass the matching --basis/--harmonics/--horizon",
                 path.display(),
-                c.basis,
+                c.spec.name(),
                 c.horizon
             );
         }

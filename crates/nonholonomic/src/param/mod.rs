@@ -7,10 +7,12 @@
 //! Each input uses the same scalar basis; λ is stored input by input:
 //! λ = [coefficients of u₁, coefficients of u₂, ...].
 
+mod control;
 mod fourier;
 mod legendre;
 mod piecewise;
 
+pub use control::Control;
 pub use fourier::Fourier;
 pub use legendre::Legendre;
 pub use piecewise::{PiecewiseConstant, PiecewiseLinear};
@@ -67,6 +69,17 @@ pub enum BasisSpec {
 }
 
 impl BasisSpec {
+    /// The name used in control files and on the command line: `fourier`,
+    /// `legendre`, `piecewise-constant` or `piecewise-linear`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Fourier { .. } => "fourier",
+            Self::Legendre { .. } => "legendre",
+            Self::PiecewiseConstant { .. } => "piecewise-constant",
+            Self::PiecewiseLinear { .. } => "piecewise-linear",
+        }
+    }
+
     /// Build the basis on [0, `horizon`].
     pub fn build(&self, horizon: f64) -> Result<Arc<dyn Basis>> {
         crate::error::check_positive("horizon", horizon)?;
