@@ -155,65 +155,181 @@ fn chaplygin_params(top: bool) -> Vec<ParamInfo> {
     v
 }
 
+/// The parameter values of a model being built, looked up by name.
+pub struct Values<'a> {
+    info: &'a [ParamInfo],
+    values: Vec<f64>,
+}
+
+impl Values<'_> {
+    /// The value of parameter `name` (its default unless overridden).
+    ///
+    /// Every builder asks only for the parameters its table row declares, so a
+    /// missing name is a defect of the table itself, caught by the registry's
+    /// tests (every model builds with its defaults).
+    fn get(&self, name: &str) -> f64 {
+        let found = self.info.iter().position(|p| p.name == name);
+        debug_assert!(
+            found.is_some(),
+            "the model table reads undeclared parameter '{name}'"
+        );
+        found.map_or(f64::NAN, |i| self.values[i])
+    }
+}
+
+/// How a table row builds its model from named parameter values.
+type Builder = fn(&Values) -> Result<Model, ModelError>;
+
+/// One row of the model table: the description and how to build it.
+struct Entry {
+    info: ModelInfo,
+    build: Builder,
+}
+
+fn src_params_from(v: &Values) -> SrcParams {
+    SrcParams {
+        m1: v.get("m1"),
+        m2: v.get("m2"),
+        l1: v.get("l1"),
+        d1: v.get("d1"),
+        d2: v.get("d2"),
+        base_mass: v.get("M"),
+        base_inertia: v.get("I"),
+        p3: v.get("p3"),
+    }
+}
+
+/// The paper's sphere or top with J, Jr, a, mT, g (and rho3 for the top) by name.
+fn chaplygin_from(v: &Values, top: bool) -> Result<Model, ModelError> {
+    let mut p = if top {
+        ChaplyginParams::paper_top()
+    } else {
+        ChaplyginParams::paper_sphere()
+    };
+    p.radius = v.get("a");
+    p.mass = v.get("mT");
+    let j = v.get("J");
+    p.inertia = [[j, 0.0, 0.0], [0.0, j, 0.0], [0.0, 0.0, j]];
+    if let crate::chaplygin::Actuators::Rotors { inertias, .. } = &mut p.actuators {
+        inertias.iter_mut().for_each(|x| *x = v.get("Jr"));
+    }
+    p.gravity = v.get("g");
+    if top {
+        p.com = [0.0, 0.0, v.get("rho3")];
+    }
+    Ok(Model::Chaplygin(Box::new(ChaplyginRobot::new(p)?)))
+}
+
+/// The model table: every built-in model with its parameters and builder.
+fn table() -> Vec<Entry> {
+    let entry = |name, description, params, build| Entry {
+        info: ModelInfo {
+            name,
+            description,
+            params,
+        },
+        build,
+    };
+    vec![
+        entry(
+            "src-manipulator",
+            "SRC free-floating space manipulator, form (27): q = (theta1, theta2, phi), s = joint velocities",
+            src_params(),
+            |v| {
+                Ok(Model::Src(SrcManipulator::new(
+                    src_params_from(v),
+                    SrcForm::Relative,
+                )))
+            },
+        ),
+        entry(
+            "src-manipulator-29",
+            "SRC manipulator, form (29): absolute angles (varphi, psi, phi), w = (varphi', psi')",
+            src_params(),
+            |v| {
+                Ok(Model::Src(SrcManipulator::new(
+                    src_params_from(v),
+                    SrcForm::Absolute,
+                )))
+            },
+        ),
+        entry(
+            "src-manipulator-30",
+            "SRC manipulator, form (30): (alpha, beta, gamma), gamma' = p3 - u2 D cos(alpha)",
+            src_params(),
+            |v| {
+                Ok(Model::Src(SrcManipulator::new(
+                    src_params_from(v),
+                    SrcForm::Reduced,
+                )))
+            },
+        ),
+        entry(
+            "unicycle",
+            "unicycle x' = v cos(theta), y' = v sin(theta), theta' = omega",
+            vec![],
+            |_| Ok(Model::Unicycle(Unicycle)),
+        ),
+        entry(
+            "kinematic-car",
+            "kinematic car (x, y, theta, steer), theta' = v tan(steer)/L",
+            vec![param("L", 1.0, "wheelbase [m]", true)],
+            |v| {
+                Ok(Model::Car(KinematicCar {
+                    wheelbase: v.get("L"),
+                }))
+            },
+        ),
+        entry(
+            "brockett",
+            "Brockett integrator x' = u1, y' = u2, z' = x u2 - y u1",
+            vec![],
+            |_| Ok(Model::Brockett(Brockett)),
+        ),
+        entry(
+            "chaplygin-sphere",
+            "Chaplygin's sphere with three internal rotors (Shen, Schneider, Bloch 2008, Sec. 6.1): q = (quaternion, x1, x2, omega, r, rdot), u = rotor torques",
+            chaplygin_params(false),
+            |v| chaplygin_from(v, false),
+        ),
+        entry(
+            "chaplygin-top",
+            "Chaplygin's top with three internal rotors (Sec. 6.2): the sphere with centre of mass (0, 0, rho3) under gravity g",
+            chaplygin_params(true),
+            |v| chaplygin_from(v, true),
+        ),
+        entry(
+            "chaplygin-sphere-2rotors",
+            "Chaplygin's sphere with two rotors, M12 columns (1, .1, .1), (.1, 1, .1) (Sec. 5.2.1, Appendix 8.2): controllable, planned exactly (--method jacobian)",
+            vec![],
+            |_| {
+                Ok(Model::Chaplygin(Box::new(ChaplyginRobot::new(
+                    crate::chaplygin::controllability::two_rotor_sphere(),
+                )?)))
+            },
+        ),
+        entry(
+            "chaplygin-top-2sliders",
+            "Chaplygin's top with two sliders (Sec. 5.3, Case 2; parameters in chaplygin::controllability::two_slider_top)",
+            vec![param("g", 9.81, "gravity [m/s^2]", false)],
+            |v| {
+                let mut p = crate::chaplygin::controllability::two_slider_top();
+                p.gravity = v.get("g");
+                Ok(Model::Chaplygin(Box::new(ChaplyginRobot::new(p)?)))
+            },
+        ),
+        entry(
+            "chained-form",
+            "4-state chained form q1' = u1, q2' = u2, q3' = q2 u1, q4' = q3 u1",
+            vec![],
+            |_| Ok(Model::Chained(ChainedForm)),
+        ),
+    ]
+}
+
 /// Every built-in model.
 pub fn models() -> Vec<ModelInfo> {
-    vec![
-        ModelInfo {
-            name: "src-manipulator",
-            description: "SRC free-floating space manipulator, form (27): q = (theta1, theta2, phi), s = joint velocities",
-            params: src_params(),
-        },
-        ModelInfo {
-            name: "src-manipulator-29",
-            description: "SRC manipulator, form (29): absolute angles (varphi, psi, phi), w = (varphi', psi')",
-            params: src_params(),
-        },
-        ModelInfo {
-            name: "src-manipulator-30",
-            description: "SRC manipulator, form (30): (alpha, beta, gamma), gamma' = p3 - u2 D cos(alpha)",
-            params: src_params(),
-        },
-        ModelInfo {
-            name: "unicycle",
-            description: "unicycle x' = v cos(theta), y' = v sin(theta), theta' = omega",
-            params: vec![],
-        },
-        ModelInfo {
-            name: "kinematic-car",
-            description: "kinematic car (x, y, theta, steer), theta' = v tan(steer)/L",
-            params: vec![param("L", 1.0, "wheelbase [m]", true)],
-        },
-        ModelInfo {
-            name: "brockett",
-            description: "Brockett integrator x' = u1, y' = u2, z' = x u2 - y u1",
-            params: vec![],
-        },
-        ModelInfo {
-            name: "chaplygin-sphere",
-            description: "Chaplygin's sphere with three internal rotors (Shen, Schneider, Bloch 2008, Sec. 6.1): q = (quaternion, x1, x2, omega, r, rdot), u = rotor torques",
-            params: chaplygin_params(false),
-        },
-        ModelInfo {
-            name: "chaplygin-top",
-            description: "Chaplygin's top with three internal rotors (Sec. 6.2): the sphere with centre of mass (0, 0, rho3) under gravity g",
-            params: chaplygin_params(true),
-        },
-        ModelInfo {
-            name: "chaplygin-sphere-2rotors",
-            description: "Chaplygin's sphere with two rotors, M12 columns (1, .1, .1), (.1, 1, .1) (Sec. 5.2.1, Appendix 8.2): controllable, planned exactly (--method jacobian)",
-            params: vec![],
-        },
-        ModelInfo {
-            name: "chaplygin-top-2sliders",
-            description: "Chaplygin's top with two sliders (Sec. 5.3, Case 2; parameters in chaplygin::controllability::two_slider_top)",
-            params: vec![param("g", 9.81, "gravity [m/s^2]", false)],
-        },
-        ModelInfo {
-            name: "chained-form",
-            description: "4-state chained form q1' = u1, q2' = u2, q3' = q2 u1, q4' = q3 u1",
-            params: vec![],
-        },
-    ]
+    table().into_iter().map(|e| e.info).collect()
 }
 
 /// A model, built in or read from a file, ready to evaluate.
@@ -304,14 +420,19 @@ pub fn build(name: &str, overrides: &[(String, f64)]) -> Result<Model, ModelErro
         let model = FileModel::load(name)?.with_params(overrides)?;
         return Ok(Model::File(Box::new(model)));
     }
-    let all = models();
-    let info = all
-        .iter()
-        .find(|m| m.name == name)
-        .ok_or_else(|| ModelError::UnknownModel {
-            name: name.to_string(),
-            known: all.iter().map(|m| m.name).collect::<Vec<_>>().join(", "),
-        })?;
+    let all = table();
+    let entry =
+        all.iter()
+            .find(|e| e.info.name == name)
+            .ok_or_else(|| ModelError::UnknownModel {
+                name: name.to_string(),
+                known: all
+                    .iter()
+                    .map(|e| e.info.name)
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })?;
+    let info = &entry.info;
     let mut values: Vec<f64> = info.params.iter().map(|p| p.default).collect();
     for (key, value) in overrides {
         let idx = info
@@ -345,59 +466,9 @@ pub fn build(name: &str, overrides: &[(String, f64)]) -> Result<Model, ModelErro
         }
         values[idx] = *value;
     }
-    let src = |form| {
-        let params = SrcParams {
-            m1: values[0],
-            m2: values[1],
-            l1: values[2],
-            d1: values[3],
-            d2: values[4],
-            base_mass: values[5],
-            base_inertia: values[6],
-            p3: values[7],
-        };
-        Model::Src(SrcManipulator::new(params, form))
-    };
-    Ok(match name {
-        "src-manipulator" => src(SrcForm::Relative),
-        "src-manipulator-29" => src(SrcForm::Absolute),
-        "src-manipulator-30" => src(SrcForm::Reduced),
-        "unicycle" => Model::Unicycle(Unicycle),
-        "kinematic-car" => Model::Car(KinematicCar {
-            wheelbase: values[0],
-        }),
-        "brockett" => Model::Brockett(Brockett),
-        "chaplygin-sphere" | "chaplygin-top" => {
-            let mut p = if name == "chaplygin-top" {
-                ChaplyginParams::paper_top()
-            } else {
-                ChaplyginParams::paper_sphere()
-            };
-            p.radius = values[0];
-            p.mass = values[1];
-            p.inertia = [
-                [values[2], 0.0, 0.0],
-                [0.0, values[2], 0.0],
-                [0.0, 0.0, values[2]],
-            ];
-            if let crate::chaplygin::Actuators::Rotors { inertias, .. } = &mut p.actuators {
-                inertias.iter_mut().for_each(|v| *v = values[3]);
-            }
-            p.gravity = values[4];
-            if name == "chaplygin-top" {
-                p.com = [0.0, 0.0, values[5]];
-            }
-            Model::Chaplygin(Box::new(ChaplyginRobot::new(p)?))
-        }
-        "chaplygin-sphere-2rotors" => Model::Chaplygin(Box::new(ChaplyginRobot::new(
-            crate::chaplygin::controllability::two_rotor_sphere(),
-        )?)),
-        "chaplygin-top-2sliders" => {
-            let mut p = crate::chaplygin::controllability::two_slider_top();
-            p.gravity = values[0];
-            Model::Chaplygin(Box::new(ChaplyginRobot::new(p)?))
-        }
-        _ => Model::Chained(ChainedForm),
+    (entry.build)(&Values {
+        info: &info.params,
+        values,
     })
 }
 
@@ -596,5 +667,35 @@ pub fn default_task(model: &str) -> Option<BuiltinTask> {
     match model {
         "src-manipulator" => src_tasks().into_iter().next(),
         _ => reference_tasks().into_iter().find(|t| t.model == model),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every row builds with its defaults and with each parameter overridden
+    /// (a builder reading an undeclared name trips the debug assertion), and
+    /// its fields are finite at the origin (quaternion 1 for Chaplygin).
+    #[test]
+    fn every_table_row_builds_from_named_parameters() {
+        for info in models() {
+            let m = build(info.name, &[]).expect("defaults build");
+            for p in &info.params {
+                let v = if p.default == 0.0 {
+                    0.1
+                } else {
+                    p.default * 1.01
+                };
+                build(info.name, &[(p.name.to_string(), v)]).expect("override builds");
+            }
+            let mut q = vec![0.0; m.nx()];
+            if info.name.starts_with("chaplygin") {
+                q[0] = 1.0;
+            }
+            let (mut f, mut g) = (vec![0.0_f64; m.nx()], vec![0.0_f64; m.nx() * m.nu()]);
+            m.fields(&q, &mut f, &mut g);
+            assert!(f.iter().chain(&g).all(|v| v.is_finite()), "{}", info.name);
+        }
     }
 }
