@@ -20,6 +20,7 @@ pub fn status_name(s: PlanStatus) -> &'static str {
         PlanStatus::Stalled => "stalled",
         PlanStatus::Singular => "singular",
         PlanStatus::Diverged => "diverged",
+        PlanStatus::Approximate => "approximate",
     }
 }
 

@@ -4,6 +4,7 @@
 //! integrator, chained form), with a registry by name and the planning task
 //! set T01–T12.
 
+pub mod api;
 pub mod chaplygin;
 pub mod file_model;
 pub mod reference;

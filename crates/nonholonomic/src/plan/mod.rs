@@ -23,7 +23,7 @@ use serde::Serialize;
 use crate::sim::IntegratorOptions;
 
 /// A point-to-point motion planning task.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct Task {
     /// Name, e.g. `"T01"`.
     pub name: String,
@@ -130,6 +130,10 @@ pub enum PlanStatus {
     Singular,
     /// The error or the state became non-finite, or the integrator failed.
     Diverged,
+    /// A non-iterative plan (e.g. the perturbative planner of the Chaplygin
+    /// models): the goal is reached only to the method's order, and the
+    /// outcome reports the error actually reached.
+    Approximate,
 }
 
 impl PlanStatus {

@@ -57,7 +57,7 @@ impl IntegratorOptions {
 }
 
 /// A sampled trajectory: times, states and controls.
-#[derive(Debug, Clone, Default, serde::Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Trajectory {
     /// Sample times.
     pub t: Vec<f64>,

@@ -1,0 +1,193 @@
+//! Simulation of a control: q' = f(q) + G(q)u(t) from a start state, or a
+//! Chaplygin maneuver's torques (or its perturbative plan).
+
+use std::fmt;
+
+use nonholonomic::param::Control;
+use nonholonomic::sim::{self, IntegratorOptions};
+use serde::{Deserialize, Serialize};
+
+use super::maneuver::{self, ManeuverSimulation, ManeuverSpec};
+use super::plan::fmt_vec;
+use super::series::Sampled;
+use super::{ApiError, Model, Params, Result, positive};
+use crate::registry;
+
+/// What to simulate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimulateRequest {
+    /// Start state (default: the model's default task start; Chaplygin: rest
+    /// at the identity attitude).
+    pub start: Option<Vec<f64>>,
+    /// The control (Chaplygin models: optional, default the perturbative plan
+    /// of `maneuver`).
+    pub control: Option<Control>,
+    /// Chaplygin models without a control: the maneuver whose perturbative
+    /// plan is simulated.
+    pub maneuver: ManeuverSpec,
+    /// Integrator tolerance (rtol = atol).
+    pub rtol: f64,
+    /// Number of samples.
+    pub samples: usize,
+    /// Return the sampled motion (for files and pictures).
+    pub trajectory: bool,
+}
+
+impl Default for SimulateRequest {
+    fn default() -> Self {
+        Self {
+            start: None,
+            control: None,
+            maneuver: ManeuverSpec::default(),
+            rtol: 1e-12,
+            samples: 200,
+            trajectory: false,
+        }
+    }
+}
+
+/// A simulation of a control (`simulate --json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Simulation {
+    /// Model name.
+    pub model: String,
+    /// Parameter overrides.
+    pub params: Params,
+    /// Start state.
+    pub start: Vec<f64>,
+    /// Horizon [s].
+    pub horizon: f64,
+    /// State names.
+    pub state_names: Vec<String>,
+    /// q(T).
+    pub final_state: Vec<f64>,
+    /// ∫|u|²dt.
+    pub control_energy: f64,
+    /// The control simulated.
+    pub control: Control,
+    /// The sampled motion (not serialized).
+    #[serde(skip)]
+    pub sampled: Option<Sampled>,
+}
+
+/// The outcome of [`Model::simulate`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum SimulateOutcome {
+    /// A control on a kinematic model.
+    Control(Simulation),
+    /// A Chaplygin maneuver.
+    Maneuver(ManeuverSimulation),
+}
+
+impl SimulateOutcome {
+    /// The sampled motion, when asked for.
+    pub fn sampled(&self) -> Option<&Sampled> {
+        match self {
+            Self::Control(s) => s.sampled.as_ref(),
+            Self::Maneuver(s) => s.sampled.as_ref(),
+        }
+    }
+
+    /// The final state in the model's coordinates.
+    pub fn final_state(&self) -> &[f64] {
+        match self {
+            Self::Control(s) => &s.final_state,
+            Self::Maneuver(s) => &s.final_state,
+        }
+    }
+}
+
+impl fmt::Display for SimulateOutcome {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Control(s) => {
+                let names = s.state_names.join(", ");
+                writeln!(
+                    f,
+                    "nonholonomic simulate: {} under a {} control on [0, {}] s",
+                    s.model,
+                    s.control.spec.name(),
+                    s.control.horizon
+                )?;
+                writeln!(f, "  start ({names}) = {}", fmt_vec(&s.start))?;
+                writeln!(f, "  final ({names}) = {}", fmt_vec(&s.final_state))?;
+                write!(f, "  control energy = {:.6}", s.control_energy)
+            }
+            Self::Maneuver(s) => s.fmt(f),
+        }
+    }
+}
+
+impl Model {
+    /// Simulate a control from a start state (Chaplygin models: also the
+    /// perturbative plan of a maneuver when no control is given).
+    pub fn simulate(&self, req: &SimulateRequest) -> Result<SimulateOutcome> {
+        if let Some(robot) = self.robot() {
+            return Ok(SimulateOutcome::Maneuver(maneuver::simulate(
+                self, robot, req,
+            )?));
+        }
+        req.maneuver.reject()?;
+        let start = match &req.start {
+            Some(s) => s.clone(),
+            None => {
+                registry::default_task(&self.name)
+                    .ok_or_else(|| {
+                        ApiError::field(
+                            "start",
+                            format!("is needed: model '{}' has no default start", self.name),
+                        )
+                    })?
+                    .task
+                    .start
+            }
+        };
+        self.check_state("start", &start)?;
+        positive("rtol", req.rtol)?;
+        if req.samples == 0 {
+            return Err(ApiError::field("samples", "must be at least 1"));
+        }
+        let control = req.control.as_ref().ok_or_else(|| {
+            ApiError::field(
+                "control",
+                "is needed: give the control (a control object; on the command line --control FILE.json or --coefficients \"a,b,...;c,d,...\")",
+            )
+        })?;
+        if !(control.horizon.is_finite() && control.horizon > 0.0) {
+            return Err(ApiError::field(
+                "horizon",
+                format!("{} must be a finite number > 0 (seconds)", control.horizon),
+            ));
+        }
+        let param = control.validate(self.nu())?;
+        let lambda = control.lambda();
+        let opts = IntegratorOptions {
+            rtol: req.rtol,
+            atol: req.rtol,
+            ..IntegratorOptions::default()
+        };
+        let traj = sim::simulate(&self.system, &param, &lambda, &start, req.samples, &opts)?;
+        let sampled = req.trajectory.then(|| {
+            Sampled::plain(
+                format!("{} — simulation over [0, {}] s", self.name, control.horizon),
+                self.state_names(),
+                self.input_names(),
+                traj.clone(),
+                None,
+            )
+        });
+        Ok(SimulateOutcome::Control(Simulation {
+            model: self.name.clone(),
+            params: self.params.clone(),
+            start,
+            horizon: control.horizon,
+            state_names: self.state_names(),
+            final_state: traj.final_state().to_vec(),
+            control_energy: param.energy(&lambda),
+            control: control.clone(),
+            sampled,
+        }))
+    }
+}
