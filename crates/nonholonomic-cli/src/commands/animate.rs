@@ -15,7 +15,7 @@ use nonholonomic_models::registry::{self, Model};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::{chaplygin, check_state, parametrization, resolve_model};
+use super::legacy::{self as chaplygin, check_state, parametrization, resolve_model};
 use crate::Outcome;
 use crate::args::{AnimateArgs, MethodArg};
 use crate::input;

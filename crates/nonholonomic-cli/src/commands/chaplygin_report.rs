@@ -14,9 +14,9 @@ use nonholonomic_models::chaplygin::perturbation::{
     ManeuverResult, maneuver_result, plan_perturbative, simulate_plan,
 };
 
-use super::chaplygin::{initial_from, integrator, maneuver, robot, write_outputs};
+use super::legacy::resolve_model;
+use super::legacy::{initial_from, integrator, maneuver, robot, write_outputs};
 use super::report::{b64, escape, html_page, vec_str};
-use super::resolve_model;
 use crate::Outcome;
 use crate::args::ReportArgs;
 
@@ -157,7 +157,7 @@ pub fn run(a: &ReportArgs) -> Result<Outcome> {
 #[allow(clippy::too_many_arguments)]
 fn page_body(
     a: &ReportArgs,
-    resolved: &super::Resolved,
+    resolved: &super::legacy::Resolved,
     zf: &[f64; 3],
     xf: &[f64; 2],
     horizon: f64,

@@ -1,10 +1,13 @@
-//! The subcommands, each turning validated arguments into library calls.
+//! The subcommands: each turns validated arguments into a request of the
+//! library facade ([`nonholonomic_models::api`]), prints the outcome (a
+//! summary, or its JSON serialization) and writes the files asked for. No
+//! command knows which kind of model it holds.
 
 mod analyze;
 mod animate;
-mod chaplygin;
 mod chaplygin_report;
 mod check_model;
+mod legacy;
 mod models;
 mod normal_form;
 mod plan;
@@ -12,13 +15,15 @@ mod report;
 mod simulate;
 mod singularity;
 
-use anyhow::{Context, Result};
-use nonholonomic::param::{BasisSpec, Parametrization};
-use nonholonomic::system::ControlAffine;
-use nonholonomic_models::registry::{self, Model};
+use anyhow::Result;
+use nonholonomic::param::BasisSpec;
+use nonholonomic_models::api::{self, ApiError, InitialKind, ManeuverSpec};
+use nonholonomic_models::chaplygin::perturbation::Family;
 
 use crate::Outcome;
-use crate::args::{BasisArg, BasisArgs, Cli, Command};
+use crate::args::{
+    BasisArg, BasisArgs, Cli, Command, FamilyArg, InitialArg, ManeuverArgs, ModelArgs,
+};
 use crate::input;
 
 /// Run the parsed command line.
@@ -36,32 +41,35 @@ pub fn run(cli: Cli) -> Result<Outcome> {
     }
 }
 
-/// A resolved model: its name, parameter overrides and the model itself.
-pub struct Resolved {
-    pub name: String,
-    pub params: Vec<(String, f64)>,
-    pub model: Model,
+/// A facade error in the command line's words: a bad request field is
+/// named by its flag (`rank_tol` → `--rank-tol`).
+pub fn cli_error(e: ApiError) -> anyhow::Error {
+    match e {
+        ApiError::Field { field, reason } => {
+            anyhow::anyhow!("--{} {reason}", field.replace('_', "-"))
+        }
+        other => anyhow::Error::new(other),
+    }
 }
 
-/// Build model `name` with the task's parameters, then the user's overrides.
-pub fn resolve_model(
-    name: &str,
-    task_params: &[(String, f64)],
-    user: &[String],
-) -> Result<Resolved> {
-    let mut params = task_params.to_vec();
-    for (k, v) in input::params(user)? {
-        match params.iter_mut().find(|(n, _)| *n == k) {
-            Some(slot) => slot.1 = v,
-            None => params.push((k, v)),
-        }
+/// `Result<T, ApiError>` → `anyhow::Result<T>` with flag names.
+pub trait CliResult<T> {
+    /// Convert.
+    fn cli(self) -> Result<T>;
+}
+
+impl<T> CliResult<T> for std::result::Result<T, ApiError> {
+    fn cli(self) -> Result<T> {
+        self.map_err(cli_error)
     }
-    let model = registry::build(name, &params)?;
-    Ok(Resolved {
-        name: name.to_string(),
-        params,
-        model,
-    })
+}
+
+/// The model named by `--model` (default `src-manipulator`) with the
+/// parameters of its default task and the `--param` overrides.
+pub fn model_with_defaults(m: &ModelArgs) -> Result<api::Model> {
+    let user = input::params(&m.params)?;
+    let name = m.model.as_deref().unwrap_or("src-manipulator");
+    api::Model::with_default_params(name, &user).cli()
 }
 
 /// The basis chosen on the command line.
@@ -80,22 +88,71 @@ pub fn basis_spec(b: &BasisArgs) -> BasisSpec {
     }
 }
 
-/// The parametrization of `spec` on [0, `horizon`] for `model`'s inputs.
-pub fn parametrization(spec: BasisSpec, horizon: f64, model: &Model) -> Result<Parametrization> {
-    let basis = spec.build(horizon).context("invalid control basis")?;
-    Ok(Parametrization::new(basis, model.nu()))
+/// The basis, or `None` for the Fourier default (2 harmonics for tasks,
+/// 8 per torque for Chaplygin maneuvers: the library decides).
+pub fn basis_request(b: &BasisArgs) -> Option<BasisSpec> {
+    match (b.basis, b.harmonics) {
+        (BasisArg::Fourier, None) => None,
+        _ => Some(basis_spec(b)),
+    }
 }
 
-/// Check the state vector `v` has the model's dimension.
-pub fn check_state(what: &str, v: &[f64], model: &Model) -> Result<()> {
-    if v.len() != model.nx() {
-        anyhow::bail!(
-            "{what} has {} coordinates but the model has {} ({}); give {} comma-separated numbers",
-            v.len(),
-            model.nx(),
-            model.state_names().join(", "),
-            model.nx()
-        );
+fn fixed<const N: usize>(what: &str, text: &str) -> Result<[f64; N]> {
+    let v = input::vector(what, text)?;
+    v.as_slice().try_into().map_err(|_| {
+        anyhow::anyhow!(
+            "{what} has {} entries but {N} are needed; give {N} comma-separated numbers",
+            v.len()
+        )
+    })
+}
+
+/// Parse a fixed-length vector option.
+pub fn fixed_opt<const N: usize>(what: &str, text: &Option<String>) -> Result<Option<[f64; N]>> {
+    text.as_deref().map(|t| fixed::<N>(what, t)).transpose()
+}
+
+/// The Chaplygin maneuver options as a library maneuver spec.
+pub fn maneuver_spec(m: &ManeuverArgs) -> Result<ManeuverSpec> {
+    let number = |flag: &str, t: &Option<String>| -> Result<Option<f64>> {
+        t.as_deref().map(|t| input::number(flag, t)).transpose()
+    };
+    let k = match &m.k {
+        None => None,
+        Some(t) => {
+            let v = fixed::<4>("--k", t)?;
+            if v.iter().any(|x| x.fract() != 0.0 || *x < 2.0 || *x > 1e6) {
+                anyhow::bail!("--k {t}: give four integers greater than one, e.g. 4,3,2,2");
+            }
+            Some(v.map(|x| x as u32))
+        }
+    };
+    Ok(ManeuverSpec {
+        zf: fixed_opt::<3>("--zf", &m.zf)?,
+        xf: fixed_opt::<2>("--xf", &m.xf)?,
+        x_tilde_3: number("--x-tilde-3", &m.x_tilde_3)?,
+        k,
+        omega_v: number("--omega-v", &m.omega_v)?,
+        omega_tilde: number("--omega-tilde", &m.omega_tilde)?,
+        family: m.family.map(|f| match f {
+            FamilyArg::Sphere => Family::Sphere,
+            FamilyArg::Top => Family::Top,
+        }),
+        initial: m.initial.map(|i| match i {
+            InitialArg::Auto => InitialKind::Auto,
+            InitialArg::Zero => InitialKind::Zero,
+            InitialArg::Perturbative => InitialKind::Perturbative,
+        }),
+    })
+}
+
+/// Print an outcome: its JSON serialization, or its summary.
+pub fn print<T: serde::Serialize + std::fmt::Display>(outcome: &T, json: bool) -> Result<()> {
+    if json {
+        let v = serde_json::to_value(outcome)?;
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!("{outcome}");
     }
     Ok(())
 }

@@ -12,7 +12,7 @@ use nonholonomic::sim::{self, IntegratorOptions};
 use nonholonomic::system::ControlAffine;
 use nonholonomic_models::registry;
 
-use super::{parametrization, resolve_model};
+use super::legacy::{parametrization, resolve_model};
 use crate::Outcome;
 use crate::args::ReportArgs;
 use crate::plot::{self, PlotSpec};
@@ -61,7 +61,7 @@ window.addEventListener("load", function () {{
 }
 
 pub fn run(a: &ReportArgs) -> Result<Outcome> {
-    if super::chaplygin::is_chaplygin(a.model.as_deref()) {
+    if super::legacy::is_chaplygin(a.model.as_deref()) {
         return super::chaplygin_report::run(a);
     }
     if let Some(m) = &a.model {
@@ -69,7 +69,7 @@ pub fn run(a: &ReportArgs) -> Result<Outcome> {
             "report --model is for the Chaplygin models; for '{m}' give a built-in task with --task"
         );
     }
-    super::chaplygin::reject_maneuver_args(&a.maneuver)?;
+    super::legacy::reject_maneuver_args(&a.maneuver)?;
     let harmonics = a.harmonics.unwrap_or(2);
     let bt = registry::builtin_task(&a.task)?;
     let resolved = resolve_model(&bt.model, &bt.params, &a.params)?;

@@ -357,7 +357,7 @@ fn paper_trajectory(robot: &ChaplyginRobot, tr: &Trajectory, start: &[f64; 4]) -
 
 /// The motion in the paper's coordinates, with the maneuver's goals and the
 /// six panels (z, x, ω, r, ṙ, u).
-pub(crate) fn paper_sampled(
+pub fn paper_sampled(
     robot: &ChaplyginRobot,
     tr: &Trajectory,
     title: String,

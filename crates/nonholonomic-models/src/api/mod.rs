@@ -45,10 +45,13 @@ mod series;
 mod simulate;
 mod singularity;
 
-pub use analyze::{AnalyzeOutcome, AnalyzeRequest, BracketValue, LieAnalysis, MechanicalAnalysis};
+pub use analyze::{
+    ActuatorCase, AnalyzeOutcome, AnalyzeRequest, BracketValue, LieAnalysis, MechanicalAnalysis,
+};
 pub use error::ApiError;
 pub use maneuver::{
     InitialKind, Maneuver, ManeuverPlan, ManeuverSimulation, ManeuverSpec, PerturbativeSummary,
+    paper_sampled,
 };
 pub use normal_form::{NormalFormOutcome, NormalFormRequest};
 pub use params::Params;
@@ -227,6 +230,33 @@ impl Model {
         let bt = registry::builtin_task(task)?;
         let model = Self::new(&bt.model, &merge(&bt.params, user))?;
         Ok((model, bt.task))
+    }
+
+    /// Built-in task `task`, checked against a model the user also named:
+    /// that model must be the task's (a Chaplygin model plans maneuvers, not
+    /// tasks).
+    pub fn for_task_on(
+        model: Option<&str>,
+        task: &str,
+        user: &[(String, f64)],
+    ) -> Result<(Self, Task)> {
+        if let Some(m) = model {
+            let named = Self::new(m, user)?;
+            if named.robot().is_some() {
+                return Err(ApiError::Request(
+                    "the Chaplygin models plan maneuvers from rest: give zf and xf (not a task, start or goal)"
+                        .into(),
+                ));
+            }
+            let bt = registry::builtin_task(task)?;
+            if bt.model != m {
+                return Err(ApiError::Request(format!(
+                    "task {} is posed on model '{}', not '{m}'; drop the model or give a start and a goal instead of the task",
+                    bt.task.name, bt.model
+                )));
+            }
+        }
+        Self::for_task(task, user)
     }
 
     /// The model's default task (from the registry or the model file's

@@ -43,7 +43,7 @@ impl ControlFamily {
                 return Err(ApiError::field(
                     "family",
                     format!(
-                        "'{other}' is unknown: use zero, loop, corollary2-case1 or corollary2-case2"
+                        "'{other}': unknown control family '{other}'; use zero, loop, corollary2-case1 or corollary2-case2"
                     ),
                 ));
             }
