@@ -8,22 +8,43 @@
 //! against starting at a singular control, verification of the end point by an
 //! independent tighter integration, and an optional refinement toward minimum
 //! control energy in the null space of J.
+//!
+//! Modules, each importing only those below it (and this one's types):
+//!
+//! ```text
+//! driver   plan, plan_to_goal: validate → guess → newton → refine → report
+//!   ├─ validate   checks of the task and the options
+//!   ├─ guess      initial control λ⁰, deterministic perturbation directions
+//!   ├─ refine     minimum-energy refinement on {K = q_d}      → solver
+//!   └─ newton     Gauss–Newton / damped loop, singular starts → solver, guess
+//!        solver   Iterate, Solver: evaluation, tolerances, verification, report
+//!                                                             → failure, linalg
+//!          failure    IterationFailure: why a phase stopped (→ PlanStatus, message)
+//!          linalg     norm, thin SVD: J⁺e, damped step, range residual
+//! endpoint, goal  the map K(λ) with J, and the goal's error e(q)
+//! ```
 
+mod driver;
 mod endpoint;
+mod failure;
 mod goal;
+mod guess;
+mod linalg;
 mod newton;
 mod refine;
+mod solver;
+mod validate;
 
+pub use driver::{plan, plan_to_goal};
 pub use endpoint::{EndpointMap, singular_values};
 pub use goal::{Goal, StateGoal};
-pub use newton::{plan, plan_to_goal};
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::sim::IntegratorOptions;
 
 /// A point-to-point motion planning task.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Task {
     /// Name, e.g. `"T01"`.
     pub name: String,
@@ -36,7 +57,7 @@ pub struct Task {
 }
 
 /// The update rule of the iteration.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
     /// λ ← λ − γ J⁺ e (Moore–Penrose; eq. (14)); falls back to a damped step
@@ -49,7 +70,7 @@ pub enum Method {
 }
 
 /// The initial control.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum InitialGuess {
     /// Straight line in the directly actuated coordinates
     /// ([`crate::system::ControlAffine::direct_input`]) plus a loop: input 2k
@@ -65,8 +86,9 @@ pub enum InitialGuess {
     Given(Vec<f64>),
 }
 
-/// Options of [`plan`].
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// Options of [`plan`]. Missing fields deserialize to their defaults.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct PlannerOptions {
     /// Stop when ‖K(λ) − q_d‖ ≤ `tol` (default 1e-10).
     pub tol: f64,
@@ -116,7 +138,7 @@ impl Default for PlannerOptions {
 }
 
 /// How a planning run ended. Only `Converged` reached the goal within `tol`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PlanStatus {
     /// ‖K − q_d‖ ≤ tol, confirmed by the verification integration.
@@ -137,10 +159,31 @@ impl PlanStatus {
     pub fn is_success(self) -> bool {
         self == PlanStatus::Converged
     }
+
+    /// The serialized name of the status.
+    ///
+    /// ```
+    /// use nonholonomic::plan::PlanStatus;
+    ///
+    /// assert_eq!(PlanStatus::MaxIterations.as_str(), "max_iterations");
+    /// assert_eq!(
+    ///     serde_json::to_string(&PlanStatus::Converged).expect("serializable"),
+    ///     format!("\"{}\"", PlanStatus::Converged.as_str())
+    /// );
+    /// ```
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PlanStatus::Converged => "converged",
+            PlanStatus::MaxIterations => "max_iterations",
+            PlanStatus::Stalled => "stalled",
+            PlanStatus::Singular => "singular",
+            PlanStatus::Diverged => "diverged",
+        }
+    }
 }
 
 /// One iteration of the planner.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct IterationRecord {
     /// Error ‖e‖ before the step.
     pub error: f64,
@@ -153,7 +196,7 @@ pub struct IterationRecord {
 }
 
 /// A start at (or near) a singular control and what was done about it.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SingularStart {
     /// σ_min(J)/σ_max(J) at the initial control.
     pub sigma_ratio: f64,
@@ -167,7 +210,7 @@ pub struct SingularStart {
 }
 
 /// Result of the minimum-energy refinement.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EnergyRefinement {
     /// Energy of the pseudoinverse solution.
     pub energy_before: f64,
@@ -185,7 +228,7 @@ pub struct EnergyRefinement {
 
 /// The final end point's integration at 100× tighter tolerance than the
 /// iteration's (the reported `final_state` and `endpoint_error` are from it).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Verification {
     /// Relative tolerance of that integration.
     pub rtol: f64,
@@ -196,7 +239,7 @@ pub struct Verification {
 }
 
 /// The outcome of [`plan`].
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlanReport {
     /// How the run ended.
     pub status: PlanStatus,
@@ -209,10 +252,13 @@ pub struct PlanReport {
     /// K(λ): the end point of the continuous system (verified when enabled).
     pub final_state: Vec<f64>,
     /// ‖K(λ) − q_d‖ (angles modulo 2π unless lifted).
+    #[serde(deserialize_with = "nan_if_null")]
     pub endpoint_error: f64,
     /// σ_min(J) at the result.
+    #[serde(deserialize_with = "nan_if_null")]
     pub sigma_min: f64,
     /// σ_max(J) at the result.
+    #[serde(deserialize_with = "nan_if_null")]
     pub sigma_max: f64,
     /// ∫|u|² dt = |λ|².
     pub control_energy: f64,
@@ -224,6 +270,12 @@ pub struct PlanReport {
     pub verification: Option<Verification>,
     /// Per-iteration history.
     pub history: Vec<IterationRecord>,
+}
+
+/// Deserialize an `f64` that may be `null` as NaN: serde_json writes NaN
+/// (e.g. the error of a report without an iterate) as `null`.
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 #[cfg(test)]

@@ -12,7 +12,8 @@
 //! finishes where the feasible path converges slowly ([`merit_phase`]).
 
 use super::EnergyRefinement;
-use super::newton::{Iterate, Solver, Svd, norm};
+use super::linalg::{Svd, norm};
+use super::solver::{Iterate, Solver};
 use crate::system::ControlAffine;
 
 const MAX_REFINE: usize = 300;

@@ -93,10 +93,87 @@ fn an_uncontrollable_direction_is_singular() {
 
 #[test]
 fn unit_directions_are_deterministic_and_normalized() {
-    let a = newton::unit_direction(10, 3);
-    let b = newton::unit_direction(10, 3);
-    let c = newton::unit_direction(10, 4);
+    let a = guess::unit_direction(10, 3);
+    let b = guess::unit_direction(10, 3);
+    let c = guess::unit_direction(10, 4);
     assert_eq!(a, b);
     assert_ne!(a, c);
-    assert!((newton::norm(&a) - 1.0).abs() < 1e-15);
+    assert!((linalg::norm(&a) - 1.0).abs() < 1e-15);
+}
+
+#[test]
+fn reports_round_trip_through_json() {
+    let opts = PlannerOptions {
+        guess: InitialGuess::Zero,
+        ..PlannerOptions::default()
+    };
+    let converged = plan(&Riccati, &task(&[1.0], &[2.0]), &fourier(1), &opts).expect("valid");
+    let json = serde_json::to_string(&converged).expect("serializable");
+    let back: PlanReport = serde_json::from_str(&json).expect("deserializable");
+    assert_eq!(back, converged);
+    // A report without an iterate has NaN errors, written as null.
+    let opts = PlannerOptions {
+        guess: InitialGuess::Given(vec![50.0, 0.0, 0.0]),
+        ..PlannerOptions::default()
+    };
+    let diverged = plan(&Riccati, &task(&[1.0], &[2.0]), &fourier(1), &opts).expect("valid");
+    let json = serde_json::to_string(&diverged).expect("serializable");
+    let back: PlanReport = serde_json::from_str(&json).expect("deserializable");
+    assert!(back.endpoint_error.is_nan() && back.sigma_min.is_nan());
+    assert_eq!(serde_json::to_string(&back).expect("serializable"), json);
+    let opts_json = serde_json::to_string(&opts).expect("serializable");
+    let opts_back: PlannerOptions = serde_json::from_str(&opts_json).expect("deserializable");
+    assert_eq!(opts_back, opts);
+    let partial: PlannerOptions = serde_json::from_str(r#"{"tol": 1e-8}"#).expect("defaults");
+    assert_eq!(partial.tol, 1e-8);
+    assert_eq!(partial.max_iter, PlannerOptions::default().max_iter);
+}
+
+#[test]
+fn status_names_are_the_serialized_ones() {
+    for s in [
+        PlanStatus::Converged,
+        PlanStatus::MaxIterations,
+        PlanStatus::Stalled,
+        PlanStatus::Singular,
+        PlanStatus::Diverged,
+    ] {
+        let json = serde_json::to_string(&s).expect("serializable");
+        assert_eq!(json, format!("\"{}\"", s.as_str()));
+        let back: PlanStatus = serde_json::from_str(&json).expect("deserializable");
+        assert_eq!(back, s);
+    }
+}
+
+#[test]
+fn failures_keep_their_status_and_message() {
+    use failure::IterationFailure;
+    let f = IterationFailure::MaxIterations {
+        max_iter: 7,
+        error: 0.0123,
+    };
+    assert_eq!(f.status(), PlanStatus::MaxIterations);
+    assert_eq!(
+        f.to_string(),
+        "7 iterations did not reach the goal (error 1.230e-2)"
+    );
+    let f = IterationFailure::Unverifiable {
+        error: 2e-10,
+        tol: 1e-10,
+        rtol: 1e-15,
+    };
+    assert_eq!(f.status(), PlanStatus::Stalled);
+    assert_eq!(
+        f.to_string(),
+        "the error 2.000e-10 cannot be verified below the tolerance 1e-10 at integration tolerance 1e-15"
+    );
+    let f = IterationFailure::SingularStart {
+        ratio: 0.0,
+        perturbations: 8,
+        size: 0.5,
+    };
+    assert_eq!(f.status(), PlanStatus::Singular);
+    assert!(f.to_string().starts_with(
+        "the initial control is singular (sigma_min/sigma_max = 0.000e0) and 8 perturbations of size 0.5 did not"
+    ));
 }

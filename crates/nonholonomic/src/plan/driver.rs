@@ -1,0 +1,177 @@
+//! The entry points [`plan`] and [`plan_to_goal`]: validate the input, take
+//! the initial guess λ⁰, handle a singular start, run the Newton loop of
+//! eqs. (13)–(14) to K(λ) = q_d, optionally refine toward minimum energy on
+//! the goal manifold, and report (the verification happens in the loop).
+
+use super::failure::IterationFailure;
+use super::goal::{Goal, StateGoal};
+use super::guess::initial_guess;
+use super::newton::Outcome;
+use super::refine::refine_energy;
+use super::solver::{Iterate, Solver};
+use super::validate::{validate, validate_goal};
+use super::{
+    EndpointMap, PlanReport, PlanStatus, PlannerOptions, SingularStart, Task, Verification,
+};
+use crate::error::{Error, Result};
+use crate::param::Parametrization;
+use crate::system::ControlAffine;
+
+/// Plan a motion for `task` with controls in `param` (see the module docs).
+///
+/// Returns `Err` only for invalid input; every outcome of the iteration,
+/// including failure to converge, is a [`PlanReport`] with its [`PlanStatus`].
+pub fn plan<M: ControlAffine + ?Sized>(
+    sys: &M,
+    task: &Task,
+    param: &Parametrization,
+    opts: &PlannerOptions,
+) -> Result<PlanReport> {
+    validate(sys, task, param, opts)?;
+    let goal = StateGoal::new(sys, &task.goal, opts.lift_angles)?;
+    run_plan(sys, task, &goal, param, opts)
+}
+
+/// Plan a motion that drives an output of the end point to its target:
+/// `goal.error(q(T)) = 0` (for example the attitude error, the position and
+/// the velocities of a mechanical system, leaving other coordinates free).
+///
+/// The iteration is that of [`plan`] on the composed map e ∘ K, with the
+/// Jacobian (∂e/∂q)·J; `opts.lift_angles` is not used (the goal decides how
+/// it measures angles).
+pub fn plan_to_goal<M: ControlAffine + ?Sized>(
+    sys: &M,
+    start: &[f64],
+    horizon: f64,
+    goal: &dyn Goal,
+    param: &Parametrization,
+    opts: &PlannerOptions,
+) -> Result<PlanReport> {
+    let task = Task {
+        name: "goal".into(),
+        start: start.to_vec(),
+        goal: start.to_vec(),
+        horizon,
+    };
+    validate(sys, &task, param, opts)?;
+    validate_goal(goal)?;
+    run_plan(sys, &task, goal, param, opts)
+}
+
+fn run_plan<M: ControlAffine + ?Sized>(
+    sys: &M,
+    task: &Task,
+    goal: &dyn Goal,
+    param: &Parametrization,
+    opts: &PlannerOptions,
+) -> Result<PlanReport> {
+    let lambda = initial_guess(sys, task, param, &opts.guess)?;
+    let mut solver = Solver {
+        map: EndpointMap::new(sys, param, &task.start, opts.integrator)?,
+        goal,
+        opts: opts.clone(),
+        history: Vec::new(),
+        iterations: 0,
+        base: opts.integrator,
+        verification: None,
+    };
+    run(&mut solver, lambda)
+}
+
+/// The report of a run that stopped with `failure` at `it`: its status and
+/// its message (the failure's `Display`).
+fn failed<M: ControlAffine + ?Sized>(
+    solver: &Solver<'_, M>,
+    failure: &IterationFailure,
+    it: Option<&Iterate>,
+    initial: &[f64],
+    singular_start: Option<SingularStart>,
+) -> PlanReport {
+    solver.report(
+        failure.status(),
+        failure.to_string(),
+        it,
+        initial,
+        singular_start,
+        None,
+        None,
+    )
+}
+
+/// Evaluate λ⁰, handle a singular start, iterate, refine, and report.
+fn run<M: ControlAffine + ?Sized>(
+    solver: &mut Solver<'_, M>,
+    lambda: Vec<f64>,
+) -> Result<PlanReport> {
+    // The first iterates are far from the goal: integrate them loosely.
+    solver
+        .map
+        .set_options(solver.working_options(f64::INFINITY));
+    let mut it = match solver.evaluate(lambda.clone()) {
+        Ok(it) => it,
+        Err(e @ Error::Integration { .. }) => {
+            let failure = IterationFailure::InitialIntegration(e);
+            return Ok(failed(solver, &failure, None, &lambda, None));
+        }
+        Err(e) => return Err(e),
+    };
+    let singular_start = match solver.desingularize(&mut it) {
+        Ok(s) => s,
+        Err(failure) => return Ok(failed(solver, &failure, Some(&it), &lambda, None)),
+    };
+    let max_iter = solver.opts.max_iter;
+    let mut it = match solver.newton_loop(it, max_iter) {
+        Outcome::Done(it) => it,
+        Outcome::Failed(failure, best) => {
+            return Ok(failed(
+                solver,
+                &failure,
+                best.as_ref(),
+                &lambda,
+                singular_start,
+            ));
+        }
+    };
+    let mut refinement = None;
+    if solver.opts.refine_energy {
+        // Keep the pseudoinverse solution unless the refined and polished
+        // one reaches the goal with less energy.
+        let original = it.clone();
+        let original_verification = solver.verification.clone();
+        let (refined, mut summary) = refine_energy(solver, it);
+        let polished = match solver.newton_loop(refined, max_iter) {
+            Outcome::Done(p)
+                if p.lambda.iter().map(|l| l * l).sum::<f64>() < summary.energy_before =>
+            {
+                Some(p)
+            }
+            _ => None,
+        };
+        it = match polished {
+            Some(p) => {
+                summary.energy_after = p.lambda.iter().map(|l| l * l).sum();
+                p
+            }
+            None => {
+                solver.verification = original_verification;
+                summary.energy_after = summary.energy_before;
+                summary.kept_original = true;
+                original
+            }
+        };
+        refinement = Some(summary);
+    }
+    let verification = Verification {
+        rtol: 0.0,
+        discrepancy: None,
+    };
+    Ok(solver.report(
+        PlanStatus::Converged,
+        format!("reached the goal within {:e}", solver.opts.tol),
+        Some(&it),
+        &lambda,
+        singular_start,
+        refinement,
+        solver.opts.verify.then_some(verification),
+    ))
+}

@@ -1,0 +1,271 @@
+//! The state of one planning run and the evaluation of iterates.
+//!
+//! An [`Iterate`] is λ with its end point K(λ), the error e = K(λ) − q_d
+//! (or e(K(λ)) for an output goal), the Jacobian J = ∂e/∂λ (eq. (12):
+//! (∂e/∂q)·∂K/∂λ) and its SVD for the pseudoinverse (14). The [`Solver`]
+//! holds the end-point map, the goal, the options and the history, chooses
+//! the integrator tolerances of each evaluation (inexact Newton), verifies
+//! a converged end point by a 100× tighter integration, and assembles the
+//! [`PlanReport`].
+
+use nalgebra::DMatrix;
+
+use super::failure::IterationFailure;
+use super::goal::Goal;
+use super::linalg::{Svd, norm};
+use super::{
+    EndpointMap, EnergyRefinement, IterationRecord, PlanReport, PlanStatus, PlannerOptions,
+    SingularStart, Verification,
+};
+use crate::error::{Error, Result};
+use crate::sim::{self, IntegratorOptions};
+use crate::system::{ControlAffine, state_error};
+
+/// An evaluated iterate: λ, K(λ), J(λ) with its SVD, and the error e = K − q_d.
+#[derive(Clone)]
+pub(crate) struct Iterate {
+    pub lambda: Vec<f64>,
+    pub endpoint: Vec<f64>,
+    pub jacobian: DMatrix<f64>,
+    pub svd: Svd,
+    pub error: Vec<f64>,
+    /// Integrator tolerance of `endpoint`.
+    pub rtol: f64,
+    /// Whether `endpoint` comes from the verification integration already.
+    pub verified: bool,
+}
+
+impl Iterate {
+    pub fn error_norm(&self) -> f64 {
+        norm(&self.error)
+    }
+    pub fn sigma_ratio(&self) -> f64 {
+        self.svd.ratio()
+    }
+}
+
+/// One planning run: the end-point map, the goal, the options and what has
+/// been done so far.
+pub(crate) struct Solver<'a, M: ?Sized> {
+    pub map: EndpointMap<'a, M>,
+    pub goal: &'a dyn Goal,
+    pub opts: PlannerOptions,
+    pub history: Vec<IterationRecord>,
+    pub iterations: usize,
+    /// Full-accuracy integrator options (tightened if verification fails).
+    pub base: IntegratorOptions,
+    pub verification: Option<Verification>,
+}
+
+impl<M: ControlAffine + ?Sized> Solver<'_, M> {
+    /// Evaluate λ: K(λ) with its sensitivity, e and J = (∂e/∂q)·∂K/∂λ at the
+    /// current integrator options. A non-finite error is an integration
+    /// failure.
+    pub(super) fn evaluate(&self, lambda: Vec<f64>) -> Result<Iterate> {
+        let (endpoint, jacobian) = self.map.eval_jacobian(&lambda)?;
+        let error = self.goal.error(&endpoint);
+        let jacobian = self.output_jacobian(&endpoint, jacobian);
+        if error.iter().any(|v| !v.is_finite()) {
+            return Err(self.non_finite_endpoint());
+        }
+        Ok(Iterate {
+            lambda,
+            endpoint,
+            svd: Svd::new(&jacobian),
+            jacobian,
+            error,
+            rtol: self.map.options().rtol,
+            verified: false,
+        })
+    }
+
+    /// The failure of an integration whose end point (or error) is not finite.
+    fn non_finite_endpoint(&self) -> Error {
+        Error::Integration {
+            t: self.map.param().horizon(),
+            reason: "the end point is not finite".into(),
+        }
+    }
+
+    /// The Jacobian of the goal's error, (∂e/∂q)·J.
+    fn output_jacobian(&self, endpoint: &[f64], j: DMatrix<f64>) -> DMatrix<f64> {
+        match self.goal.jacobian(endpoint) {
+            Some(d) => d * j,
+            None => j,
+        }
+    }
+
+    /// The error at `lambda` from a state-only integration.
+    pub(super) fn state_error_at(&self, lambda: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
+        let k = self.map.eval(lambda)?;
+        let e = self.goal.error(&k);
+        if e.iter().any(|v| !v.is_finite()) {
+            return Err(self.non_finite_endpoint());
+        }
+        Ok((k, e))
+    }
+
+    /// Evaluate a trial that is expected to reach the goal: its end point by a
+    /// state-only integration at the verification tolerance first (several
+    /// times cheaper than with sensitivities). If it meets `tol`, it is
+    /// verified already, and J is only needed for the report (σ_min), so it is
+    /// taken from an integration at rtol 1e-6; if the trial is rejected, J is
+    /// not needed at all; otherwise the trial is evaluated as usual.
+    pub(super) fn evaluate_final_trial(
+        &mut self,
+        lambda: Vec<f64>,
+        accept_below: f64,
+    ) -> Option<Iterate> {
+        let work = *self.map.options();
+        let check = if self.opts.verify {
+            work.tightened(1e-2)
+        } else {
+            work
+        };
+        self.map.set_options(check);
+        let state = self.state_error_at(&lambda);
+        self.map.set_options(work);
+        let (endpoint, error) = state.ok()?;
+        let en = norm(&error);
+        if en >= accept_below {
+            return None;
+        }
+        if en > self.opts.tol {
+            return self.evaluate(lambda).ok();
+        }
+        let loose = IntegratorOptions {
+            rtol: work.rtol.max(1e-6),
+            atol: work.atol.max(1e-6),
+            ..work
+        };
+        self.map.set_options(loose);
+        let j = self.map.eval_jacobian(&lambda);
+        self.map.set_options(work);
+        let (_, jacobian) = j.ok()?;
+        let jacobian = self.output_jacobian(&endpoint, jacobian);
+        Some(Iterate {
+            lambda,
+            endpoint,
+            svd: Svd::new(&jacobian),
+            jacobian,
+            error,
+            rtol: check.rtol,
+            verified: self.opts.verify,
+        })
+    }
+
+    /// Integrator tolerances for an iterate with error `err` (inexact Newton,
+    /// in the spirit of Dembo–Eisenstat–Steihaug): while the error is large
+    /// the end point and Jacobian need not be accurate to 1e-12, so the
+    /// tolerance is 1e-4·‖e‖², clamped to [`integrator.rtol`, 1e-6]. The goal
+    /// test and the verification always use the full accuracy.
+    pub(super) fn working_options(&self, err: f64) -> IntegratorOptions {
+        let base = self.base_integrator();
+        let tol = (1e-4 * err * err).clamp(base.rtol, 1e-6_f64.max(base.rtol));
+        let scale = tol / base.rtol;
+        IntegratorOptions {
+            rtol: base.rtol * scale,
+            atol: base.atol * scale,
+            max_steps: base.max_steps,
+        }
+    }
+
+    pub(super) fn base_integrator(&self) -> IntegratorOptions {
+        self.base
+    }
+
+    /// Re-evaluate `it` with the integrator options `opts` when they differ
+    /// from the current ones.
+    pub(super) fn reevaluate(&mut self, it: Iterate, opts: IntegratorOptions) -> Result<Iterate> {
+        self.map.set_options(opts);
+        self.evaluate(it.lambda)
+    }
+
+    /// Re-integrate the iterate with 100× tighter tolerances. `Ok(true)`: the
+    /// verified end point meets `tol` and replaces the iterate's; `Ok(false)`:
+    /// it does not, the working tolerances were tightened and the iterate
+    /// re-evaluated; `Err`: nothing tighter is possible.
+    pub(super) fn verify(
+        &mut self,
+        it: &mut Iterate,
+    ) -> std::result::Result<bool, IterationFailure> {
+        if !self.opts.verify {
+            return Ok(true);
+        }
+        if it.verified {
+            self.verification = Some(Verification {
+                rtol: it.rtol,
+                discrepancy: None,
+            });
+            return Ok(true);
+        }
+        let work = *self.map.options();
+        let tight = work.tightened(1e-2);
+        let sys = self.map.system();
+        let k = sim::endpoint(sys, self.map.param(), &it.lambda, self.map.start(), &tight)
+            .map_err(IterationFailure::VerificationIntegration)?;
+        let e = self.goal.error(&k);
+        if norm(&e) <= self.opts.tol {
+            self.verification = Some(Verification {
+                rtol: tight.rtol,
+                discrepancy: Some(norm(&state_error(sys, &k, &it.endpoint, true))),
+            });
+            it.endpoint = k;
+            it.error = e;
+            return Ok(true);
+        }
+        if work.rtol <= 1e-14 {
+            return Err(IterationFailure::Unverifiable {
+                error: norm(&e),
+                tol: self.opts.tol,
+                rtol: tight.rtol,
+            });
+        }
+        self.base = tight;
+        self.map.set_options(tight);
+        *it = self
+            .evaluate(it.lambda.clone())
+            .map_err(IterationFailure::Tightened)?;
+        Ok(false)
+    }
+
+    /// The report of a run that ended with `status` and `message` at `it`
+    /// (`None`: no iterate could be evaluated; `initial` is reported).
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn report(
+        &self,
+        status: PlanStatus,
+        message: String,
+        it: Option<&Iterate>,
+        initial: &[f64],
+        singular_start: Option<SingularStart>,
+        refinement: Option<EnergyRefinement>,
+        verification: Option<Verification>,
+    ) -> PlanReport {
+        let (lambda, final_state, endpoint_error, sigmas) = match it {
+            Some(it) => (
+                it.lambda.clone(),
+                it.endpoint.clone(),
+                it.error_norm(),
+                it.svd.sigmas(),
+            ),
+            None => (initial.to_vec(), Vec::new(), f64::NAN, Vec::new()),
+        };
+        let verification = verification.and(self.verification.clone());
+        PlanReport {
+            status,
+            message,
+            iterations: self.iterations,
+            control_energy: self.map.param().energy(&lambda),
+            lambda,
+            final_state,
+            endpoint_error,
+            sigma_min: sigmas.last().copied().unwrap_or(f64::NAN),
+            sigma_max: sigmas.first().copied().unwrap_or(f64::NAN),
+            singular_start,
+            refinement,
+            verification,
+            history: self.history.clone(),
+        }
+    }
+}
