@@ -1,6 +1,6 @@
 //! The entry points [`plan`] and [`plan_to_goal`]: validate the input, take
 //! the initial guess λ⁰, handle a singular start, run the Newton loop of
-//! eqs. (13)–(14) to K(λ) = q_d, optionally refine toward minimum energy on
+//! eqs. (11)–(14) to K(λ) = q_d, optionally refine toward minimum energy on
 //! the goal manifold, and report (the verification happens in the loop).
 
 use super::failure::IterationFailure;

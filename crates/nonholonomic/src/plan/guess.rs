@@ -1,4 +1,4 @@
-//! The initial control λ⁰ of the iteration (eq. (10) starts from it) and the
+//! The initial control λ⁰ (the flow (11) of seed 001 starts from it) and the
 //! deterministic directions that perturb a singular start.
 //!
 //! The default guess projects on the basis the straight line uⱼ = Δqₖ/T in

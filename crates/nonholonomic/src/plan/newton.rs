@@ -1,7 +1,9 @@
-//! The Gauss–Newton iteration λ ← λ − γ J⁺(λ) e(λ) of eq. (13) with the
-//! Moore–Penrose pseudoinverse J⁺ = Jᵀ(JJᵀ)⁻¹ of eq. (14), its
-//! singularity-robust damped variant λ ← λ − Jᵀ(JJᵀ + μ²I)⁻¹ e, and the
-//! handling of a start at a singular control (σ_min/σ_max < `singular_tol`).
+//! The Gauss–Newton iteration λ ← λ − γ J⁺(λ) e(λ), the Euler step of the
+//! flow (11) of seed 001 with the Moore–Penrose pseudoinverse
+//! J⁺ = Jᵀ(JJᵀ)⁻¹ of eq. (14) (the minimum-energy solution (13) of the
+//! Jacobian equation (12)), its singularity-robust damped variant
+//! λ ← λ − Jᵀ(JJᵀ + μ²I)⁻¹ e, and the handling of a start at a singular
+//! control (σ_min/σ_max < `singular_tol`).
 
 use super::failure::IterationFailure;
 use super::guess::unit_direction;

@@ -1,8 +1,9 @@
 //! The state of one planning run and the evaluation of iterates.
 //!
 //! An [`Iterate`] is λ with its end point K(λ), the error e = K(λ) − q_d
-//! (or e(K(λ)) for an output goal), the Jacobian J = ∂e/∂λ (eq. (12):
-//! (∂e/∂q)·∂K/∂λ) and its SVD for the pseudoinverse (14). The [`Solver`]
+//! (or e(K(λ)) for an output goal), the Jacobian J = (∂e/∂q)·∂K/∂λ (the
+//! Galerkin form of DK, eq. (8) of seed 001) and its SVD for the
+//! pseudoinverse (14). The [`Solver`]
 //! holds the end-point map, the goal, the options and the history, chooses
 //! the integrator tolerances of each evaluation (inexact Newton), verifies
 //! a converged end point by a 100× tighter integration, and assembles the
