@@ -3,7 +3,7 @@
 //!
 //! A [`Task`] asks for a control steering the system from `start` to `goal` in
 //! time T. [`plan`] iterates λ ← λ − γ J⁺(λ)(K(λ) − q_d) on the end-point map
-//! K of a [`Parametrization`] (the Galerkin form of eq. (11) with the
+//! K of a [`Parametrization`](crate::param::Parametrization) (the Galerkin form of eq. (11) with the
 //! pseudoinverse (14)), with a singularity-robust damped variant, a guard
 //! against starting at a singular control, verification of the end point by an
 //! independent tighter integration, and an optional refinement toward minimum
