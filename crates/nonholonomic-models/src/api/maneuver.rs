@@ -246,7 +246,7 @@ impl From<&PerturbativePlan> for PerturbativeSummary {
 }
 
 /// A planned maneuver (`plan --json` of a Chaplygin model).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ManeuverPlan {
     /// Model name.
     pub model: String,

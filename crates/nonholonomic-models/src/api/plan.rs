@@ -135,7 +135,7 @@ impl PlanRequest {
 }
 
 /// A planned task (`plan --json`).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TaskPlan {
     /// Model name (or file).
     pub model: String,
@@ -191,7 +191,7 @@ pub struct TaskPlan {
 
 /// The outcome of [`Model::plan`]: a task plan or a maneuver plan,
 /// serialized as the one it is.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 #[allow(clippy::large_enum_variant)]
 pub enum PlanOutcome {
@@ -497,7 +497,7 @@ impl fmt::Display for TaskPlan {
         writeln!(
             f,
             "  status: {} after {} iterations in {:.3} ms — {}",
-            status_name(self.status),
+            self.status.as_str(),
             self.iterations,
             self.wall_time_s * 1e3,
             self.message
@@ -537,17 +537,5 @@ impl fmt::Display for TaskPlan {
             write!(f, "\n  {name} coefficients = {}", fmt_vec(c))?;
         }
         Ok(())
-    }
-}
-
-/// The serde name of a status ("converged", "max_iterations", ...).
-pub fn status_name(s: PlanStatus) -> &'static str {
-    match s {
-        PlanStatus::Converged => "converged",
-        PlanStatus::MaxIterations => "max_iterations",
-        PlanStatus::Stalled => "stalled",
-        PlanStatus::Singular => "singular",
-        PlanStatus::Diverged => "diverged",
-        PlanStatus::Approximate => "approximate",
     }
 }

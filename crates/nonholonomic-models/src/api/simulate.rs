@@ -72,7 +72,7 @@ pub struct Simulation {
 }
 
 /// The outcome of [`Model::simulate`].
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum SimulateOutcome {
     /// A control on a kinematic model.

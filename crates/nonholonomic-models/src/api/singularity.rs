@@ -270,18 +270,18 @@ impl Model {
             ControlFamily::Corollary2Case1 => SingularFamily::Case1,
             ControlFamily::Corollary2Case2 => SingularFamily::Case2,
         };
-        let unavailable = || {
-            ApiError::field(
-                "family",
-                format!(
-                    "'{}' is defined for form (27), model src-manipulator",
-                    family.name()
-                ),
-            )
-        };
+        let name = family.name();
         match &self.system {
-            registry::Model::Src(m) => m.singular_control(f, param).ok_or_else(unavailable),
-            _ => Err(unavailable()),
+            registry::Model::Src(m) => m.singular_control(f, param).ok_or_else(|| {
+                ApiError::field(
+                    "family",
+                    format!("'{name}' is defined for form (27), model src-manipulator"),
+                )
+            }),
+            _ => Err(ApiError::field(
+                "family",
+                format!("'{name}' is defined for model src-manipulator only"),
+            )),
         }
     }
 
