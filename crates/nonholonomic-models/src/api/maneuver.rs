@@ -309,10 +309,10 @@ pub struct ManeuverPlan {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sigma_max: Option<f64>,
     /// Exact planner: set when the start was singular.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     pub singular_start: Option<SingularStart>,
     /// Exact planner: set when energy refinement ran.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     pub refinement: Option<EnergyRefinement>,
     /// Exact planner: the torques (Fourier) for re-simulation.
     #[serde(default, skip_serializing_if = "Option::is_none")]
