@@ -6,7 +6,7 @@ use serde::Serialize;
 use super::hall::hall_basis;
 use super::lie::{Field, MAX_DEGREE, eval_field};
 use crate::error::{Error, Result, check_vector};
-use crate::system::ControlAffine;
+use crate::system::{ControlAffine, StateSpace};
 
 /// Options of [`analyze`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -44,7 +44,10 @@ pub struct RankTest {
     pub margin_dropped: f64,
 }
 
-/// Rank of the span of `vectors` (each of length n).
+/// Rank of the span of `vectors` (each of length n): the number of singular
+/// values σᵢ > rank_tol·σ_max of the n × len matrix [v₁ … v_len]. For a
+/// state space with a quaternion block pass tangent vectors
+/// ([`StateSpace::to_tangent`]) and n = tangent_dim.
 pub fn rank_test(vectors: &[Vec<f64>], n: usize, rank_tol: f64) -> RankTest {
     if vectors.is_empty() || n == 0 {
         return RankTest {
@@ -132,20 +135,37 @@ impl NormalForm {
 }
 
 /// The result of [`analyze`].
+///
+/// Every rank is that of tangent vectors: the bracket values X(q) (computed
+/// in coordinates by nested AD) are mapped to the tangent space of the
+/// model's [`StateSpace`] by v = E(q)⁺ X(q) ([`StateSpace::to_tangent`]) and
+/// compared with k = `tangent_dim` (k = n for Euclidean/angle-only models;
+/// 14 for the 15-coordinate Chaplygin state S³ × ℝ¹¹).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Analysis {
     /// The point.
     pub point: Vec<f64>,
-    /// The Hall brackets of the input fields used, with their values.
+    /// The geometry the ranks were taken in.
+    pub state_space: StateSpace,
+    /// Dimension k of the tangent space the ranks are compared with.
+    pub tangent_dim: usize,
+    /// The Hall brackets of the input fields used, with their values (in
+    /// coordinates, n entries).
     pub brackets: Vec<(String, Vec<f64>)>,
     /// dim of the flag Δ₁ ⊂ Δ₂ ⊂ … of the control distribution, up to the
-    /// first k with rank n (or the depth).
+    /// first k with rank `tangent_dim` (or the depth).
     pub growth_vector: Vec<usize>,
-    /// Whether the input fields' brackets span ℝⁿ (LARC, driftless case).
+    /// Whether the input fields' brackets span the tangent space (LARC,
+    /// driftless case).
     pub bracket_generating: bool,
     /// The rank test behind `bracket_generating`.
     pub rank: RankTest,
-    /// Whether brackets of {f, g₁, …} span ℝⁿ (accessibility, affine case).
+    /// Whether brackets of {f, g₁, …} span the tangent space
+    /// (accessibility, affine case). A mechanical model with conserved
+    /// quantities (the Chaplygin sphere's spatial momentum) is never
+    /// accessible in its full state: then `tangent_dim − accessibility_rank`
+    /// counts the directions missing, and the question to ask is another
+    /// (configuration controllability from rest).
     pub accessible: bool,
     /// The rank test behind `accessible`.
     pub accessibility_rank: RankTest,
@@ -203,6 +223,25 @@ pub fn analyze<M: ControlAffine + ?Sized>(
 ) -> Result<Analysis> {
     let n = sys.nx();
     check_vector("point", q, n)?;
+    let space = sys.state_space();
+    if space.config_dim() != n {
+        return Err(Error::InvalidOption {
+            what: "state space".into(),
+            reason: format!(
+                "the model declares {} coordinates in its state space but has {n}",
+                space.config_dim()
+            ),
+        });
+    }
+    let k_dim = space.tangent_dim();
+    // Tangent coordinates of a field value (identity on a flat space).
+    let tangent = |v: &[f64]| -> Result<Vec<f64>> {
+        if space.is_flat() {
+            Ok(v.to_vec())
+        } else {
+            space.to_tangent(q, v)
+        }
+    };
     if opts.depth == 0 || opts.depth > MAX_DEGREE {
         return Err(Error::InvalidOption {
             what: "bracket depth".into(),
@@ -220,20 +259,20 @@ pub fn analyze<M: ControlAffine + ?Sized>(
     let mut brackets = Vec::new();
     let mut values: Vec<Vec<f64>> = Vec::new();
     let mut growth_vector = Vec::new();
-    let mut rank = rank_test(&[], n, opts.rank_tol);
+    let mut rank = rank_test(&[], k_dim, opts.rank_tol);
     for k in 1..=opts.depth {
         for b in basis.iter().filter(|b| b.degree() == k) {
             let v = eval_field(sys, b, q)?;
-            brackets.push((b.to_string(), v.clone()));
-            values.push(v);
+            values.push(tangent(&v)?);
+            brackets.push((b.to_string(), v));
         }
-        rank = rank_test(&values, n, opts.rank_tol);
+        rank = rank_test(&values, k_dim, opts.rank_tol);
         growth_vector.push(rank.rank);
-        if rank.rank == n {
+        if rank.rank == k_dim {
             break;
         }
     }
-    let bracket_generating = rank.rank == n;
+    let bracket_generating = rank.rank == k_dim;
     // Accessibility: brackets of {f, g₁, …, g_m}.
     let (accessible, accessibility_rank) = if sys.is_driftless() {
         (bracket_generating, rank.clone())
@@ -241,10 +280,10 @@ pub fn analyze<M: ControlAffine + ?Sized>(
         let gens: Vec<Field> = std::iter::once(Field::Drift).chain(inputs).collect();
         let all: Vec<Vec<f64>> = hall_basis(&gens, opts.depth)
             .iter()
-            .map(|b| eval_field(sys, b, q))
+            .map(|b| eval_field(sys, b, q).and_then(|v| tangent(&v)))
             .collect::<Result<_>>()?;
-        let r = rank_test(&all, n, opts.rank_tol);
-        (r.rank == n, r)
+        let r = rank_test(&all, k_dim, opts.rank_tol);
+        (r.rank == k_dim, r)
     };
     let singular_sets = singular_sets(sys, q, opts.rank_tol)?;
     let normal_form = singular_sets.as_ref().and_then(|s| {
@@ -267,6 +306,8 @@ pub fn analyze<M: ControlAffine + ?Sized>(
     });
     Ok(Analysis {
         point: q.to_vec(),
+        state_space: space,
+        tangent_dim: k_dim,
         brackets,
         growth_vector,
         bracket_generating,

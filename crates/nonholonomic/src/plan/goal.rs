@@ -3,12 +3,13 @@
 use nalgebra::DMatrix;
 
 use crate::error::{Result, check_vector};
-use crate::system::{ControlAffine, state_error};
+use crate::system::{ControlAffine, StateSpace};
 
 /// An output error e(q) ∈ ℝᵏ of the end point q = q(T) that a planner drives
 /// to zero, with its exact Jacobian ∂e/∂q.
 ///
-/// [`StateGoal`] is e = q − q_d (angles wrapped); a mechanical system's goal is
+/// [`StateGoal`] is e = q ⊖ q_d (q − q_d with angles wrapped, 2 log(q_d* ⊗ q)
+/// on quaternion blocks); a mechanical system's goal is
 /// usually a function of part of the state (attitude error, position,
 /// velocities) with the rest left free.
 ///
@@ -38,33 +39,64 @@ pub trait Goal: Sync {
     fn jacobian(&self, q: &[f64]) -> Option<DMatrix<f64>>;
 }
 
-/// The goal q(T) = q_d, with angles reached modulo 2π unless lifted.
+/// The goal q(T) = q_d, with angles reached modulo 2π unless lifted, in the
+/// tangent space of the model's [`ControlAffine::state_space`]:
+/// e(q) = q ⊖ q_d ([`StateSpace::difference`], k = tangent_dim entries).
+///
+/// On a flat space (Euclidean and angle blocks) ∂e/∂q = I and
+/// [`Goal::jacobian`] is `None`, exactly as before; with a quaternion block
+/// it is the exact k × n Jacobian ∂(q ⊖ q_d)/∂q (forward-mode AD), so a
+/// 15-coordinate Chaplygin state has a 14-entry error.
 pub struct StateGoal<'a, M: ?Sized> {
     sys: &'a M,
+    space: StateSpace,
     target: Vec<f64>,
-    lift: bool,
 }
 
 impl<'a, M: ControlAffine + ?Sized> StateGoal<'a, M> {
-    /// The goal q(T) = `target` for `sys`.
+    /// The goal q(T) = `target` for `sys` (errors: wrong length, non-finite
+    /// entries, a zero quaternion).
     pub fn new(sys: &'a M, target: &[f64], lift: bool) -> Result<Self> {
         check_vector("goal state", target, sys.nx())?;
+        let space = sys.state_space();
+        let space = if lift { space.lifted() } else { space };
+        // Validates the target against the geometry (a zero quaternion, a
+        // state space whose size is not nx).
+        space.difference(target, target)?;
         Ok(Self {
             sys,
+            space,
             target: target.to_vec(),
-            lift,
         })
+    }
+
+    /// The system.
+    pub fn system(&self) -> &'a M {
+        self.sys
     }
 }
 
 impl<M: ControlAffine + ?Sized> Goal for StateGoal<'_, M> {
     fn dim(&self) -> usize {
-        self.target.len()
+        self.space.tangent_dim()
     }
+    /// q ⊖ q_d; NaN entries for an invalid end point (the planner reports
+    /// a non-finite end point).
     fn error(&self, q: &[f64]) -> Vec<f64> {
-        state_error(self.sys, q, &self.target, self.lift)
+        self.space
+            .difference(q, &self.target)
+            .unwrap_or_else(|_| vec![f64::NAN; self.dim()])
     }
-    fn jacobian(&self, _q: &[f64]) -> Option<DMatrix<f64>> {
-        None
+    /// `None` (identity) on a flat space; ∂(q ⊖ q_d)/∂q otherwise (NaN for
+    /// an invalid end point).
+    fn jacobian(&self, q: &[f64]) -> Option<DMatrix<f64>> {
+        if self.space.is_flat() {
+            return None;
+        }
+        Some(
+            self.space
+                .difference_jacobian(q, &self.target)
+                .unwrap_or_else(|_| DMatrix::from_element(self.dim(), q.len(), f64::NAN)),
+        )
     }
 }

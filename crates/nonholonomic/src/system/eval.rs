@@ -2,9 +2,11 @@
 
 use std::cell::RefCell;
 
+use nalgebra::DMatrix;
 use num_dual::Dual64;
 
 use super::ControlAffine;
+use crate::error::{Result, check_positive, check_vector};
 
 /// Scratch buffers for evaluating q' = f(q) + G(q)u and A = ∂(f + Gu)/∂q.
 ///
@@ -138,7 +140,11 @@ impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
     }
 }
 
-/// Central finite-difference twin of [`Evaluator::velocity_jacobian`], for tests.
+/// Central finite-difference twin of [`Evaluator::velocity_jacobian`], for
+/// tests: column k is (v(q + h eₖ) − v(q − h eₖ)) / 2h with v = f + G u,
+/// perturbing the coordinates. On a flat state space (Euclidean and angle
+/// blocks) that is a perturbation on the manifold; for a quaternion state use
+/// [`velocity_jacobian_tangent_fd`].
 pub fn velocity_jacobian_fd<M: ControlAffine + ?Sized>(
     sys: &M,
     q: &[f64],
@@ -161,4 +167,65 @@ pub fn velocity_jacobian_fd<M: ControlAffine + ?Sized>(
         }
     }
     a
+}
+
+/// The exact tangent-space Jacobian A·E(q) (n × k, row-major): the
+/// directional derivatives of v = f + G u along the tangent directions,
+/// ∂v(q ⊕ t eₖ)/∂t at t = 0, with A = ∂v/∂q by forward-mode AD and E(q) from
+/// [`ControlAffine::state_space`] (k = tangent_dim; E = I and A·E = A on a
+/// flat space).
+pub fn velocity_jacobian_tangent<M: ControlAffine + ?Sized>(
+    sys: &M,
+    q: &[f64],
+    u: &[f64],
+) -> Result<Vec<f64>> {
+    let n = sys.nx();
+    check_vector("state", q, n)?;
+    check_vector("input", u, sys.nu())?;
+    let space = sys.state_space();
+    let e = space.tangent_basis(q)?;
+    let mut a = vec![0.0; n * n];
+    Evaluator::new(sys).velocity_jacobian(q, u, &mut a);
+    let ae = DMatrix::from_row_slice(n, n, &a) * e;
+    Ok(row_major(&ae))
+}
+
+/// Central finite-difference twin of [`velocity_jacobian_tangent`], for
+/// tests: column k is (v(q ⊕ h eₖ) − v(q ⊕ (−h eₖ))) / 2h, perturbing on the
+/// manifold with [`StateSpace::integrate`](super::StateSpace::integrate)
+/// (n × k, row-major; for a flat space the same as [`velocity_jacobian_fd`]).
+pub fn velocity_jacobian_tangent_fd<M: ControlAffine + ?Sized>(
+    sys: &M,
+    q: &[f64],
+    u: &[f64],
+    h: f64,
+) -> Result<Vec<f64>> {
+    let n = sys.nx();
+    check_vector("state", q, n)?;
+    check_vector("input", u, sys.nu())?;
+    check_positive("finite-difference step", h)?;
+    let space = sys.state_space();
+    let k = space.tangent_dim();
+    let ev = Evaluator::new(sys);
+    let mut a = vec![0.0; n * k];
+    let (mut vp, mut vm) = (vec![0.0; n], vec![0.0; n]);
+    let mut dv = vec![0.0; k];
+    for j in 0..k {
+        dv[j] = h;
+        let qp = space.integrate(q, &dv)?;
+        dv[j] = -h;
+        let qm = space.integrate(q, &dv)?;
+        dv[j] = 0.0;
+        ev.velocity(&qp, u, &mut vp, None);
+        ev.velocity(&qm, u, &mut vm, None);
+        for i in 0..n {
+            a[i * k + j] = (vp[i] - vm[i]) / (2.0 * h);
+        }
+    }
+    Ok(a)
+}
+
+fn row_major(m: &DMatrix<f64>) -> Vec<f64> {
+    let (r, c) = m.shape();
+    (0..r * c).map(|x| m[(x / c, x % c)]).collect()
 }

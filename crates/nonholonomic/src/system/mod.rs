@@ -5,8 +5,12 @@
 //! (`Dual64`) and, nested, the higher derivatives needed by Lie brackets.
 
 mod eval;
+mod state_space;
 
-pub use eval::{Evaluator, velocity_jacobian_fd};
+pub use eval::{
+    Evaluator, velocity_jacobian_fd, velocity_jacobian_tangent, velocity_jacobian_tangent_fd,
+};
+pub use state_space::{Block, StateSpace};
 
 use num_dual::DualNum;
 
@@ -78,6 +82,15 @@ pub trait ControlAffine: Sync {
     fn direct_input(&self, _j: usize) -> Option<usize> {
         None
     }
+    /// The geometry of the state ([`StateSpace`]): by default ℝⁿ with the
+    /// coordinates flagged by [`ControlAffine::is_angle`] as angles
+    /// (consecutive non-angles merge into one Euclidean block). Models with
+    /// a quaternion attitude override it; rank tests, goal errors and
+    /// finite-difference twins then work in the tangent space.
+    fn state_space(&self) -> StateSpace {
+        let flags: Vec<bool> = (0..self.nx()).map(|i| self.is_angle(i)).collect();
+        StateSpace::from_angle_flags(&flags)
+    }
 }
 
 /// Wrap an angle difference to (−π, π].
@@ -90,23 +103,33 @@ pub fn wrap_angle(x: f64) -> f64 {
     }
 }
 
-/// The error `q − q_d` of a state against a goal, with angle coordinates
-/// wrapped to (−π, π] unless `lift` is true.
+/// The error e = q ⊖ q_d of a state against a goal in the tangent space of
+/// [`ControlAffine::state_space`] (integrate(q_d, e) = q): q − q_d with angle
+/// coordinates wrapped to (−π, π] unless `lift` is true, and 2 log(q_d* ⊗ q)
+/// on quaternion blocks; k = tangent_dim entries (n for Euclidean/angle-only
+/// models). Entries are NaN when q or q_d is not a valid state (wrong length,
+/// non-finite, zero quaternion); [`try_state_error`] says why.
 pub fn state_error<M: ControlAffine + ?Sized>(
     sys: &M,
     q: &[f64],
     qd: &[f64],
     lift: bool,
 ) -> Vec<f64> {
-    q.iter()
-        .zip(qd)
-        .enumerate()
-        .map(|(i, (a, b))| {
-            if !lift && sys.is_angle(i) {
-                wrap_angle(a - b)
-            } else {
-                a - b
-            }
-        })
-        .collect()
+    try_state_error(sys, q, qd, lift)
+        .unwrap_or_else(|_| vec![f64::NAN; sys.state_space().tangent_dim()])
+}
+
+/// [`state_error`] with a typed error for an invalid state or goal.
+pub fn try_state_error<M: ControlAffine + ?Sized>(
+    sys: &M,
+    q: &[f64],
+    qd: &[f64],
+    lift: bool,
+) -> crate::error::Result<Vec<f64>> {
+    let space = sys.state_space();
+    if lift {
+        space.lifted().difference(q, qd)
+    } else {
+        space.difference(q, qd)
+    }
 }
