@@ -262,6 +262,9 @@ impl ControlAffine for Model {
     fn is_angle(&self, i: usize) -> bool {
         dispatch!(self, m => m.is_angle(i))
     }
+    fn state_space(&self) -> nonholonomic::system::StateSpace {
+        dispatch!(self, m => m.state_space())
+    }
     fn depends_on(&self, i: usize) -> bool {
         dispatch!(self, m => m.depends_on(i))
     }

@@ -59,7 +59,7 @@ mod linalg;
 pub mod perturbation;
 pub mod rotation;
 
-use nonholonomic::system::{ControlAffine, Scalar};
+use nonholonomic::system::{Block, ControlAffine, Scalar, StateSpace};
 use serde::Serialize;
 
 pub use linalg::MAX_ACTUATORS as MAX_INTERNAL_ACTUATORS;
@@ -181,6 +181,25 @@ pub enum ChaplyginError {
         /// Why and how to fix it.
         reason: String,
     },
+}
+
+/// What a Chaplygin body conserves under internal torques
+/// ([`ChaplyginRobot::conserved_quantities`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ConservedQuantities {
+    /// One name per conserved scalar.
+    pub names: Vec<String>,
+    /// What they are and why (or why nothing is conserved).
+    pub description: String,
+}
+
+impl ConservedQuantities {
+    /// How many scalars are conserved: the codimension of the level sets
+    /// every motion stays in, hence a lower bound on tangent_dim − rank of
+    /// the accessibility distribution.
+    pub fn count(&self) -> usize {
+        self.names.len()
+    }
 }
 
 /// A multibody Chaplygin sphere/top as a control-affine system (see the
@@ -434,6 +453,57 @@ impl ChaplyginRobot {
     pub fn exponential_coordinates(&self, q: &[f64], qe: &[f64; 4]) -> [f64; 3] {
         let qn = [q[0], q[1], q[2], q[3]];
         rotation::quat_log(&rotation::quat_mul(&rotation::quat_conj(qe), &qn))
+    }
+
+    /// The functions of the state that stay constant along every motion
+    /// under arbitrary internal torques (forces) u — first integrals of
+    /// q̇ = f(q) + G(q) u for every u(t), which no choice of controls can
+    /// change.
+    ///
+    /// In spatial coordinates the momentum balance (module docs) reads
+    /// d(RK)/dt = R [m_T a ((ρ_c × Γ)·ω) ω − a (ω × Γ) × (E ṙ) + m_T g Γ × ρ_c]
+    /// (the internal torques do not appear). For Chaplygin's sphere with
+    /// rotors (ρ_c = 0, E = 0) the right side vanishes: the three components
+    /// of the spatial angular momentum about the contact point, R K, are
+    /// conserved. For a top (ρ_c ≠ 0) gravity turns RK about the horizontal
+    /// and the term m_T a ((ρ_c × Γ)·ω)(Γ·ω) changes its vertical component
+    /// Γ·K = e₃·RK (`tests/chaplygin_dynamics.rs`, "top_vertical_momentum");
+    /// sliders move ρ_c (E ≠ 0) and likewise. The energy is not conserved
+    /// once torques act. So the list is R K for the sphere and empty
+    /// otherwise (checked by simulation in `tests/chaplygin_geometry.rs`).
+    pub fn conserved_quantities(&self) -> ConservedQuantities {
+        if self.is_sphere() {
+            ConservedQuantities {
+                names: vec!["(RK)_x".into(), "(RK)_y".into(), "(RK)_z".into()],
+                description: "spatial angular momentum about the contact point, R K \
+                              (K = M₁₁ω + M₁₂ṙ): no external torque about it when \
+                              ρ_c = 0"
+                    .into(),
+            }
+        } else {
+            ConservedQuantities {
+                names: vec![],
+                description: if self.has_rotors() {
+                    "none: gravity and the offset centre of mass ρ_c change R K, its \
+                     vertical component Γ·K included"
+                        .into()
+                } else {
+                    "none: the sliders move the centre of mass (ρ_c(r), E ṙ ≠ 0), so \
+                     R K changes, its vertical component Γ·K included"
+                        .into()
+                },
+            }
+        }
+    }
+
+    /// The values of [`ChaplyginRobot::conserved_quantities`] at a state, in
+    /// the same order (R K for the sphere, nothing otherwise).
+    pub fn conserved_values(&self, q: &[f64]) -> Vec<f64> {
+        if !self.is_sphere() {
+            return vec![];
+        }
+        let (r, k) = (self.attitude(q), self.momentum(q));
+        mat_vec(&r, &k).to_vec()
     }
 
     fn check_mass_matrix(&self) -> Result<(), ChaplyginError> {
@@ -761,6 +831,16 @@ impl ControlAffine for ChaplyginRobot {
     }
     fn is_angle(&self, i: usize) -> bool {
         self.has_rotors() && (SHAPE..SHAPE + self.n).contains(&i)
+    }
+    /// S³ × ℝ⁵ × (rotor angles or slider positions) × ℝⁿ: the attitude
+    /// quaternion (4 coordinates, 3 tangent directions ω), then x, ω, r, ṙ;
+    /// rotor angles are [`Block::Angle`]s, so goal errors wrap them as
+    /// [`ControlAffine::is_angle`] says. Tangent dimension 8 + 2n = nx − 1
+    /// (14 for three actuators).
+    fn state_space(&self) -> StateSpace {
+        let flags: Vec<bool> = (POS..self.nx()).map(|i| self.is_angle(i)).collect();
+        let rest = StateSpace::from_angle_flags(&flags);
+        StateSpace::new(std::iter::once(Block::UnitQuaternion).chain(rest.blocks().iter().copied()))
     }
     fn depends_on(&self, i: usize) -> bool {
         // The fields never read x; rotor angles do not enter M either.
