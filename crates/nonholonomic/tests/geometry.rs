@@ -194,3 +194,40 @@ fn flat_models_are_unchanged() {
     let tfd = velocity_jacobian_tangent_fd(&Unicycle, &q, &u, 1e-6).expect("fd");
     assert_eq!(fd, tfd, "on a flat space the two twins coincide");
 }
+
+#[test]
+fn gramian_is_taken_in_the_tangent_space() {
+    use nonholonomic::analysis::{SingularityOptions, configuration_singularity};
+    let param = Parametrization::new(
+        BasisSpec::Fourier { harmonics: 1 }
+            .build(1.0)
+            .expect("basis"),
+        2,
+    );
+    let q0 = rot([0.0, 0.6, 0.8], 0.4);
+    let opts = SingularityOptions::default();
+    // A generic control: two inputs and their bracket reach all of T S³.
+    let lambda: Vec<f64> = (0..param.n_params())
+        .map(|i| 0.3 + 0.1 * i as f64)
+        .collect();
+    let r = configuration_singularity(&Attitude { spin: 0.0 }, &param, &lambda, &q0, &opts)
+        .expect("gramian");
+    assert_eq!(
+        r.gramian_singular_values.len(),
+        3,
+        "k = 3, not the 4 coordinates"
+    );
+    assert!(!r.singular, "ratio {}", r.ratio);
+    // u ≡ 0: first-order variations reach only the body x and y rotations,
+    // a genuine singularity (rank 2 of 3); the null covector pulled back to
+    // the coordinates is a unit vector annihilating g₁, g₂.
+    let lam = vec![0.0; param.n_params()];
+    let r = configuration_singularity(&Attitude { spin: 0.0 }, &param, &lam, &q0, &opts)
+        .expect("gramian");
+    assert!(r.singular, "ratio {}", r.ratio);
+    let p = r.adjoint_final.expect("adjoint");
+    assert_eq!(p.len(), 4);
+    assert!((p.iter().map(|x| x * x).sum::<f64>() - 1.0).abs() < 1e-12);
+    let x = r.extremal.expect("extremal check");
+    assert!(x.max_p_g < 1e-8, "{x:?}");
+}

@@ -51,7 +51,9 @@ pub struct ExtremalCheck {
 /// The Gramian's spectrum along a control, and the adjoint when singular.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SingularityReport {
-    /// Eigenvalues (= singular values) of the Gramian M, decreasing.
+    /// Eigenvalues (= singular values) of the Gramian M, decreasing; with a
+    /// quaternion block, of its tangent form P M Pᵀ, P = E(q(T))⁺ (k of
+    /// them: the conserved |q| is no null direction).
     pub gramian_singular_values: Vec<f64>,
     /// λ_min/λ_max.
     pub ratio: f64,
@@ -82,10 +84,23 @@ pub fn configuration_singularity<M: ControlAffine + ?Sized>(
     }
     let n = sys.nx();
     let map = EndpointMap::new(sys, param, q0, opts.integrator)?;
-    let m = map.gramian(lambda)?;
+    let mut m = map.gramian(lambda)?;
+    // On a state space with a quaternion block the Gramian is taken in the
+    // tangent space at q(T): M_T = P M Pᵀ with P = E(q(T))⁺ (k × n), so that
+    // the conserved |q| is not a spurious null direction; P = I otherwise.
+    let space = sys.state_space();
+    let tangent_map = if space.is_flat() {
+        None
+    } else {
+        let qt = map.eval(lambda)?;
+        let p = space.to_tangent_matrix(&qt)?;
+        m = &p * m * p.transpose();
+        Some(p)
+    };
+    let kdim = m.nrows();
     let sym = (&m + m.transpose()) * 0.5;
     let eig = SymmetricEigen::new(sym);
-    let mut order: Vec<usize> = (0..n).collect();
+    let mut order: Vec<usize> = (0..kdim).collect();
     order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
     let values: Vec<f64> = order.iter().map(|&i| eig.eigenvalues[i].max(0.0)).collect();
     let max = values.first().copied().unwrap_or(0.0);
@@ -103,8 +118,16 @@ pub fn configuration_singularity<M: ControlAffine + ?Sized>(
     if !singular {
         return Ok(report);
     }
-    let k = order[n - 1];
-    let p_t: Vec<f64> = eig.eigenvectors.column(k).iter().copied().collect();
+    let k = order[kdim - 1];
+    let p_t: Vec<f64> = match &tangent_map {
+        // The tangent covector pulled back to the coordinates, Pᵀ p_T.
+        Some(p) => {
+            let v = p.transpose() * eig.eigenvectors.column(k);
+            let len = v.norm();
+            v.iter().map(|x| x / len).collect()
+        }
+        None => eig.eigenvectors.column(k).iter().copied().collect(),
+    };
     let t_end = param.horizon();
     let phi = sim::fundamental_matrices(sys, param, lambda, q0, &[t_end], &opts.integrator)?;
     let phi_t: &DMatrix<f64> = &phi[0];

@@ -350,6 +350,23 @@ impl StateSpace {
         }
         Ok(v)
     }
+
+    /// The matrix E(q)⁺ (k × n) of [`StateSpace::to_tangent`]: v = E(q)⁺ q̇,
+    /// E(q)⁺ E(q) = I; a covector p on the tangent space pulls back to the
+    /// coordinates as E(q)⁺ᵀ p.
+    pub fn to_tangent_matrix(&self, q: &[f64]) -> Result<DMatrix<f64>> {
+        let n = self.config_dim();
+        let mut p = DMatrix::zeros(self.tangent_dim(), n);
+        let mut e = vec![0.0; n];
+        for j in 0..n {
+            e[j] = 1.0;
+            for (i, v) in self.to_tangent(q, &e)?.into_iter().enumerate() {
+                p[(i, j)] = v;
+            }
+            e[j] = 0.0;
+        }
+        Ok(p)
+    }
 }
 
 #[cfg(test)]
@@ -571,6 +588,9 @@ mod tests {
                     prop_assert!((fd - e[(i, j)]).abs() < 1e-9, "({i},{j})");
                 }
             }
+            let p = c.to_tangent_matrix(&q).expect("E⁺");
+            let pe = &p * &e;
+            prop_assert!((pe - DMatrix::<f64>::identity(7, 7)).abs().max() < 1e-14);
             // to_tangent is a left inverse of E(q).
             let qdot: Vec<f64> = (0..8).map(|i| (0..7).map(|j| e[(i, j)] * v[j]).sum()).collect();
             let back = c.to_tangent(&q, &qdot).expect("to_tangent");
