@@ -351,3 +351,42 @@ fn accessibility_deficiency_against_conserved_quantities() {
     }
     assert_eq!(sphere_rest_with_degree6, Some((9, 11)));
 }
+
+#[test]
+fn state_goal_error_has_14_entries_and_an_exact_jacobian() {
+    use nonholonomic::plan::{Goal, StateGoal};
+    let sphere = builtin("chaplygin-sphere");
+    let target = sphere.rest_state(&[0.1, 0.4, -0.3], &[1.0, -0.5]);
+    let goal = StateGoal::new(&sphere, &target, false).expect("goal");
+    assert_eq!(goal.dim(), 14);
+    let q = moving(&sphere);
+    let space = sphere.state_space();
+    let d = goal.jacobian(&q).expect("a quaternion state has ∂e/∂q");
+    assert_eq!(d.shape(), (14, 15));
+    // (∂e/∂q)·E(q) against central differences of e along q ⊕ (±h eⱼ).
+    let de = &d * space.tangent_basis(&q).expect("E");
+    let h = 1e-6;
+    let mut worst = 0.0f64;
+    for j in 0..14 {
+        let mut dv = vec![0.0; 14];
+        dv[j] = h;
+        let ep = goal.error(&space.integrate(&q, &dv).expect("p"));
+        dv[j] = -h;
+        let em = goal.error(&space.integrate(&q, &dv).expect("m"));
+        for i in 0..14 {
+            worst = worst.max(((ep[i] - em[i]) / (2.0 * h) - de[(i, j)]).abs());
+        }
+    }
+    println!("chaplygin-sphere goal: max |(∂e/∂q)·E − fd| = {worst:.1e}");
+    assert!(worst < 1e-8, "{worst:e}");
+    // At the goal the error vanishes, and its Jacobian along the tangent
+    // directions is the identity (e = q ⊖ q_d, d(q_d ⊕ v ⊖ q_d)/dv = I).
+    assert!(goal.error(&target).iter().all(|v| v.abs() < 1e-15));
+    let at = goal.jacobian(&target).expect("jacobian") * space.tangent_basis(&target).expect("E");
+    assert!(
+        (at - nalgebra::DMatrix::<f64>::identity(14, 14))
+            .abs()
+            .max()
+            < 1e-14
+    );
+}
