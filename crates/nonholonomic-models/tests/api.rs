@@ -234,7 +234,16 @@ fn the_chaplygin_analysis_is_configuration_controllability() {
     let v = serde_json::to_value(&m).expect("json");
     assert_eq!(v["verdict"], "controllable");
     assert!(v["source"].as_str().expect("source").contains("Sec. 5.1"));
-    assert!(m.lie.is_some(), "the Lie figures come as supporting data");
+    let lie = m
+        .lie
+        .as_ref()
+        .expect("the Lie figures come as supporting data");
+    assert_eq!(lie.tangent_dim, 14, "S³ × ℝ² × ℝ³ × ℝ³ × ℝ³");
+    assert_eq!(m.conserved_quantities.count(), 3, "R K");
+    assert_eq!(
+        v["conserved_quantities"]["names"].as_array().map(Vec::len),
+        Some(3)
+    );
     let unicycle = Model::new("unicycle", &[]).expect("unicycle");
     let AnalyzeOutcome::Lie(l) = unicycle
         .analyze(&AnalyzeRequest::default())

@@ -10,10 +10,10 @@ use nonholonomic::analysis::{self, AnalysisOptions, RankTest};
 use serde::{Deserialize, Serialize};
 
 use super::{ApiError, Model, Params, Result};
-use crate::chaplygin::ChaplyginRobot;
 use crate::chaplygin::controllability::{
     self as ctrl, ControllabilityOptions, ControllabilityReport,
 };
+use crate::chaplygin::{ChaplyginRobot, ConservedQuantities};
 use crate::registry;
 
 /// Which actuators a Chaplygin analysis is about (Sec. 5's cases).
@@ -83,6 +83,9 @@ pub struct LieAnalysis {
     pub at: Vec<f64>,
     /// State names.
     pub state_names: Vec<String>,
+    /// Dimension of the tangent space the ranks are compared with (the state
+    /// dimension for Euclidean and angle coordinates; 3 per unit quaternion).
+    pub tangent_dim: usize,
     /// Highest bracket degree.
     pub depth: usize,
     /// Rank tolerance.
@@ -126,8 +129,16 @@ pub struct MechanicalAnalysis {
     /// The Sec. 5 report: symmetric products, fibre accessibility, verdict.
     #[serde(flatten)]
     pub report: ControllabilityReport,
-    /// Supporting data: the generic Lie-rank tests of the full state at rest
-    /// at the identity attitude (only for Γe = e₃ and the model's actuators).
+    /// What the body conserves under internal torques (the spatial angular
+    /// momentum R K for the sphere): why its full state is never accessible,
+    /// and why the paper asks for configuration controllability from rest.
+    pub conserved_quantities: ConservedQuantities,
+    /// Supporting data: the generic Lie-rank tests in the tangent space of
+    /// the full state, at rest at the identity attitude (only for Γe = e₃ and
+    /// the model's actuators). From rest the drift vanishes, so these ranks
+    /// need brackets of twice the depth to show the directions the motion
+    /// reaches; at a moving state tangent_dim − rank = the number of
+    /// conserved quantities (tests/chaplygin_geometry.rs).
     pub lie: Option<LieAnalysis>,
 }
 
@@ -201,6 +212,7 @@ impl Model {
             params: self.params.clone(),
             at: q.to_vec(),
             state_names: self.state_names(),
+            tangent_dim: r.tangent_dim,
             depth,
             rank_tol,
             brackets: r
@@ -272,6 +284,7 @@ impl Model {
         Ok(MechanicalAnalysis {
             model: self.name.clone(),
             actuators: format!("{:?}", req.actuators),
+            conserved_quantities: analysed.conserved_quantities(),
             report,
             lie,
         })
@@ -396,13 +409,26 @@ impl fmt::Display for MechanicalAnalysis {
                 s.holds, s.identity_residuals
             )?;
         }
+        let c = &self.conserved_quantities;
+        if c.count() > 0 {
+            write!(
+                f,
+                "\n  conserved under internal torques: {} ({} scalars: the full state is never accessible; the question is configuration controllability from rest)",
+                c.names.join(", "),
+                c.count()
+            )?;
+        } else {
+            write!(
+                f,
+                "\n  conserved under internal torques: nothing ({})",
+                c.description
+            )?;
+        }
         if let Some(l) = &self.lie {
             write!(
                 f,
-                "\n  supporting data (full state at rest, {} coordinates): accessibility rank {}, growth vector {:?}",
-                l.at.len(),
-                l.accessibility_rank.rank,
-                l.growth_vector
+                "\n  supporting data (full state at rest, tangent space of dimension {}): accessibility rank {}, growth vector {:?}",
+                l.tangent_dim, l.accessibility_rank.rank, l.growth_vector
             )?;
         }
         Ok(())

@@ -185,7 +185,7 @@ pub enum ChaplyginError {
 
 /// What a Chaplygin body conserves under internal torques
 /// ([`ChaplyginRobot::conserved_quantities`]).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct ConservedQuantities {
     /// One name per conserved scalar.
     pub names: Vec<String>,
