@@ -8,6 +8,7 @@ pub mod chaplygin;
 pub mod file_model;
 pub mod reference;
 pub mod registry;
+pub mod scene;
 pub mod src_manipulator;
 pub mod src_normal_forms;
 

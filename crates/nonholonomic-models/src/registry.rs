@@ -350,6 +350,9 @@ pub fn build(name: &str, overrides: &[(String, f64)]) -> Result<Model, ModelErro
             m1: values[0],
             m2: values[1],
             l1: values[2],
+            // Not a registry parameter (the dynamics do not use it): the
+            // paper's value, used for drawing.
+            l2: SrcParams::default().l2,
             d1: values[3],
             d2: values[4],
             base_mass: values[5],

@@ -14,6 +14,12 @@ pub struct SrcParams {
     pub m2: f64,
     /// Length of link 1 [m].
     pub l1: f64,
+    /// Length of link 2 [m]. The dynamics do not depend on it (link 2's mass
+    /// sits at its centre of mass, `d2` from joint 2); it places the end
+    /// effector in drawings ([`crate::scene::src_frames`]). Default 0.6 m,
+    /// the paper's value, which is the length drawn before this parameter
+    /// existed.
+    pub l2: f64,
     /// Distance of link 1's centre of mass from joint 1 [m].
     pub d1: f64,
     /// Distance of link 2's centre of mass from joint 2 [m].
@@ -32,6 +38,7 @@ impl Default for SrcParams {
             m1: 4.5,
             m2: 1.5,
             l1: 0.619,
+            l2: 0.6,
             d1: 0.313,
             d2: 0.287,
             base_mass: 12.9,
@@ -130,6 +137,22 @@ impl SrcManipulator {
         let (f, g, h) = self.fgh(theta2);
         let inv = f.recip();
         (inv * self.params.p3, -g * inv, -h * inv)
+    }
+    /// The absolute angles (φ, ϕ, ψ) of the base, link 1 and link 2 from the
+    /// coordinates `q` of this manipulator's form: (27) ϕ = φ + θ₁,
+    /// ψ = ϕ + θ₂; (29) as given; (30) ϕ = (β − α)/2, ψ = (β + α)/2,
+    /// φ = (γ − Bϕ − Cψ)/I. `None` when `q` has fewer than three entries.
+    pub fn absolute_angles(&self, q: &[f64]) -> Option<[f64; 3]> {
+        let (a, b, c) = (*q.first()?, *q.get(1)?, *q.get(2)?);
+        Some(match self.form {
+            SrcForm::Relative => [c, c + a, c + a + b],
+            SrcForm::Absolute => [c, a, b],
+            SrcForm::Reduced => {
+                let (varphi, psi) = ((b - a) / 2.0, (b + a) / 2.0);
+                let k = self.coef;
+                [(c - k.b * varphi - k.c * psi) / k.i, varphi, psi]
+            }
+        })
     }
     /// Angular momentum (21) F φ' + G θ₁' + H θ₂' from form-(27) coordinates
     /// and velocities; equals p₃ along every motion.
