@@ -8,7 +8,6 @@ mod commands;
 mod control;
 mod input;
 mod output;
-mod plot;
 
 use std::process::ExitCode;
 

@@ -680,7 +680,49 @@ where
     let (w, h) = area.dim_in_pixel();
     let inner = area.split_vertically(HEADER).1;
     let px = plotting_px(w, h);
-    let (xr, yr) = equal_aspect((cx - half, cx + half), (cy - half, cy + half), px);
+    // The key goes to a corner the path leaves free (judged on the whole
+    // path, so that it stays put during the animation); where every corner
+    // is crowded, the window grows away from the least crowded one until
+    // the key fits there.
+    let (pw, ph) = (f64::from(px.0.max(1)), f64::from(px.1.max(1)));
+    let entries = if goal_mm.is_some() { 5.0 } else { 4.0 };
+    let key_box = (150.0 / pw, (entries * 19.0 + 16.0) / ph);
+    let all = [
+        Corner::UpperLeft,
+        Corner::UpperRight,
+        Corner::LowerRight,
+        Corner::LowerLeft,
+    ];
+    let mut points: Vec<(f64, f64)> = x_mm.iter().map(pt).collect();
+    points.extend(goal_mm.map(|g| pt(&g)));
+    let fractions = |xr: (f64, f64), yr: (f64, f64)| -> Vec<(f64, f64)> {
+        points
+            .iter()
+            .map(|p| ((p.0 - xr.0) / (xr.1 - xr.0), (p.1 - yr.0) / (yr.1 - yr.0)))
+            .collect()
+    };
+    let (mut cx, mut cy, mut half) = (cx, cy, half);
+    let (mut xr, mut yr) = equal_aspect((cx - half, cx + half), (cy - half, cy + half), px);
+    let mut key_corner = Corner::UpperLeft;
+    for _ in 0..6 {
+        let frac = fractions(xr, yr);
+        key_corner = free_corner(&frac, key_box, &all);
+        if crowding(&frac, key_corner, key_box) == 0 {
+            break;
+        }
+        let (kw, kh) = (key_box.0 * (xr.1 - xr.0), key_box.1 * (yr.1 - yr.0));
+        let (sx, sy) = match key_corner {
+            Corner::UpperLeft => (-1.0, 1.0),
+            Corner::UpperRight => (1.0, 1.0),
+            Corner::LowerLeft => (-1.0, -1.0),
+            Corner::LowerRight => (1.0, -1.0),
+        };
+        cx += sx * kw / 2.0;
+        cy += sy * kh / 2.0;
+        half += kw.max(kh) / 2.0;
+        (xr, yr) = equal_aspect((cx - half, cx + half), (cy - half, cy + half), px);
+    }
+    let frac = fractions(xr, yr);
     let mut chart = ChartBuilder::on(&inner)
         .margin(MARGIN)
         .x_label_area_size(X_LABELS)
@@ -744,24 +786,7 @@ where
         )))?
         .label(if so_far { "now" } else { "end x(T)" })
         .legend(|(x, y)| Circle::new((x + 10, y), 5, NOW_COLOR.filled()));
-    // The key goes to the corner the path leaves free (judged on the whole
-    // path, so that it stays put during the animation); the travel note to
-    // the freest remaining corner.
-    let frac: Vec<(f64, f64)> = path
-        .iter()
-        .chain(goal_mm.map(|g| pt(&g)).as_ref())
-        .map(|p| ((p.0 - xr.0) / (xr.1 - xr.0), (p.1 - yr.0) / (yr.1 - yr.0)))
-        .collect();
-    let (pw, ph) = (f64::from(px.0.max(1)), f64::from(px.1.max(1)));
-    let entries = if goal_mm.is_some() { 5.0 } else { 4.0 };
-    let key_box = (150.0 / pw, (entries * 19.0 + 16.0) / ph);
-    let all = [
-        Corner::UpperLeft,
-        Corner::UpperRight,
-        Corner::LowerRight,
-        Corner::LowerLeft,
-    ];
-    let key_corner = free_corner(&frac, key_box, &all);
+    // The travel note goes to the freest remaining corner.
     chart
         .configure_series_labels()
         .position(match key_corner {

@@ -163,14 +163,18 @@ where
                 WHITE.stroke_width(3),
             ))?;
         }
-        footer.draw(&PathElement::new(
-            vec![(80, 12), (90, 12)],
-            BLACK.stroke_width(3),
+        // A sample of the line on a dark patch of the colormap.
+        let [r, g, b] = viridis(0.15);
+        footer.draw(&Rectangle::new(
+            [(76, 2), (110, 22)],
+            RGBColor(r, g, b).filled(),
         ))?;
-        footer.draw(&PathElement::new(
-            vec![(96, 12), (106, 12)],
-            BLACK.stroke_width(3),
-        ))?;
+        for x in [80, 96] {
+            footer.draw(&PathElement::new(
+                vec![(x, 12), (x + 10, 12)],
+                WHITE.stroke_width(3),
+            ))?;
+        }
         footer.draw(&Text::new(
             format!("white dashed lines: {}", lines.label),
             (116, 4),

@@ -37,12 +37,12 @@ impl Page {
     /// A heading of `level` (1 to 6, clamped).
     pub fn heading(&mut self, level: u8, text: &str) -> &mut Self {
         let l = level.clamp(1, 6);
-        let _ = write!(self.body, "<h{l}>{}</h{l}>\n", escape(text));
+        let _ = writeln!(self.body, "<h{l}>{}</h{l}>", escape(text));
         self
     }
     /// A paragraph of text.
     pub fn paragraph(&mut self, text: &str) -> &mut Self {
-        let _ = write!(self.body, "<p>{}</p>\n", escape(text));
+        let _ = writeln!(self.body, "<p>{}</p>", escape(text));
         self
     }
     /// A table of (key, value) rows.
@@ -84,9 +84,9 @@ impl Page {
     /// An image of MIME type `mime` (e.g. "image/png") from its bytes.
     pub fn image(&mut self, id: &str, alt: &str, mime: &str, bytes: &[u8]) -> &mut Self {
         let data = base64::engine::general_purpose::STANDARD.encode(bytes);
-        let _ = write!(
+        let _ = writeln!(
             self.body,
-            "<img id=\"{}\" alt=\"{}\" src=\"data:{};base64,{data}\">\n",
+            "<img id=\"{}\" alt=\"{}\" src=\"data:{};base64,{data}\">",
             escape(id),
             escape(alt),
             escape(mime)
@@ -119,7 +119,7 @@ impl Page {
     }
     /// The command that reproduces the page, as code.
     pub fn command(&mut self, command: &str) -> &mut Self {
-        let _ = write!(self.body, "<p><code>{}</code></p>\n", escape(command));
+        let _ = writeln!(self.body, "<p><code>{}</code></p>", escape(command));
         self
     }
     /// The whole page.

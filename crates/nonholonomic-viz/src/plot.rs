@@ -177,12 +177,14 @@ fn goal_dashes(
     })
 }
 
+/// One curve: label, colour, (t, value) points, goal level.
+type Curve = (String, RGBColor, Vec<(f64, f64)>, Option<f64>);
+
 /// One group of curves (states or controls) with its key on the right.
 struct Group<'a> {
     caption: &'a str,
     y_desc: String,
-    /// (label, colour, (t, value) points, goal level).
-    curves: Vec<(String, RGBColor, Vec<(f64, f64)>, Option<f64>)>,
+    curves: Vec<Curve>,
 }
 
 fn draw_group<DB: DrawingBackend>(
@@ -215,6 +217,7 @@ where
         .label_style(("sans-serif", LABEL_FONT))
         .axis_desc_style(("sans-serif", DESC_FONT))
         .light_line_style(BLACK.mix(0.06))
+        .y_labels(6)
         .x_desc("t [s]")
         .y_desc(g.y_desc.as_str())
         .x_label_formatter(&xfmt)

@@ -19,6 +19,7 @@ use nonholonomic_models::chaplygin::perturbation::{
 };
 use nonholonomic_models::chaplygin::{ChaplyginRobot, OMEGA, POS, SHAPE};
 use nonholonomic_models::registry::Model;
+use nonholonomic_viz::{Panel, PanelSeries};
 use serde_json::json;
 
 use super::{Resolved, resolve_model};
@@ -187,7 +188,11 @@ pub fn write_outputs(
         let column = |k: usize| paper.q.iter().map(|q| q[k]).collect::<Vec<f64>>();
         let series = |range: std::ops::Range<usize>, goal: &dyn Fn(usize) -> Option<f64>| {
             range
-                .map(|k| (names[k].clone(), column(k), goal(k)))
+                .map(|k| PanelSeries {
+                    name: names[k].clone(),
+                    values: column(k),
+                    goal: goal(k),
+                })
                 .collect::<Vec<_>>()
         };
         let zgoal = |k: usize| goal.map(|g| g.0[k]);
@@ -195,41 +200,49 @@ pub fn write_outputs(
         let zero = |_: usize| goal.map(|_| 0.0);
         let none = |_: usize| None;
         let torques = (0..n)
-            .map(|j| {
-                (
-                    inputs[j].clone(),
-                    paper.u.iter().map(|u| u[j]).collect(),
-                    None,
-                )
+            .map(|j| PanelSeries {
+                name: inputs[j].clone(),
+                values: paper.u.iter().map(|u| u[j]).collect(),
+                goal: None,
             })
             .collect();
+        // Rotors turn (rad) under torques (N m); sliders move (m) under forces (N).
+        let (shape, rate, effort) = if robot.has_rotors() {
+            ("rad", "rad/s", "N m")
+        } else {
+            ("m", "m/s", "N")
+        };
+        let panel = |caption: &str, unit: Option<&str>, series| Panel {
+            caption: caption.into(),
+            unit: unit.map(String::from),
+            series,
+        };
         let panels = [
-            crate::plot::Panel {
-                caption: "attitude z = log(R(0)ᵀR(t)) [rad]".into(),
-                series: series(0..3, &zgoal),
-            },
-            crate::plot::Panel {
-                caption: "contact point x [m]".into(),
-                series: series(3..5, &xgoal),
-            },
-            crate::plot::Panel {
-                caption: "body angular velocity ω [rad/s]".into(),
-                series: series(5..8, &zero),
-            },
-            crate::plot::Panel {
-                caption: "shape r [rad or m] (free at T)".into(),
-                series: series(8..8 + n, &none),
-            },
-            crate::plot::Panel {
-                caption: "shape velocity ṙ".into(),
-                series: series(8 + n..8 + 2 * n, &zero),
-            },
-            crate::plot::Panel {
-                caption: "actuator torques u".into(),
-                series: torques,
-            },
+            panel(
+                "attitude z = log(R(0)ᵀR(t))",
+                Some("rad"),
+                series(0..3, &zgoal),
+            ),
+            panel("contact point x", Some("m"), series(3..5, &xgoal)),
+            panel(
+                "body angular velocity ω",
+                Some("rad/s"),
+                series(5..8, &zero),
+            ),
+            panel("shape r (free at T)", Some(shape), series(8..8 + n, &none)),
+            panel(
+                "shape velocity ṙ",
+                Some(rate),
+                series(8 + n..8 + 2 * n, &zero),
+            ),
+            // (With the paper's inputs ũ, u = Δ(Γ) ũ, the unit is not u's.)
+            panel(
+                "actuator torques u",
+                (!robot.has_shape_inputs()).then_some(effort),
+                torques,
+            ),
         ];
-        crate::plot::write_panels(path, &title, &paper.t, &panels)?;
+        nonholonomic_viz::write_panels(path, &title, &paper.t, &panels)?;
     }
     Ok(())
 }

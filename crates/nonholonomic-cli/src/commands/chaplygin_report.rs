@@ -15,10 +15,11 @@ use nonholonomic_models::chaplygin::perturbation::{
 };
 
 use super::chaplygin::{initial_from, integrator, maneuver, robot, write_outputs};
-use super::report::{b64, escape, html_page, vec_str};
+use super::report::vec_str;
 use super::resolve_model;
 use crate::Outcome;
 use crate::args::ReportArgs;
+use nonholonomic_viz::Page;
 
 /// One column of the results table.
 struct Column {
@@ -135,12 +136,11 @@ pub fn run(a: &ReportArgs) -> Result<Outcome> {
         &format!("{name} — exact plan"),
         &anim,
     )?;
-    let body = page_body(
+    let html = page_body(
         a, &resolved, &m.zf, &m.xf, horizon, &columns, &images, &anim,
     )?;
-    let html = html_page(&format!("nonholonomic report: {name}"), &body);
     let page = a.output.join("index.html");
-    std::fs::write(&page, html).with_context(|| format!("cannot write '{}'", page.display()))?;
+    html.write(&page)?;
     println!(
         "wrote {} (exact plan {:?}, error {:.2e})",
         page.display(),
@@ -164,7 +164,7 @@ fn page_body(
     columns: &[Column],
     images: &[(&str, std::path::PathBuf)],
     anim: &std::path::Path,
-) -> Result<String> {
+) -> Result<Page> {
     let params: Vec<String> = resolved
         .params
         .iter()
@@ -179,23 +179,19 @@ fn page_body(
         let items: Vec<String> = v.iter().map(|x| format!("{x}")).collect();
         format!("({})", items.join(", "))
     };
-    let mut b = String::new();
-    let _ = write!(
-        b,
-        "<h1>Maneuver of {model}</h1>\n<h2>Maneuver</h2><table>\
-         <tr><th>model</th><td>{model} ({params})</td></tr>\
-         <tr><th>from</th><td>rest, R = I, x = 0</td></tr>\
-         <tr><th>to</th><td>rest, z = log(R(0)ᵀR) = {zf}, x = {xf}</td></tr>\
-         <tr><th>horizon</th><td>{horizon:.6} s</td></tr></table>\n<h2>Results</h2><table><tr><th></th>",
-        model = escape(&resolved.name),
-        params = escape(&params),
-        zf = short(zf),
-        xf = short(xf),
-    );
-    for c in columns {
-        let _ = write!(b, "<th>{}</th>", escape(&c.name));
-    }
-    b.push_str("</tr>");
+    let mut b = Page::new(format!("nonholonomic report: {}", resolved.name));
+    b.heading(1, &format!("Maneuver of {}", resolved.name))
+        .heading(2, "Maneuver")
+        .table(&[
+            ("model", format!("{} ({params})", resolved.name)),
+            ("from", "rest, R = I, x = 0".to_string()),
+            (
+                "to",
+                format!("rest, z = log(R(0)ᵀR) = {}, x = {}", short(zf), short(xf)),
+            ),
+            ("horizon", format!("{horizon:.6} s")),
+        ])
+        .heading(2, "Results");
     type Cell = fn(&Column) -> String;
     let rows: [(&str, Cell); 8] = [
         ("z(T)", |c| vec_str(&c.result.z_final)),
@@ -215,29 +211,18 @@ fn page_body(
         ("wall time", |c| format!("{:.1} ms", c.wall_ms)),
         ("plan", |c| c.extra.clone()),
     ];
-    for (label, cell) in rows {
-        let _ = write!(b, "<tr><th>{}</th>", escape(label));
-        for c in columns {
-            let _ = write!(b, "<td>{}</td>", escape(&cell(c)));
-        }
-        b.push_str("</tr>");
-    }
-    b.push_str("</table>\n<h2>Time responses</h2>");
+    let names: Vec<String> = columns.iter().map(|c| c.name.clone()).collect();
+    let cells: Vec<(String, Vec<String>)> = rows
+        .iter()
+        .map(|(label, cell)| (label.to_string(), columns.iter().map(cell).collect()))
+        .collect();
+    b.column_table(&names, &cells).heading(2, "Time responses");
     for (i, (caption, path)) in images.iter().enumerate() {
-        let _ = write!(
-            b,
-            "<h3>{}</h3><img id=\"plot{i}\" alt=\"{}\" src=\"data:image/png;base64,{}\">",
-            escape(caption),
-            escape(caption),
-            b64(path)?
-        );
+        b.heading(3, caption);
+        b.image_file(&format!("plot{i}"), caption, path)?;
     }
-    let _ = write!(
-        b,
-        "\n<h2>Motion (exact plan)</h2><img id=\"animation\" alt=\"animation of the exact plan\" \
-         src=\"data:image/gif;base64,{}\">",
-        b64(anim)?
-    );
+    b.heading(2, "Motion (exact plan)");
+    b.image_file("animation", "animation of the exact plan", anim)?;
     let mut command = format!("nonholonomic report --model {}", resolved.name);
     for p in &a.params {
         let _ = write!(command, " --param {p}");
@@ -261,10 +246,6 @@ fn page_body(
         let _ = write!(command, " --harmonics {h}");
     }
     let _ = write!(command, " --output {}", a.output.display());
-    let _ = write!(
-        b,
-        "\n<h2>Reproduce</h2><p><code>{}</code></p>",
-        escape(&command)
-    );
+    b.heading(2, "Reproduce").command(&command);
     Ok(b)
 }

@@ -5,7 +5,6 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use nonholonomic::plan::{self, InitialGuess, Method, PlanReport, PlannerOptions, Task};
 use nonholonomic::sim::IntegratorOptions;
-use nonholonomic::system::ControlAffine;
 use nonholonomic_models::registry;
 
 use super::{Resolved, basis_spec, check_state, parametrization, resolve_model};
@@ -188,17 +187,13 @@ pub fn run(a: &PlanArgs) -> Result<Outcome> {
             output::write_csv(path, &resolved.model, &traj)?;
         }
         if let Some(path) = &a.plot {
-            let (states, inputs) = (resolved.model.state_names(), resolved.model.input_names());
-            let spec = crate::plot::PlotSpec {
-                title: format!(
-                    "{} — task {} — {:?}",
-                    resolved.name, task.name, report.status
-                ),
-                states: &states,
-                inputs: &inputs,
-                goal: Some(&task.goal),
-            };
-            crate::plot::write(path, &traj, &spec)?;
+            let title = format!(
+                "{} — task {} — {:?}",
+                resolved.name, task.name, report.status
+            );
+            let spec = nonholonomic_viz::PlotSpec::for_system(title, &resolved.model)
+                .with_goal(&task.goal);
+            nonholonomic_viz::write_plot(path, &traj, &spec)?;
         }
     }
     let control = Control::new(spec, task.horizon, param.split(&report.lambda));

@@ -5,59 +5,20 @@
 use std::fmt::Write as _;
 
 use anyhow::{Context, Result};
-use base64::Engine;
 use nonholonomic::param::BasisSpec;
 use nonholonomic::plan::{self, PlannerOptions};
 use nonholonomic::sim::{self, IntegratorOptions};
 use nonholonomic::system::ControlAffine;
 use nonholonomic_models::registry;
+use nonholonomic_viz::{Page, PlotSpec};
 
 use super::{parametrization, resolve_model};
 use crate::Outcome;
 use crate::args::ReportArgs;
-use crate::plot::{self, PlotSpec};
-
-pub(super) fn escape(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
-}
 
 pub(super) fn vec_str(v: &[f64]) -> String {
     let items: Vec<String> = v.iter().map(|x| format!("{x:.6}")).collect();
     format!("({})", items.join(", "))
-}
-
-/// The bytes of `p` as base64 (for data URIs).
-pub(super) fn b64(p: &std::path::Path) -> Result<String> {
-    let bytes = std::fs::read(p).with_context(|| format!("cannot read '{}'", p.display()))?;
-    Ok(base64::engine::general_purpose::STANDARD.encode(bytes))
-}
-
-/// A self-contained page around `body`: the style, and an onload check that
-/// sets `data-images="ok"` on the body when every image decoded (tested in a
-/// headless browser).
-pub(super) fn html_page(title: &str, body: &str) -> String {
-    format!(
-        r#"<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>{title}</title>
-<style>body{{font-family:sans-serif;max-width:1050px;margin:2em auto;color:#222}}
-table{{border-collapse:collapse;margin:1em 0}}td,th{{border:1px solid #bbb;padding:4px 10px;text-align:left}}
-code{{background:#f3f3f3;padding:2px 5px}}img{{max-width:100%;border:1px solid #ddd}}</style></head>
-<body data-images="pending">
-{body}
-<script>
-window.addEventListener("load", function () {{
-  var imgs = Array.prototype.slice.call(document.images);
-  var ok = imgs.length > 0 && imgs.every(function (i) {{ return i.complete && i.naturalWidth > 0; }});
-  document.body.setAttribute("data-images", ok ? "ok" : "broken");
-}});
-</script>
-</body></html>
-"#,
-        title = escape(title),
-    )
 }
 
 pub fn run(a: &ReportArgs) -> Result<Outcome> {
@@ -94,22 +55,14 @@ pub fn run(a: &ReportArgs) -> Result<Outcome> {
     .context("cannot simulate the planned control")?;
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("cannot create the folder '{}'", a.output.display()))?;
-    let (states, inputs) = (resolved.model.state_names(), resolved.model.input_names());
+    let states = resolved.model.state_names();
     let plot_path = a.output.join("plan.png");
     let title = format!(
         "{} — task {} — {:?}",
         resolved.name, bt.task.name, report.status
     );
-    plot::write(
-        &plot_path,
-        &traj,
-        &PlotSpec {
-            title: title.clone(),
-            states: &states,
-            inputs: &inputs,
-            goal: Some(&bt.task.goal),
-        },
-    )?;
+    let spec = PlotSpec::for_system(title, &resolved.model).with_goal(&bt.task.goal);
+    nonholonomic_viz::write_plot(&plot_path, &traj, &spec)?;
     let anim_traj = sim::simulate(
         &resolved.model,
         &param,
@@ -154,48 +107,40 @@ pub fn run(a: &ReportArgs) -> Result<Outcome> {
         ),
         ("planning time", format!("{:.3} ms", wall * 1e3)),
     ];
-    let mut html = String::new();
-    let _ = write!(
-        html,
-        r#"<h1>Motion plan: task {task} on {model}</h1>
-<h2>Task</h2>
-<table><tr><th>model</th><td>{model} ({params})</td></tr>
-<tr><th>state</th><td>{names}</td></tr>
-<tr><th>start</th><td>{start}</td></tr><tr><th>goal</th><td>{goal}</td></tr>
-<tr><th>horizon</th><td>{horizon} s</td></tr><tr><th>control</th><td>Fourier basis, {nh} harmonics, {np} coefficients</td></tr></table>
-<h2>Result</h2><table>"#,
-        task = escape(&bt.task.name),
-        model = escape(&resolved.name),
-        params = escape(&params.join(", ")),
-        names = escape(&states.join(", ")),
-        start = vec_str(&bt.task.start),
-        goal = vec_str(&bt.task.goal),
-        horizon = bt.task.horizon,
-        nh = harmonics,
-        np = param.n_params(),
-    );
-    for (k, v) in rows {
-        let _ = write!(
-            html,
-            "<tr><th>{}</th><td>{}</td></tr>",
-            escape(k),
-            escape(&v)
-        );
-    }
-    let _ = write!(
-        html,
-        r#"</table>
-<h2>Time responses</h2><img id="plot" alt="states and controls against time" src="data:image/png;base64,{plot}">
-<h2>Motion</h2><img id="animation" alt="animation of the motion" src="data:image/gif;base64,{anim}">
-<h2>Reproduce</h2><p><code>{command}</code></p>
-"#,
-        plot = b64(&plot_path)?,
-        anim = b64(&anim_path)?,
-        command = escape(&command),
-    );
-    let html = html_page(&format!("nonholonomic report: {}", bt.task.name), &html);
+    let task_rows = [
+        (
+            "model",
+            format!("{} ({})", resolved.name, params.join(", ")),
+        ),
+        ("state", states.join(", ")),
+        ("start", vec_str(&bt.task.start)),
+        ("goal", vec_str(&bt.task.goal)),
+        ("horizon", format!("{} s", bt.task.horizon)),
+        (
+            "control",
+            format!(
+                "Fourier basis, {harmonics} harmonics, {} coefficients",
+                param.n_params()
+            ),
+        ),
+    ];
+    let mut html = Page::new(format!("nonholonomic report: {}", bt.task.name));
+    html.heading(
+        1,
+        &format!("Motion plan: task {} on {}", bt.task.name, resolved.name),
+    )
+    .heading(2, "Task")
+    .table(&task_rows)
+    .heading(2, "Result")
+    .table(&rows)
+    .heading(2, "Time responses");
+    html.image_file("plot", "states and controls against time", &plot_path)?
+        .heading(2, "Motion");
+    html.image_file("animation", "animation of the motion", &anim_path)?
+        .heading(2, "Reproduce")
+        .command(&command);
     let page = a.output.join("index.html");
-    std::fs::write(&page, html).with_context(|| format!("cannot write '{}'", page.display()))?;
+    html.write(&page)?;
     println!(
         "wrote {} ({:?}, error {:.2e})",
         page.display(),

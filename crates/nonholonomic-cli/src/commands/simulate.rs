@@ -103,17 +103,12 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome> {
         output::write_csv(path, &resolved.model, &traj)?;
     }
     if let Some(path) = &a.plot {
-        let (states, inputs) = (resolved.model.state_names(), resolved.model.input_names());
-        let spec = crate::plot::PlotSpec {
-            title: format!(
-                "{} — simulation over [0, {}] s",
-                resolved.name, control.horizon
-            ),
-            states: &states,
-            inputs: &inputs,
-            goal: None,
-        };
-        crate::plot::write(path, &traj, &spec)?;
+        let title = format!(
+            "{} — simulation over [0, {}] s",
+            resolved.name, control.horizon
+        );
+        let spec = nonholonomic_viz::PlotSpec::for_system(title, &resolved.model);
+        nonholonomic_viz::write_plot(path, &traj, &spec)?;
     }
     let energy = param.energy(&lambda);
     if a.json {

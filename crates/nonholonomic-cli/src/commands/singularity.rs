@@ -254,16 +254,36 @@ fn grid(
     w.flush()?;
     if let Some(plot) = &a.plot {
         let on_src = name.starts_with("src-manipulator") && a.grid_coordinate == 1;
-        crate::plot::heat_map(
+        let built = registry::build(name, base_params)?;
+        let x_label = if built.is_angle(a.grid_coordinate) {
+            format!("{coord} [rad]")
+        } else {
+            coord.clone()
+        };
+        let y_label = registry::models()
+            .iter()
+            .find(|m| m.name == name)
+            .and_then(|m| m.params.iter().find(|p| p.name == a.grid_param))
+            .and_then(|p| unit_of(p.description))
+            .map_or(a.grid_param.clone(), |u| format!("{} [{u}]", a.grid_param));
+        nonholonomic_viz::write_heat_map(
             plot,
-            &format!(
-                "log10 λmin/λmax of the Gramian (7) — {name}, family {}",
-                a.family.as_deref().unwrap_or("zero")
-            ),
-            (&coord, &a.grid_param),
-            &cells_out,
-            (nc, np),
-            on_src,
+            &nonholonomic_viz::HeatMap {
+                title: format!(
+                    "log10 λmin/λmax of the Gramian (7) — {name}, family {}",
+                    a.family.as_deref().unwrap_or("zero")
+                ),
+                x_label,
+                y_label,
+                value_label: "log10 λmin/λmax".into(),
+                cells: &cells_out,
+                grid: (nc, np),
+                log10: true,
+                lines: on_src.then(|| nonholonomic_viz::VerticalLines {
+                    period: std::f64::consts::PI,
+                    label: "the singular set S = {sin θ2 = 0}".into(),
+                }),
+            },
         )?;
     }
     let summary = format!(
@@ -281,4 +301,12 @@ fn grid(
         println!("{summary}");
     }
     Ok(Outcome::Success)
+}
+
+/// The unit in a parameter description ("angular momentum [kg m^2/s] …"
+/// gives "kg m²/s"), for axis labels.
+fn unit_of(description: &str) -> Option<String> {
+    let start = description.find('[')? + 1;
+    let end = start + description[start..].find(']')?;
+    Some(description[start..end].replace("^2", "²"))
 }
