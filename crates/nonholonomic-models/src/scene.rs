@@ -204,7 +204,7 @@ pub fn src_frames(m: &SrcManipulator, traj: &Trajectory) -> Result<Scene, SceneE
     }
     Ok(Scene {
         title: String::new(),
-        x_label: "x [m] (barycentric frame)".into(),
+        x_label: "x [m], barycentric frame (×: centre of mass; red: end-effector path)".into(),
         y_label: "y [m]".into(),
         frames,
         trace,

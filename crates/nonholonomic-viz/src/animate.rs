@@ -97,6 +97,12 @@ pub fn write_scene(path: &Path, scene: &Scene) -> Result<usize, VizError> {
 /// pixel), drawn as in the GIF of [`write_scene`].
 pub fn render_scene_frame(scene: &Scene, k: usize, size: (u32, u32)) -> Result<Vec<u8>, VizError> {
     check_scene(scene)?;
+    if size.0 == 0 || size.1 == 0 {
+        return Err(VizError::BadInput(format!(
+            "a frame of {} × {} pixels",
+            size.0, size.1
+        )));
+    }
     if k >= scene.frames.len() {
         return Err(VizError::BadInput(format!(
             "frame {k} of a scene of {} frames",
@@ -962,6 +968,7 @@ mod tests {
         let (a, b) = (dark(&with), dark(&without));
         assert!(a > b + 400, "{a} link pixels against {b}");
         assert!(render_scene_frame(&scene(true), 3, size).is_err());
+        assert!(render_scene_frame(&scene(true), 0, (0, 10)).is_err());
     }
 
     #[test]

@@ -8,6 +8,8 @@
 //! `assets/DejaVuSans-LICENSE.txt`), so PNG and GIF output needs no system
 //! fonts.
 
+#![warn(missing_docs)]
+
 use std::path::{Path, PathBuf};
 
 use thiserror::Error;
