@@ -18,37 +18,51 @@ pub fn write_sampled(s: &Sampled, csv: Option<&Path>, plot: Option<&Path>) -> Re
     let tr = &s.trajectory;
     if s.panels.is_empty() {
         let goal: Option<Vec<f64>> = s.goals.iter().copied().collect();
-        let spec = crate::plot::PlotSpec {
+        let spec = nonholonomic_viz::PlotSpec {
             title: s.title.clone(),
-            states: &s.names,
-            inputs: &s.inputs,
-            goal: goal.as_deref(),
+            states: s.names.clone(),
+            state_units: s.units.clone(),
+            inputs: s.inputs.clone(),
+            input_units: s.input_units.clone(),
+            goal,
         };
-        return crate::plot::write(path, tr, &spec);
+        return Ok(nonholonomic_viz::write_plot(path, tr, &spec)?);
     }
     let column = |k: usize| tr.q.iter().map(|q| q[k]).collect::<Vec<f64>>();
-    let mut panels: Vec<crate::plot::Panel> = s
+    let mut panels: Vec<nonholonomic_viz::Panel> = s
         .panels
         .iter()
-        .map(|p| crate::plot::Panel {
+        .map(|p| nonholonomic_viz::Panel {
             caption: p.caption.clone(),
+            unit: p.unit.clone(),
             series: p
                 .columns
                 .iter()
-                .map(|&k| (s.names[k].clone(), column(k), s.goals[k]))
+                .map(|&k| nonholonomic_viz::PanelSeries {
+                    name: s.names[k].clone(),
+                    values: column(k),
+                    goal: s.goals[k],
+                })
                 .collect(),
         })
         .collect();
-    panels.push(crate::plot::Panel {
+    panels.push(nonholonomic_viz::Panel {
         caption: s.input_caption.clone(),
+        unit: s.input_unit.clone(),
         series: s
             .inputs
             .iter()
             .enumerate()
-            .map(|(j, name)| (name.clone(), tr.u.iter().map(|u| u[j]).collect(), None))
+            .map(|(j, name)| nonholonomic_viz::PanelSeries {
+                name: name.clone(),
+                values: tr.u.iter().map(|u| u[j]).collect(),
+                goal: None,
+            })
             .collect(),
     });
-    crate::plot::write_panels(path, &s.title, &tr.t, &panels)
+    Ok(nonholonomic_viz::write_panels(
+        path, &s.title, &tr.t, &panels,
+    )?)
 }
 
 /// Write t, states and controls as CSV with the given column names.

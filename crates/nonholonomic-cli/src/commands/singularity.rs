@@ -91,16 +91,27 @@ pub fn run(a: &SingularityArgs) -> Result<Outcome> {
             .iter()
             .map(|c| (c.coordinate, c.param, c.ratio))
             .collect();
-        crate::plot::heat_map(
+        nonholonomic_viz::write_heat_map(
             plot,
-            &format!(
-                "log10 λmin/λmax of the Gramian (7) — {}, family {}",
-                map.model, map.family
-            ),
-            (&map.coordinate_name, &map.param),
-            &cells,
-            map.shape,
-            !map.singular_set_at.is_empty(),
+            &nonholonomic_viz::HeatMap {
+                title: format!(
+                    "log10 λmin/λmax of the Gramian (7) — {}, family {}",
+                    map.model, map.family
+                ),
+                x_label: map.coordinate_label.clone(),
+                y_label: map.param_label.clone(),
+                value_label: "log10 λmin/λmax".into(),
+                cells: &cells,
+                grid: map.shape,
+                log10: true,
+                lines: map
+                    .singular_set
+                    .as_ref()
+                    .map(|label| nonholonomic_viz::VerticalLines {
+                        period: std::f64::consts::PI,
+                        label: label.clone(),
+                    }),
+            },
         )?;
     }
     if a.json {

@@ -381,24 +381,50 @@ pub fn paper_sampled(
             })
         })
         .collect();
-    let panel = |caption: &str, columns: std::ops::Range<usize>| Panel {
+    // Rotors turn (rad) under torques (N m); sliders move (m) under forces (N).
+    let (shape, rate, effort) = if robot.has_rotors() {
+        ("rad", "rad/s", "N m")
+    } else {
+        ("m", "m/s", "N")
+    };
+    let units = (0..names.len())
+        .map(|k| {
+            Some(
+                match k {
+                    0..3 => "rad",
+                    3..5 => "m",
+                    5..8 => "rad/s",
+                    _ if k < 8 + n => shape,
+                    _ => rate,
+                }
+                .to_string(),
+            )
+        })
+        .collect();
+    let panel = |caption: &str, unit: &str, columns: std::ops::Range<usize>| Panel {
         caption: caption.into(),
+        unit: Some(unit.into()),
         columns: columns.collect(),
     };
+    // With the paper's inputs ũ (u = Δ(Γ)ũ) the unit is not u's.
+    let effort = (!robot.has_shape_inputs()).then(|| effort.to_string());
     Sampled {
         title,
         inputs: (1..=n).map(|i| format!("u{i}")).collect(),
+        input_units: vec![effort.clone(); n],
         trajectory: paper,
         goals,
+        units,
         panels: vec![
-            panel("attitude z = log(R(0)ᵀR(t)) [rad]", 0..3),
-            panel("contact point x [m]", 3..5),
-            panel("body angular velocity ω [rad/s]", 5..8),
-            panel("shape r [rad or m] (free at T)", 8..8 + n),
-            panel("shape velocity ṙ", 8 + n..8 + 2 * n),
+            panel("attitude z = log(R(0)ᵀR(t))", "rad", 0..3),
+            panel("contact point x", "m", 3..5),
+            panel("body angular velocity ω", "rad/s", 5..8),
+            panel("shape r (free at T)", shape, 8..8 + n),
+            panel("shape velocity ṙ", rate, 8 + n..8 + 2 * n),
         ],
         names,
         input_caption: "actuator torques u".into(),
+        input_unit: effort,
     }
 }
 

@@ -419,8 +419,7 @@ impl Model {
             )?;
             Some(Sampled::plain(
                 format!("{} — task {} — {:?}", self.name, task.name, report.status),
-                self.state_names(),
-                self.input_names(),
+                &self.system,
                 traj,
                 Some(&task.goal),
             ))

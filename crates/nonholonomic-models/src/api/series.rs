@@ -2,6 +2,7 @@
 //! names, goals and panel layout, independent of the model kind.
 
 use nonholonomic::sim::Trajectory;
+use nonholonomic::system::ControlAffine;
 use serde::{Deserialize, Serialize};
 
 /// A group of state columns drawn on one scale.
@@ -9,6 +10,8 @@ use serde::{Deserialize, Serialize};
 pub struct Panel {
     /// Caption with units, e.g. "contact point x [m]".
     pub caption: String,
+    /// The unit of the panel's vertical axis, if there is one.
+    pub unit: Option<String>,
     /// Indices into [`Sampled::names`].
     pub columns: Vec<usize>,
 }
@@ -21,8 +24,12 @@ pub struct Sampled {
     pub title: String,
     /// Names of the state columns.
     pub names: Vec<String>,
+    /// Unit of each state column, where known (e.g. "rad").
+    pub units: Vec<Option<String>>,
     /// Names of the inputs.
     pub inputs: Vec<String>,
+    /// Unit of each input, where known (e.g. "rad/s").
+    pub input_units: Vec<Option<String>>,
     /// The samples.
     pub trajectory: Trajectory,
     /// The goal of each state column, where it has one.
@@ -32,28 +39,47 @@ pub struct Sampled {
     pub panels: Vec<Panel>,
     /// Caption of the inputs' panel.
     pub input_caption: String,
+    /// Unit of the inputs' panel, if they share one.
+    pub input_unit: Option<String>,
 }
 
 impl Sampled {
-    /// A trajectory in the model's own coordinates, with `goal` marked.
-    pub fn plain(
+    /// A trajectory of `system` in its own coordinates, with `goal` marked
+    /// and the units the system implies: angles in rad, an input that is the
+    /// rate of an angle in rad/s, others unknown.
+    pub fn plain<S: ControlAffine + ?Sized>(
         title: String,
-        names: Vec<String>,
-        inputs: Vec<String>,
+        system: &S,
         trajectory: Trajectory,
         goal: Option<&[f64]>,
     ) -> Self {
+        let names = system.state_names();
+        let inputs = system.input_names();
         let goals = (0..names.len())
             .map(|i| goal.and_then(|g| g.get(i).copied()))
+            .collect();
+        let units = (0..names.len())
+            .map(|i| system.is_angle(i).then(|| "rad".to_string()))
+            .collect();
+        let input_units = (0..inputs.len())
+            .map(|j| {
+                system
+                    .direct_input(j)
+                    .filter(|&i| i < names.len() && system.is_angle(i))
+                    .map(|_| "rad/s".to_string())
+            })
             .collect();
         Self {
             title,
             names,
+            units,
             inputs,
+            input_units,
             trajectory,
             goals,
             panels: Vec::new(),
             input_caption: "controls".into(),
+            input_unit: None,
         }
     }
 }

@@ -172,8 +172,7 @@ impl Model {
         let sampled = req.trajectory.then(|| {
             Sampled::plain(
                 format!("{} — simulation over [0, {}] s", self.name, control.horizon),
-                self.state_names(),
-                self.input_names(),
+                &self.system,
                 traj.clone(),
                 None,
             )

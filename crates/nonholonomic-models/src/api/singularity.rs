@@ -171,6 +171,10 @@ pub struct GridOutcome {
     pub coordinate_name: String,
     /// The swept parameter.
     pub param: String,
+    /// Axis label of the coordinate, with its unit where known ("theta2 [rad]").
+    pub coordinate_label: String,
+    /// Axis label of the parameter, with its unit ("p3 [kg m²/s]").
+    pub param_label: String,
     /// The control's family.
     pub family: String,
     /// Grid size (coordinate points, parameter points).
@@ -184,6 +188,15 @@ pub struct GridOutcome {
     /// Values of the coordinate where the model's singular set S lies (the
     /// SRC manipulator's sin θ2 = 0, when θ2 is swept), to draw over the map.
     pub singular_set_at: Vec<f64>,
+    /// What `singular_set_at` marks.
+    pub singular_set: Option<String>,
+}
+
+/// The unit in a parameter description ("mass of the base [kg]" → "kg").
+fn unit_of(description: &str) -> Option<String> {
+    let start = description.find('[')? + 1;
+    let end = start + description[start..].find(']')?;
+    Some(description[start..end].replace("^2", "²"))
 }
 
 fn points((from, to, n): (f64, f64, usize)) -> Vec<f64> {
@@ -407,9 +420,25 @@ impl Model {
         } else {
             Vec::new()
         };
+        let coordinate_name = self.state_names()[req.coordinate].clone();
+        let coordinate_label =
+            if nonholonomic::system::ControlAffine::is_angle(&self.system, req.coordinate) {
+                format!("{coordinate_name} [rad]")
+            } else {
+                coordinate_name.clone()
+            };
+        let param_label = registry::models()
+            .iter()
+            .find(|m| m.name == self.name)
+            .and_then(|m| m.params.iter().find(|p| p.name == req.param))
+            .and_then(|p| unit_of(p.description))
+            .map_or(req.param.clone(), |u| format!("{} [{u}]", req.param));
         Ok(GridOutcome {
             model: self.name.clone(),
-            coordinate_name: self.state_names()[req.coordinate].clone(),
+            coordinate_name,
+            coordinate_label,
+            param_label,
+            singular_set: src.then(|| "the singular set S = {sin θ2 = 0}".to_string()),
             param: req.param.clone(),
             family: Self::family_label(&req.control),
             shape: (req.coordinate_range.2, req.param_range.2),
