@@ -5,9 +5,7 @@
 
 mod analyze;
 mod animate;
-mod chaplygin_report;
 mod check_model;
-mod legacy;
 mod models;
 mod normal_form;
 mod plan;
@@ -17,8 +15,7 @@ mod singularity;
 
 use anyhow::Result;
 use nonholonomic::param::BasisSpec;
-use nonholonomic_models::api::{self, ApiError, InitialKind, ManeuverSpec};
-use nonholonomic_models::chaplygin::perturbation::Family;
+use nonholonomic_models::api::{self, ApiError, Family, InitialKind, ManeuverSpec};
 
 use crate::Outcome;
 use crate::args::{
@@ -48,8 +45,24 @@ pub fn cli_error(e: ApiError) -> anyhow::Error {
         ApiError::Field { field, reason } => {
             anyhow::anyhow!("--{} {reason}", field.replace('_', "-"))
         }
+        ApiError::Request(msg) => anyhow::anyhow!("{}", flags_for_fields(&msg)),
         other => anyhow::Error::new(other),
     }
+}
+
+/// Respell the request fields a message names in backticks as flags:
+/// "give `zf` and `x_tilde_3`" → "give --zf and --x-tilde-3".
+fn flags_for_fields(msg: &str) -> String {
+    let mut out = String::with_capacity(msg.len() + 8);
+    for (i, part) in msg.split('`').enumerate() {
+        if i % 2 == 1 {
+            out.push_str("--");
+            out.push_str(&part.replace('_', "-"));
+        } else {
+            out.push_str(part);
+        }
+    }
+    out
 }
 
 /// `Result<T, ApiError>` → `anyhow::Result<T>` with flag names.

@@ -1,153 +1,168 @@
 //! `nonholonomic report`: one self-contained HTML page (images embedded as
-//! data URIs, no network) with the task, the results, the time-response plot,
-//! the animation and the command that reproduces it.
+//! data URIs, no network) with the problem, the results of every planner
+//! the model has (a Chaplygin model: the perturbative plan of Sec. 6 and the
+//! exact plan side by side), their time responses, the animation and the
+//! command that reproduces it.
 
 use std::fmt::Write as _;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use nonholonomic::param::BasisSpec;
-use nonholonomic::plan::{self, PlannerOptions};
-use nonholonomic::sim::{self, IntegratorOptions};
-use nonholonomic::system::ControlAffine;
-use nonholonomic_models::registry;
-use nonholonomic_viz::{Page, PlotSpec};
+use nonholonomic_models::api::{self, AnimateRequest, PlanMethod, PlanRequest};
+use nonholonomic_viz::Page;
 
-use super::legacy::{parametrization, resolve_model};
+use super::{CliResult, maneuver_spec};
 use crate::Outcome;
 use crate::args::ReportArgs;
+use crate::input;
 
-pub(super) fn vec_str(v: &[f64]) -> String {
-    let items: Vec<String> = v.iter().map(|x| format!("{x:.6}")).collect();
-    format!("({})", items.join(", "))
+/// The command that reproduces the page, from the arguments given.
+fn command(a: &ReportArgs) -> String {
+    let mut c = String::from("nonholonomic report");
+    match &a.model {
+        Some(m) => {
+            let _ = write!(c, " --model {m}");
+        }
+        None => {
+            let _ = write!(c, " --task {}", a.task);
+        }
+    }
+    if let Some(h) = a.harmonics {
+        let _ = write!(c, " --harmonics {h}");
+    }
+    for p in &a.params {
+        let _ = write!(c, " --param {p}");
+    }
+    let m = &a.maneuver;
+    for (flag, v) in [
+        ("--zf", &m.zf),
+        ("--xf", &m.xf),
+        ("--x-tilde-3", &m.x_tilde_3),
+        ("--k", &m.k),
+        ("--omega-v", &m.omega_v),
+        ("--omega-tilde", &m.omega_tilde),
+    ] {
+        if let Some(v) = v {
+            let _ = write!(c, " {flag}={v}");
+        }
+    }
+    let _ = write!(c, " --output {}", a.output.display());
+    c
 }
 
 pub fn run(a: &ReportArgs) -> Result<Outcome> {
-    if super::legacy::is_chaplygin(a.model.as_deref()) {
-        return super::chaplygin_report::run(a);
-    }
-    if let Some(m) = &a.model {
-        anyhow::bail!(
-            "report --model is for the Chaplygin models; for '{m}' give a built-in task with --task"
-        );
-    }
-    super::legacy::reject_maneuver_args(&a.maneuver)?;
-    let harmonics = a.harmonics.unwrap_or(2);
-    let bt = registry::builtin_task(&a.task)?;
-    let resolved = resolve_model(&bt.model, &bt.params, &a.params)?;
-    let spec = BasisSpec::Fourier { harmonics };
-    let param = parametrization(spec, bt.task.horizon, &resolved.model)?;
-    let clock = std::time::Instant::now();
-    let report = plan::plan(
-        &resolved.model,
-        &bt.task,
-        &param,
-        &PlannerOptions::default(),
-    )?;
-    let wall = clock.elapsed().as_secs_f64();
-    let traj = sim::simulate(
-        &resolved.model,
-        &param,
-        &report.lambda,
-        &bt.task.start,
-        200,
-        &IntegratorOptions::default(),
-    )
-    .context("cannot simulate the planned control")?;
+    let user = input::params(&a.params)?;
+    let (model, task) = match &a.model {
+        Some(m) => {
+            let model = api::Model::new(m, &user).cli()?;
+            if !model.capabilities().maneuvers {
+                bail!(
+                    "report --model is for the Chaplygin models; for '{m}' give a built-in task with --task"
+                );
+            }
+            (model, None)
+        }
+        None => {
+            let (m, t) = api::Model::for_task(&a.task, &user).cli()?;
+            (m, Some(t))
+        }
+    };
+    let caps = model.capabilities();
+    let base = PlanRequest {
+        basis: a
+            .harmonics
+            .map(|harmonics| BasisSpec::Fourier { harmonics }),
+        maneuver: maneuver_spec(&a.maneuver)?,
+        trajectory: true,
+        samples: 400,
+        ..task
+            .as_ref()
+            .map_or_else(PlanRequest::default, PlanRequest::for_task)
+    };
+    let methods = if caps.perturbative_planner {
+        vec![PlanMethod::Perturbation, PlanMethod::Jacobian]
+    } else if caps.maneuvers {
+        vec![PlanMethod::Jacobian]
+    } else {
+        vec![PlanMethod::Pinv]
+    };
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("cannot create the folder '{}'", a.output.display()))?;
-    let states = resolved.model.state_names();
-    let plot_path = a.output.join("plan.png");
-    let title = format!(
-        "{} — task {} — {:?}",
-        resolved.name, bt.task.name, report.status
-    );
-    let spec = PlotSpec::for_system(title, &resolved.model).with_goal(&bt.task.goal);
-    nonholonomic_viz::write_plot(&plot_path, &traj, &spec)?;
-    let anim_traj = sim::simulate(
-        &resolved.model,
-        &param,
-        &report.lambda,
-        &bt.task.start,
-        47,
-        &IntegratorOptions::default(),
-    )
-    .context("cannot simulate the planned control")?;
-    let anim_path = a.output.join("animation.gif");
-    super::animate::write_animation(
-        &resolved.model,
-        &anim_traj,
-        &format!("{} — task {}", resolved.name, bt.task.name),
-        &anim_path,
-    )?;
-    let params: Vec<String> = resolved
-        .params
-        .iter()
-        .map(|(k, v)| format!("{k}={v}"))
-        .collect();
-    let mut command = format!(
-        "nonholonomic report --task {} --harmonics {}",
-        bt.task.name, harmonics
-    );
-    for p in &a.params {
-        let _ = write!(command, " --param {p}");
+    let mut outcomes = Vec::new();
+    let mut plots = Vec::new();
+    for (i, &method) in methods.iter().enumerate() {
+        let outcome = model
+            .plan(&PlanRequest {
+                method,
+                ..base.clone()
+            })
+            .cli()?;
+        let path = a.output.join(format!("plan{i}.png"));
+        if let Some(s) = outcome.sampled() {
+            crate::output::write_sampled(s, None, Some(&path))?;
+            plots.push((outcome.label(), path));
+        }
+        outcomes.push(outcome);
     }
-    let _ = write!(command, " --output {}", a.output.display());
-    let rows = [
-        (
-            "status",
-            format!("{:?} — {}", report.status, report.message),
-        ),
-        ("iterations", report.iterations.to_string()),
-        ("end-point error", format!("{:.3e}", report.endpoint_error)),
-        ("final state", vec_str(&report.final_state)),
-        ("control energy", format!("{:.6}", report.control_energy)),
-        (
-            "σ(J) min / max",
-            format!("{:.4e} / {:.4e}", report.sigma_min, report.sigma_max),
-        ),
-        ("planning time", format!("{:.3} ms", wall * 1e3)),
-    ];
-    let task_rows = [
-        (
-            "model",
-            format!("{} ({})", resolved.name, params.join(", ")),
-        ),
-        ("state", states.join(", ")),
-        ("start", vec_str(&bt.task.start)),
-        ("goal", vec_str(&bt.task.goal)),
-        ("horizon", format!("{} s", bt.task.horizon)),
-        (
-            "control",
-            format!(
-                "Fourier basis, {harmonics} harmonics, {} coefficients",
-                param.n_params()
-            ),
-        ),
-    ];
-    let mut html = Page::new(format!("nonholonomic report: {}", bt.task.name));
-    html.heading(
-        1,
-        &format!("Motion plan: task {} on {}", bt.task.name, resolved.name),
-    )
-    .heading(2, "Task")
-    .table(&task_rows)
-    .heading(2, "Result")
-    .table(&rows)
-    .heading(2, "Time responses");
-    html.image_file("plot", "states and controls against time", &plot_path)?
-        .heading(2, "Motion");
+    let last = outcomes.last().context("no plan")?;
+    let anim_path = a.output.join("animation.gif");
+    let anim = model
+        .animate(&AnimateRequest {
+            plan: PlanRequest {
+                trajectory: false,
+                ..base.clone()
+            },
+            method: caps.maneuvers.then(|| methods[methods.len() - 1]),
+            frames: 48,
+            ..AnimateRequest::default()
+        })
+        .cli()?;
+    super::animate::write(&anim, &anim_path)?;
+    let names: Vec<String> = outcomes.iter().map(api::PlanOutcome::label).collect();
+    let rows: Vec<(String, Vec<String>)> = last
+        .result_rows()
+        .into_iter()
+        .enumerate()
+        .map(|(k, (label, _))| {
+            let cells = outcomes
+                .iter()
+                .map(|o| {
+                    o.result_rows()
+                        .get(k)
+                        .map(|r| r.1.clone())
+                        .unwrap_or_default()
+                })
+                .collect();
+            (label, cells)
+        })
+        .collect();
+    let what = task
+        .as_ref()
+        .map_or_else(|| model.name().to_string(), |t| t.name.clone());
+    let mut html = Page::new(format!("nonholonomic report: {what}"));
+    html.heading(1, &format!("Motion plan: {what} on {}", model.name()))
+        .heading(2, "Problem")
+        .table(&last.problem_rows())
+        .heading(2, "Results")
+        .column_table(&names, &rows)
+        .heading(2, "Time responses");
+    for (i, (caption, path)) in plots.iter().enumerate() {
+        html.heading(3, caption);
+        html.image_file(&format!("plot{i}"), caption, path)?;
+    }
+    html.heading(2, &format!("Motion ({})", anim.title));
     html.image_file("animation", "animation of the motion", &anim_path)?
         .heading(2, "Reproduce")
-        .command(&command);
+        .command(&command(a));
     let page = a.output.join("index.html");
     html.write(&page)?;
     println!(
-        "wrote {} ({:?}, error {:.2e})",
+        "wrote {} ({}, error {:.2e})",
         page.display(),
-        report.status,
-        report.endpoint_error
+        last.label(),
+        last.endpoint_error()
     );
-    Ok(if report.status.is_success() {
+    Ok(if last.succeeded() {
         Outcome::Success
     } else {
         Outcome::NotConverged

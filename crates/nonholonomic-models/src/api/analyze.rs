@@ -172,7 +172,7 @@ impl Model {
             || req.gamma_e.is_some()
         {
             return Err(ApiError::Request(
-                "actuators, slider_axis and gamma_e are options of the Chaplygin models (chaplygin-sphere, chaplygin-top, ...)"
+                "`actuators`, `slider_axis` and `gamma_e` are options of the Chaplygin models (chaplygin-sphere, chaplygin-top, ...)"
                     .into(),
             ));
         }
@@ -244,7 +244,7 @@ impl Model {
     ) -> Result<MechanicalAnalysis> {
         if req.at.is_some() {
             return Err(ApiError::Request(
-                "the Chaplygin analysis is at an equilibrium at rest: give gamma_e, not a point"
+                "the Chaplygin analysis is at an equilibrium at rest: give `gamma_e`, not a point (`at`)"
                     .into(),
             ));
         }

@@ -23,7 +23,8 @@ pub enum ApiError {
         /// or a verb ("0 must be > 0", "has 2 coordinates but ...").
         reason: String,
     },
-    /// A request that does not fit the model or contradicts itself.
+    /// A request that does not fit the model or contradicts itself; request
+    /// fields it names are in backticks (`zf`), for front ends to respell.
     #[error("{0}")]
     Request(String),
     /// The model (name, file, parameters) is invalid.
@@ -38,6 +39,9 @@ pub enum ApiError {
     /// The perturbative or exact maneuver planner cannot plan.
     #[error(transparent)]
     Perturbation(#[from] PerturbationError),
+    /// A drawing cannot be built from the motion.
+    #[error(transparent)]
+    Scene(#[from] crate::scene::SceneError),
     /// The Sec. 5 controllability analysis cannot run.
     #[error(transparent)]
     Controllability(#[from] ControllabilityError),

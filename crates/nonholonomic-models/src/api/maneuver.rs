@@ -413,6 +413,7 @@ pub fn paper_sampled(
         inputs: (1..=n).map(|i| format!("u{i}")).collect(),
         input_units: vec![effort.clone(); n],
         trajectory: paper,
+        model_trajectory: Some(tr.clone()),
         goals,
         units,
         panels: vec![
@@ -485,7 +486,7 @@ fn initial_control(
     Ok(match (from_guess, req.maneuver.initial) {
         (Some(_), Some(_)) => {
             return Err(ApiError::Request(
-                "give either a guess or an initial control kind, not both".into(),
+                "give either a `guess` or an `initial` control kind, not both".into(),
             ));
         }
         (Some(c), None) => c,
@@ -503,7 +504,7 @@ pub(crate) fn plan(
 ) -> Result<ManeuverPlan> {
     if req.task.is_some() || req.start.is_some() || req.goal.is_some() {
         return Err(ApiError::Request(
-            "the Chaplygin models plan maneuvers from rest: give zf and xf (not a task, start or goal)"
+            "the Chaplygin models plan maneuvers from rest: give `zf` and `xf` (not a `task`, `start` or `goal`)"
                 .into(),
         ));
     }
@@ -532,7 +533,7 @@ pub(crate) fn plan(
     if req.method == PlanMethod::Perturbation {
         let p = perturbative.ok_or_else(|| {
             ApiError::Request(
-                "the perturbative planner needs three rotors; use method jacobian".into(),
+                "the perturbative planner needs three rotors; use `method` jacobian".into(),
             )
         })?;
         let tr = simulate_plan(robot, &p, &mopts.start, samples, &integ)?;
@@ -828,7 +829,7 @@ pub(crate) fn simulate(
         None => {
             if req.start.is_some() {
                 return Err(ApiError::Request(
-                    "without a control the simulation runs the perturbative plan from rest; drop the start or give a control"
+                    "without a control the simulation runs the perturbative plan from rest; drop the `start` or give a `control`"
                         .into(),
                 ));
             }

@@ -36,6 +36,8 @@
 //! ```
 
 mod analyze;
+mod animate;
+mod check;
 mod error;
 mod maneuver;
 mod normal_form;
@@ -45,9 +47,12 @@ mod series;
 mod simulate;
 mod singularity;
 
+pub use crate::chaplygin::perturbation::Family;
 pub use analyze::{
     ActuatorCase, AnalyzeOutcome, AnalyzeRequest, BracketValue, LieAnalysis, MechanicalAnalysis,
 };
+pub use animate::{AnimateRequest, Animation, Picture};
+pub use check::{ChaplyginCheck, FileCheck, ModelCheck};
 pub use error::ApiError;
 pub use maneuver::{
     InitialKind, Maneuver, ManeuverPlan, ManeuverSimulation, ManeuverSpec, PerturbativeSummary,
@@ -244,7 +249,7 @@ impl Model {
             let named = Self::new(m, user)?;
             if named.robot().is_some() {
                 return Err(ApiError::Request(
-                    "the Chaplygin models plan maneuvers from rest: give zf and xf (not a task, start or goal)"
+                    "the Chaplygin models plan maneuvers from rest: give `zf` and `xf` (not a `task`, `start` or `goal`)"
                         .into(),
                 ));
             }

@@ -538,3 +538,128 @@ impl fmt::Display for TaskPlan {
         Ok(())
     }
 }
+
+/// `(a, b)` with each number as Rust prints it (shortest round trip).
+fn short_vec(v: &[f64]) -> String {
+    let items: Vec<String> = v.iter().map(|x| format!("{x}")).collect();
+    format!("({})", items.join(", "))
+}
+
+impl PlanOutcome {
+    /// A short name of the plan for tables of results.
+    pub fn label(&self) -> String {
+        match self {
+            Self::Task(p) => format!("{} plan ({:?})", p.control.spec.name(), p.status),
+            Self::Maneuver(p) if p.plan.is_some() => "perturbative (Sec. 6)".to_string(),
+            Self::Maneuver(p) => format!(
+                "exact ({:?}, start: {})",
+                p.status,
+                p.initial.as_deref().unwrap_or("?")
+            ),
+        }
+    }
+
+    /// The problem, as (label, value) rows for reports.
+    pub fn problem_rows(&self) -> Vec<(String, String)> {
+        let model = |name: &str, params: &Params| {
+            let d = params.describe();
+            if d.is_empty() {
+                format!("{name} (default parameters)")
+            } else {
+                format!("{name} ({d})")
+            }
+        };
+        match self {
+            Self::Task(p) => {
+                let n: usize = p.control.coefficients.iter().map(Vec::len).sum();
+                vec![
+                    ("model".into(), model(&p.model, &p.params)),
+                    ("task".into(), p.task.clone()),
+                    ("state".into(), p.state_names.join(", ")),
+                    ("start".into(), fmt_vec(&p.start)),
+                    ("goal".into(), fmt_vec(&p.goal)),
+                    ("horizon".into(), format!("{} s", p.horizon)),
+                    (
+                        "control".into(),
+                        format!("{:?}, {n} coefficients", p.control.spec),
+                    ),
+                ]
+            }
+            Self::Maneuver(p) => vec![
+                ("model".into(), model(&p.model, &p.params)),
+                ("from".into(), "rest, R = I, x = 0".into()),
+                (
+                    "to".into(),
+                    format!(
+                        "rest, z = log(R(0)ᵀR) = {}, x = {}",
+                        short_vec(&p.zf),
+                        short_vec(&p.xf)
+                    ),
+                ),
+                ("horizon".into(), format!("{:.6} s", p.horizon)),
+            ],
+        }
+    }
+
+    /// The results, as (label, value) rows for reports.
+    pub fn result_rows(&self) -> Vec<(String, String)> {
+        match self {
+            Self::Task(p) => vec![
+                ("status".into(), format!("{:?} — {}", p.status, p.message)),
+                ("iterations".into(), p.iterations.to_string()),
+                (
+                    "end-point error".into(),
+                    format!("{:.3e}", p.endpoint_error),
+                ),
+                ("final state".into(), fmt_vec(&p.final_state)),
+                ("control energy".into(), format!("{:.6}", p.control_energy)),
+                (
+                    "σ(J) min / max".into(),
+                    format!("{:.4e} / {:.4e}", p.sigma_min, p.sigma_max),
+                ),
+                (
+                    "planning time".into(),
+                    format!("{:.3} ms", p.wall_time_s * 1e3),
+                ),
+            ],
+            Self::Maneuver(p) => {
+                let plan = match &p.plan {
+                    Some(s) => format!(
+                        "a = {}, b = {}, x̃ = {}, k = {:?}, ω_v = {:.6}, ω̃ = {:.6}",
+                        fmt_vec(&s.a),
+                        fmt_vec(&s.b),
+                        fmt_vec(&s.x_tilde),
+                        s.k,
+                        s.omega_v,
+                        s.omega_tilde
+                    ),
+                    None => format!(
+                        "{} iterations, output error {:.3e}, {} Fourier harmonics per torque",
+                        p.iterations.unwrap_or(0),
+                        p.endpoint_error.unwrap_or(f64::NAN),
+                        p.harmonics.unwrap_or(0)
+                    ),
+                };
+                vec![
+                    ("z(T)".into(), fmt_vec(&p.z_final)),
+                    (
+                        "x(T)".into(),
+                        format!("({:.6e}, {:.6e})", p.x_final[0], p.x_final[1]),
+                    ),
+                    ("‖ω(T)‖∞".into(), format!("{:.3e}", p.omega_final_inf)),
+                    ("‖ṙ(T)‖∞".into(), format!("{:.3e}", p.rdot_final_inf)),
+                    (
+                        "‖(z − zf, x − xf, ω, ṙ)(T)‖".into(),
+                        format!("{:.3e}", p.output_error),
+                    ),
+                    (
+                        "control energy ∫|u|²".into(),
+                        format!("{:.6e}", p.control_energy),
+                    ),
+                    ("wall time".into(), format!("{:.1} ms", p.wall_time_s * 1e3)),
+                    ("plan".into(), plan),
+                ]
+            }
+        }
+    }
+}

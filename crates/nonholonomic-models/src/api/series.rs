@@ -32,6 +32,10 @@ pub struct Sampled {
     pub input_units: Vec<Option<String>>,
     /// The samples.
     pub trajectory: Trajectory,
+    /// The same samples in the model's own coordinates, when `trajectory`
+    /// holds others (a Chaplygin maneuver's z, x, ω, r, ṙ).
+    #[serde(default)]
+    pub model_trajectory: Option<Trajectory>,
     /// The goal of each state column, where it has one.
     pub goals: Vec<Option<f64>>,
     /// How the columns group into panels on their own scales (empty: one
@@ -76,6 +80,7 @@ impl Sampled {
             inputs,
             input_units,
             trajectory,
+            model_trajectory: None,
             goals,
             panels: Vec::new(),
             input_caption: "controls".into(),

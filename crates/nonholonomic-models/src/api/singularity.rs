@@ -251,7 +251,7 @@ impl Model {
         if let Some(c) = &req.control {
             if req.family.is_some() {
                 return Err(ApiError::Request(
-                    "give a control or a family, not both".into(),
+                    "give a `control` or a `family`, not both".into(),
                 ));
             }
             let spec = req.basis.unwrap_or(BasisSpec::Fourier { harmonics: 2 });
