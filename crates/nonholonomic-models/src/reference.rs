@@ -42,7 +42,7 @@ impl ControlAffine for Unicycle {
 /// x' = v cos θ, y' = v sin θ, θ' = v tan(ϕ)/L, ϕ' = ω.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct KinematicCar {
-    /// Wheelbase L [m].
+    /// Wheelbase L \[m\].
     pub wheelbase: f64,
 }
 

@@ -16,7 +16,7 @@ use thiserror::Error;
 use crate::chaplygin::{ChaplyginRobot, POS, rotation};
 use crate::src_manipulator::SrcManipulator;
 
-/// A point in world coordinates [m].
+/// A point in world coordinates \[m\].
 pub type Point = [f64; 2];
 
 /// Errors in building scene data.
@@ -41,7 +41,7 @@ pub enum SceneError {
     },
 }
 
-/// One drawing primitive, in world coordinates [m].
+/// One drawing primitive, in world coordinates \[m\].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Primitive {
@@ -82,7 +82,7 @@ pub enum Primitive {
 /// One frame of a [`Scene`]: the primitives at time `t`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Frame {
-    /// The time [s].
+    /// The time \[s\].
     pub t: f64,
     /// What to draw.
     pub primitives: Vec<Primitive>,
@@ -114,19 +114,19 @@ impl Scene {
     }
 }
 
-/// Side of the drawn SRC base square [m] (the paper gives no base size).
+/// Side of the drawn SRC base square \[m\] (the paper gives no base size).
 pub const SRC_BASE_SIDE: f64 = 0.4;
 
 /// Positions of the SRC manipulator's parts in the barycentric frame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SrcPose {
-    /// Centre of the base (joint 1) [m].
+    /// Centre of the base (joint 1) \[m\].
     pub base: Point,
-    /// Joint 2, at distance l₁ from joint 1 along link 1 [m].
+    /// Joint 2, at distance l₁ from joint 1 along link 1 \[m\].
     pub joint2: Point,
-    /// The end effector, at distance l₂ from joint 2 along link 2 [m].
+    /// The end effector, at distance l₂ from joint 2 along link 2 \[m\].
     pub tip: Point,
-    /// Base attitude φ [rad].
+    /// Base attitude φ \[rad\].
     pub base_angle: f64,
 }
 
@@ -262,16 +262,16 @@ pub fn planar_frames(traj: &Trajectory) -> Result<Scene, SceneError> {
     })
 }
 
-/// The largest drawn rotation angle M·|z| [rad] of a [`ManeuverView`]: the
+/// The largest drawn rotation angle M·|z| \[rad\] of a [`ManeuverView`]: the
 /// magnification M is the largest of 1, 2, 5, 10, 20, ... that keeps it.
 pub const DRAWN_ANGLE: f64 = 1.0;
 
 /// The goal of a planned maneuver.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ManeuverGoal {
-    /// Goal attitude zf = log(R(0)ᵀ R(T)) [rad].
+    /// Goal attitude zf = log(R(0)ᵀ R(T)) \[rad\].
     pub z: [f64; 3],
-    /// Goal contact point xf [m].
+    /// Goal contact point xf \[m\].
     pub x: [f64; 2],
 }
 
@@ -279,15 +279,15 @@ pub struct ManeuverGoal {
 /// axes, magnified), the ground track of the contact point and z(t).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ManeuverView {
-    /// Sample times [s].
+    /// Sample times \[s\].
     pub t: Vec<f64>,
-    /// z(t) = log(R(0)ᵀ R(t)) [rad].
+    /// z(t) = log(R(0)ᵀ R(t)) \[rad\].
     pub z: Vec<[f64; 3]>,
-    /// Contact point x(t) [m].
+    /// Contact point x(t) \[m\].
     pub x: Vec<[f64; 2]>,
     /// The goal of a planned maneuver.
     pub goal: Option<ManeuverGoal>,
-    /// Radius a of the ball [m].
+    /// Radius a of the ball \[m\].
     pub radius: f64,
     /// Magnification M of the drawn rotation: the axes drawn are those of
     /// R(0) exp(M ẑ(t)).

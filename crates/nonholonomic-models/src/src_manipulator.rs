@@ -8,23 +8,23 @@ use nonholonomic::system::{ControlAffine, Scalar};
 /// Physical parameters (seed 001, §7; the defaults are the paper's).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct SrcParams {
-    /// Mass of link 1 [kg].
+    /// Mass of link 1 \[kg\].
     pub m1: f64,
-    /// Mass of link 2 [kg].
+    /// Mass of link 2 \[kg\].
     pub m2: f64,
-    /// Length of link 1 [m].
+    /// Length of link 1 \[m\].
     pub l1: f64,
-    /// Length of link 2 [m]. The dynamics do not depend on it (link 2's mass
+    /// Length of link 2 \[m\]. The dynamics do not depend on it (link 2's mass
     /// sits at its centre of mass, `d2` from joint 2); it places the end
     /// effector in drawings ([`crate::scene::src_frames`]). Default 0.6 m,
     /// the paper's value, which is the length drawn before this parameter
     /// existed.
     pub l2: f64,
-    /// Distance of link 1's centre of mass from joint 1 [m].
+    /// Distance of link 1's centre of mass from joint 1 \[m\].
     pub d1: f64,
-    /// Distance of link 2's centre of mass from joint 2 [m].
+    /// Distance of link 2's centre of mass from joint 2 \[m\].
     pub d2: f64,
-    /// Mass of the base [kg].
+    /// Mass of the base \[kg\].
     pub base_mass: f64,
     /// Moment of inertia of the base [kg m²].
     pub base_inertia: f64,

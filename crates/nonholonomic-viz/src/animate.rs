@@ -11,9 +11,9 @@ use plotters::prelude::*;
 use crate::ticks::{nice_step, plain_label, tick_label};
 use crate::{DESC_FONT, DrawResult, Format, LABEL_FONT, VizError, draw_error, font, format_of};
 
-/// Size of a planar scene's frames [px].
+/// Size of a planar scene's frames \[px\].
 pub const SCENE_SIZE: (u32, u32) = (640, 640);
-/// Size of a Chaplygin maneuver's frames [px].
+/// Size of a Chaplygin maneuver's frames \[px\].
 pub const MANEUVER_SIZE: (u32, u32) = (1000, 780);
 /// Delay between GIF frames [ms].
 const DELAY_MS: u32 = 50;

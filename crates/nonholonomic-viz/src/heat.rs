@@ -10,7 +10,7 @@ use crate::colormap::viridis;
 use crate::ticks::{plain_label, ticks};
 use crate::{DESC_FONT, DrawResult, Format, LABEL_FONT, VizError, draw_error, font, format_of};
 
-/// Size of the heat maps [px].
+/// Size of the heat maps \[px\].
 pub const HEAT_SIZE: (u32, u32) = (1000, 700);
 /// Width of the colour-bar strip right of the map [px].
 const BAR_STRIP: u32 = 150;

@@ -14,7 +14,7 @@ use crate::{
     DESC_FONT, DrawResult, Format, LABEL_FONT, PALETTE, VizError, draw_error, font, format_of,
 };
 
-/// Width and height of the time-response plots [px].
+/// Width and height of the time-response plots \[px\].
 pub const SIZE: (u32, u32) = (1000, 700);
 /// Width of the key right of each plot [px].
 const KEY_W: u32 = 170;

@@ -42,10 +42,10 @@ pub enum InitialKind {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ManeuverSpec {
-    /// Final exponential coordinates z = log(R(0)ᵀR(T)) [rad] (default: the
+    /// Final exponential coordinates z = log(R(0)ᵀR(T)) (rad) (default: the
     /// paper's rotation maneuver when neither zf nor xf is given).
     pub zf: Option<[f64; 3]>,
-    /// Final contact position [m] (default 0, 0).
+    /// Final contact position (m) (default 0, 0).
     pub xf: Option<[f64; 2]>,
     /// Perturbative planner: the free third component of x̃ (default: the
     /// minimiser of a₁² + a₂² + a₃₁² + a₃₂²).
@@ -97,9 +97,9 @@ impl ManeuverSpec {
 pub struct Maneuver {
     /// Start attitude R(0) as a unit quaternion (w, x, y, z); at rest, x = 0.
     pub start: [f64; 4],
-    /// Final exponential coordinates zf [rad].
+    /// Final exponential coordinates zf (rad).
     pub zf: [f64; 3],
-    /// Final contact position xf [m].
+    /// Final contact position xf (m).
     pub xf: [f64; 2],
     /// Perturbative planner: x̃₃ (`None`: the minimiser of Σa²).
     pub x_tilde_3: Option<f64>,
@@ -263,11 +263,11 @@ pub struct ManeuverPlan {
     pub zf: [f64; 3],
     /// Final contact position asked for.
     pub xf: [f64; 2],
-    /// The horizon T [s].
+    /// The horizon T (s).
     pub horizon: f64,
     /// ∫|u|²dt.
     pub control_energy: f64,
-    /// Wall time of planning and simulation [s].
+    /// Wall time of planning and simulation (s).
     pub wall_time_s: f64,
     /// z(T) of the simulated motion.
     pub z_final: [f64; 3],
@@ -771,7 +771,7 @@ pub struct ManeuverSimulation {
     pub params: Params,
     /// What was simulated: "the perturbative plan" or "the given torques".
     pub control: String,
-    /// The horizon [s].
+    /// The horizon (s).
     pub horizon: f64,
     /// q(T) in the model's coordinates.
     pub final_state: Vec<f64>,

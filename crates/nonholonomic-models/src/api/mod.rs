@@ -150,7 +150,7 @@ pub struct CatalogTask {
     pub start: Vec<f64>,
     /// Goal state.
     pub goal: Vec<f64>,
-    /// Horizon [s].
+    /// Horizon (s).
     pub horizon: f64,
     /// What it exercises.
     pub feature: &'static str,

@@ -63,7 +63,7 @@ pub struct PlanRequest {
     pub start: Option<Vec<f64>>,
     /// Goal state.
     pub goal: Option<Vec<f64>>,
-    /// Horizon T [s] (default: the task's, else 1; maneuvers: the
+    /// Horizon T (s) (default: the task's, else 1; maneuvers: the
     /// perturbative plan's T, else 4π).
     pub horizon: Option<f64>,
     /// Control basis (default: Fourier, 2 harmonics; 8 for maneuvers).
@@ -147,7 +147,7 @@ pub struct TaskPlan {
     pub start: Vec<f64>,
     /// Goal state.
     pub goal: Vec<f64>,
-    /// Horizon [s].
+    /// Horizon (s).
     pub horizon: f64,
     /// State names.
     pub state_names: Vec<String>,
@@ -172,7 +172,7 @@ pub struct TaskPlan {
     pub sigma_max: f64,
     /// ∫|u|²dt = |λ|².
     pub control_energy: f64,
-    /// Median wall time of the runs [s].
+    /// Median wall time of the runs (s).
     pub wall_time_s: f64,
     /// Set when the initial control was singular.
     pub singular_start: Option<SingularStart>,

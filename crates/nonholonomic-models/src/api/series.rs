@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 /// A group of state columns drawn on one scale.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Panel {
-    /// Caption with units, e.g. "contact point x [m]".
+    /// Caption with units, e.g. "contact point x (m)".
     pub caption: String,
     /// The unit of the panel's vertical axis, if there is one.
     pub unit: Option<String>,

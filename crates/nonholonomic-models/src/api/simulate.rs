@@ -56,7 +56,7 @@ pub struct Simulation {
     pub params: Params,
     /// Start state.
     pub start: Vec<f64>,
-    /// Horizon [s].
+    /// Horizon (s).
     pub horizon: f64,
     /// State names.
     pub state_names: Vec<String>,

@@ -67,7 +67,7 @@ impl ControlFamily {
 pub struct SingularityRequest {
     /// Start state (default: the model's default task start).
     pub start: Option<Vec<f64>>,
-    /// Horizon T [s].
+    /// Horizon T (s).
     pub horizon: f64,
     /// Basis (default Fourier, 2 harmonics).
     pub basis: Option<BasisSpec>,
@@ -101,7 +101,7 @@ pub struct SingularityOutcome {
     pub params: Params,
     /// Start state.
     pub start: Vec<f64>,
-    /// Horizon [s].
+    /// Horizon (s).
     pub horizon: f64,
     /// The control's family (`file` for a given control).
     pub family: String,
@@ -171,9 +171,9 @@ pub struct GridOutcome {
     pub coordinate_name: String,
     /// The swept parameter.
     pub param: String,
-    /// Axis label of the coordinate, with its unit where known ("theta2 [rad]").
+    /// Axis label of the coordinate, with its unit where known ("theta2 (rad)").
     pub coordinate_label: String,
-    /// Axis label of the parameter, with its unit ("p3 [kg m²/s]").
+    /// Axis label of the parameter, with its unit ("p3 (kg m²/s)").
     pub param_label: String,
     /// The control's family.
     pub family: String,

@@ -107,7 +107,7 @@ pub struct SingularSets {
 /// The local normal forms of Theorem 1 (seed 001, eqs. (31)–(34)).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum NormalForm {
-    /// (31): ż₁ = v₁, ż₂ = v₂, ż₃ = 1 + z₁v₂ — off E ∪ S (Respondek et al. [7]).
+    /// (31): ż₁ = v₁, ż₂ = v₂, ż₃ = 1 + z₁v₂ — off E ∪ S (Respondek et al. \[7\]).
     #[serde(rename = "31")]
     N31,
     /// (32): on S, off E, with g₁, g₂, h independent (Theorem 1, item 2;

@@ -36,7 +36,7 @@ use crate::error::{Error, Result};
 pub struct Control {
     /// The basis and its size.
     pub spec: BasisSpec,
-    /// Horizon T [s].
+    /// Horizon T \[s\].
     pub horizon: f64,
     /// Coefficients, one list per input.
     pub coefficients: Vec<Vec<f64>>,
