@@ -427,8 +427,8 @@ impl fmt::Display for MechanicalAnalysis {
         if let Some(l) = &self.lie {
             write!(
                 f,
-                "\n  supporting data (full state at rest, tangent space of dimension {}): accessibility rank {}, growth vector {:?}",
-                l.tangent_dim, l.accessibility_rank.rank, l.growth_vector
+                "\n  supporting data (full state at rest, tangent space of dimension {}, brackets to degree {}): accessibility rank {}, growth vector {:?} (from rest the drift vanishes, so deeper brackets are needed to see every reachable direction)",
+                l.tangent_dim, l.depth, l.accessibility_rank.rank, l.growth_vector
             )?;
         }
         Ok(())
