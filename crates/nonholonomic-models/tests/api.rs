@@ -253,6 +253,9 @@ fn the_chaplygin_analysis_is_configuration_controllability() {
     };
     assert_eq!(l.growth_vector, vec![2, 3]);
     assert!(l.bracket_generating);
+    let v = serde_json::to_value(&l).expect("json");
+    let back: AnalyzeOutcome = serde_json::from_value(v).expect("round trip");
+    assert!(matches!(back, AnalyzeOutcome::Lie(b) if b.growth_vector == l.growth_vector));
 }
 
 #[test]

@@ -73,7 +73,7 @@ pub struct BracketValue {
 }
 
 /// The Lie-algebraic analysis at a point (`analyze --json` of a kinematic model).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LieAnalysis {
     /// Model name.
     pub model: String,
@@ -120,7 +120,7 @@ pub struct LieAnalysis {
 
 /// The configuration controllability of a Chaplygin model (Sec. 5), with the
 /// generic Lie figures at rest as supporting data.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MechanicalAnalysis {
     /// Model name.
     pub model: String,
@@ -143,7 +143,7 @@ pub struct MechanicalAnalysis {
 }
 
 /// The outcome of [`Model::analyze`].
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 #[allow(clippy::large_enum_variant)]
 pub enum AnalyzeOutcome {

@@ -7,14 +7,14 @@ use std::fmt;
 use nonholonomic::analysis::{AnalysisOptions, analyze};
 use nonholonomic::plan::Task;
 use nonholonomic::system::ControlAffine;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::{ApiError, Model, Result};
 use crate::chaplygin::{ChaplyginParams, ChaplyginRobot};
 use crate::registry;
 
 /// A checked model file.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum ModelCheck {
     /// A control-affine model file.
@@ -24,7 +24,7 @@ pub enum ModelCheck {
 }
 
 /// The summary of a control-affine model file.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FileCheck {
     /// The file.
     pub file: String,
@@ -53,7 +53,7 @@ pub struct FileCheck {
 }
 
 /// The summary of a `[chaplygin]` body file.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ChaplyginCheck {
     /// The file.
     pub file: String,

@@ -93,7 +93,7 @@ impl Default for SingularityRequest {
 }
 
 /// The Gramian along one control (`singularity --json`).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SingularityOutcome {
     /// Model name.
     pub model: String,

@@ -78,7 +78,7 @@ pub const OMEGA: usize = 6;
 pub const SHAPE: usize = 9;
 
 /// The internal actuators.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub enum Actuators {
     /// Rotors: M₁₂ = [c₁ … cₙ] (cᵢ = Jᵢ bᵢ, the columns), M₂₂ = diag(inertias).
     Rotors {
@@ -113,7 +113,7 @@ impl Actuators {
 }
 
 /// Physical parameters of a multibody Chaplygin sphere/top.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct ChaplyginParams {
     /// Radius a of the ball.
     pub radius: f64,

@@ -9,7 +9,7 @@ use crate::error::{Error, Result, check_vector};
 use crate::system::{ControlAffine, StateSpace};
 
 /// Options of [`analyze`].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct AnalysisOptions {
     /// Highest bracket degree (≥ 1, ≤ [`MAX_DEGREE`]); default 4.
     pub depth: usize,
@@ -28,7 +28,7 @@ impl Default for AnalysisOptions {
 }
 
 /// A numerical rank decision, with the spectrum behind it.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct RankTest {
     /// The rank: number of singular values above `threshold`.
     pub rank: usize,
@@ -89,7 +89,7 @@ pub fn rank_test(vectors: &[Vec<f64>], n: usize, rank_tol: f64) -> RankTest {
 
 /// For 3-state, 2-input systems: E = {det(f, g₁, g₂) = 0} and
 /// S = {det(g₁, g₂, [g₁, g₂]) = 0} (seed 001, §7).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct SingularSets {
     /// det(f, g₁, g₂) at the point.
     pub det_e: f64,
@@ -105,7 +105,7 @@ pub struct SingularSets {
 }
 
 /// The local normal forms of Theorem 1 (seed 001, eqs. (31)–(34)).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 pub enum NormalForm {
     /// (31): ż₁ = v₁, ż₂ = v₂, ż₃ = 1 + z₁v₂ — off E ∪ S (Respondek et al. \[7\]).
     #[serde(rename = "31")]
@@ -141,7 +141,7 @@ impl NormalForm {
 /// model's [`StateSpace`] by v = E(q)⁺ X(q) ([`StateSpace::to_tangent`]) and
 /// compared with k = `tangent_dim` (k = n for Euclidean/angle-only models;
 /// 14 for the 15-coordinate Chaplygin state S³ × ℝ¹¹).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct Analysis {
     /// The point.
     pub point: Vec<f64>,

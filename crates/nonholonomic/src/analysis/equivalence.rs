@@ -140,7 +140,7 @@ pub fn transformed_at<M: ControlAffine + ?Sized, T: FeedbackTransform + ?Sized>(
 }
 
 /// The residual of eq. (18) at one point.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct EquivalenceResidual {
     /// max |DΦ·f − f̃∘Φ − G̃∘Φ·α'| relative to max(1, |DΦ·f|).
     pub drift: f64,

@@ -16,7 +16,7 @@ use crate::sim::{self, IntegratorOptions};
 use crate::system::{ControlAffine, Evaluator};
 
 /// Options of [`configuration_singularity`].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct SingularityOptions {
     /// The control is singular when λ_min(M)/λ_max(M) < `rank_tol` (default 1e-10).
     pub rank_tol: f64,
@@ -37,7 +37,7 @@ impl Default for SingularityOptions {
 }
 
 /// The extremal conditions checked along the adjoint.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct ExtremalCheck {
     /// max over t of |p(t)ᵀ G(q(t))| / (|p(t)| ‖G(q(t))‖): 0 on a singular extremal.
     pub max_p_g: f64,
@@ -49,7 +49,7 @@ pub struct ExtremalCheck {
 }
 
 /// The Gramian's spectrum along a control, and the adjoint when singular.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct SingularityReport {
     /// Eigenvalues (= singular values) of the Gramian M, decreasing; with a
     /// quaternion block, of its tangent form P M Pᵀ, P = E(q(T))⁺ (k of

@@ -238,7 +238,7 @@ impl ControlAffine for MechanicalSystem {
 }
 
 /// The symmetric products at q_e: Yᵢ, ⟨Yᵢ:Yⱼ⟩ (i ≤ j, row-major) and ⟨Y_g:Yᵢ⟩.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct Products {
     /// Yᵢ(q_e).
     pub y: Vec<Vec<f64>>,

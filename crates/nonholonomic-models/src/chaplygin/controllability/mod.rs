@@ -84,7 +84,7 @@ pub use report::{
 };
 
 /// Options of [`analyze`].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct ControllabilityOptions {
     /// Relative rank tolerance (singular values ≤ `rank_tol`·σ_max are zero);
     /// default 1e-10.

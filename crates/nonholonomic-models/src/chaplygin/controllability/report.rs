@@ -5,7 +5,7 @@ use nonholonomic::analysis::RankTest;
 use serde::Serialize;
 
 /// What the analysis concludes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Verdict {
     /// A sufficient condition holds: small-time locally (fibre) configuration
@@ -20,7 +20,7 @@ pub enum Verdict {
 }
 
 /// A named field value at q_e (quasi-velocity components (ω, ṙ)).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct FieldValue {
     /// E.g. "<Y1:Y2>".
     pub name: String,
@@ -29,7 +29,7 @@ pub struct FieldValue {
 }
 
 /// Whether a vector lies in a span.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct SpanCheck {
     /// What is tested, e.g. "<Y1:Y1> in span{Y}".
     pub name: String,
@@ -44,7 +44,7 @@ pub struct SpanCheck {
 }
 
 /// A(Γ) and its singular values.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct ConnectionCheck {
     /// The columns Aᵢ(Γ_e) (body frame).
     pub columns: Vec<[f64; 3]>,
@@ -57,7 +57,7 @@ pub struct ConnectionCheck {
 }
 
 /// Local fibre configuration accessibility from the kinematic Lie brackets.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct FibreAccessibility {
     /// Highest bracket degree used.
     pub degree: usize,
@@ -70,7 +70,7 @@ pub struct FibreAccessibility {
 }
 
 /// Two actuators: the identity in the proof of Lemma 5.2.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct TwoActuatorCheck {
     /// Γ_e·(A₁ × A₂).
     pub gamma_dot_a1_a2: f64,
@@ -89,7 +89,7 @@ pub struct TwoActuatorCheck {
 }
 
 /// Sphere with two rotors: the Appendix 8.2 fibre determinant.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct FibreDeterminant {
     /// det of the fibre components of `[Y₁, Y₂, [Y₁,Y₂], [Y₁,[Y₁,Y₂]], [Y₂,[Y₁,Y₂]]]`.
     pub numeric: f64,
@@ -106,7 +106,7 @@ pub struct FibreDeterminant {
 }
 
 /// One actuator: the necessary condition of Lemma A.1 (Appendix 8.1).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct SingleInputCheck {
     /// N = dim of the quasi-velocity (3 + n).
     pub dimension: usize,
@@ -123,7 +123,7 @@ pub struct SingleInputCheck {
 }
 
 /// Two or more sliders: the sufficient condition of Sec. 5.3, Case 2.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct SliderCheck {
     /// |(νᵢ·Γ_e)Aᵢ − (νᵢ·Aᵢ)Γ_e| per slider.
     pub identity_residuals: Vec<f64>,
@@ -136,7 +136,7 @@ pub struct SliderCheck {
 }
 
 /// The result of [`analyze`](super::analyze).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
 pub struct ControllabilityReport {
     /// E.g. "top with 2 rotors".
     pub case: String,
