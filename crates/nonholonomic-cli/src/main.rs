@@ -8,6 +8,7 @@ mod commands;
 mod control;
 mod input;
 mod output;
+mod stdout;
 
 use std::process::ExitCode;
 

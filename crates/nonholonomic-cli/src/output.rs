@@ -1,4 +1,9 @@
 //! Files of outcomes: CSV of sampled motions and their time-response plots.
+//!
+//! Every output is checked before the work starts ([`check_output`]) and
+//! written through a temporary file in the same folder that is renamed into
+//! place only when complete ([`write_atomically`]): a failure never leaves a
+//! truncated file or overwrites the user's old one.
 
 use std::io::Write;
 use std::path::Path;
@@ -7,14 +12,71 @@ use anyhow::{Context, Result};
 use nonholonomic::sim::Trajectory;
 use nonholonomic_models::api::Sampled;
 
+/// Check an output path before any work: its folder exists, it is not a
+/// folder, and (for pictures) its extension is one of `formats`.
+pub fn check_output(flag: &str, path: &Path, formats: &[nonholonomic_viz::Format]) -> Result<()> {
+    if !formats.is_empty() {
+        nonholonomic_viz::format_of(path, formats).with_context(|| flag.to_string())?;
+    }
+    if path.is_dir() {
+        anyhow::bail!("{flag} '{}' is a folder; give a file name", path.display());
+    }
+    let parent = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !parent.is_dir() {
+        anyhow::bail!(
+            "{flag} '{}': the folder '{}' does not exist",
+            path.display(),
+            parent.display()
+        );
+    }
+    Ok(())
+}
+
+/// Write `path` through a temporary file beside it (same extension, so that
+/// writers that pick the format by extension still do), renamed into place
+/// when `write` succeeds and removed when it fails.
+pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    let name = path
+        .file_name()
+        .with_context(|| format!("'{}' has no file name", path.display()))?
+        .to_string_lossy()
+        .into_owned();
+    let ext = path
+        .extension()
+        .map(|e| format!(".{}", e.to_string_lossy()))
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.partial-{}{ext}", std::process::id()));
+    match write(&tmp) {
+        Ok(()) => std::fs::rename(&tmp, path).with_context(|| {
+            let _ = std::fs::remove_file(&tmp);
+            format!("cannot write '{}'", path.display())
+        }),
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(e)
+        }
+    }
+}
+
 /// Write a sampled motion as CSV (`csv`) and as a plot (`plot`), when asked.
 pub fn write_sampled(s: &Sampled, csv: Option<&Path>, plot: Option<&Path>) -> Result<()> {
     if let Some(path) = csv {
-        write_csv_named(path, &s.names, &s.inputs, &s.trajectory)?;
+        write_atomically(path, |tmp| {
+            write_csv_named(tmp, &s.names, &s.inputs, &s.trajectory)
+        })?;
     }
     let Some(path) = plot else {
         return Ok(());
     };
+    write_atomically(path, |tmp| write_plot(s, tmp))
+}
+
+/// Draw a sampled motion: one panel of states and one of inputs, or the
+/// panels the outcome asks for.
+fn write_plot(s: &Sampled, path: &Path) -> Result<()> {
     let tr = &s.trajectory;
     if s.panels.is_empty() {
         let goal: Option<Vec<f64>> = s.goals.iter().copied().collect();

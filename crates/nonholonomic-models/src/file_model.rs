@@ -621,20 +621,11 @@ impl FileModel {
     pub fn load(path: impl AsRef<Path>) -> Result<FileModel, FileModelError> {
         let path = path.as_ref();
         let origin = path.display().to_string();
-        if let Ok(meta) = std::fs::metadata(path)
-            && meta.len() > MAX_FILE_BYTES as u64
-        {
-            return Err(FileModelError::Invalid {
+        let text = crate::read_limited::read_text(path, MAX_FILE_BYTES).map_err(|message| {
+            FileModelError::Io {
                 origin: origin.clone(),
-                message: format!(
-                    "the file has {} bytes; model files are limited to {MAX_FILE_BYTES}",
-                    meta.len()
-                ),
-            });
-        }
-        let text = std::fs::read_to_string(path).map_err(|e| FileModelError::Io {
-            origin: origin.clone(),
-            message: e.to_string(),
+                message,
+            }
         })?;
         Self::from_str(&text, &origin)
     }

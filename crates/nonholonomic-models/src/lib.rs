@@ -7,6 +7,7 @@
 pub mod api;
 pub mod chaplygin;
 pub mod file_model;
+pub mod read_limited;
 pub mod reference;
 pub mod registry;
 pub mod scene;

@@ -27,7 +27,7 @@ pub fn write(anim: &api::Animation, path: &std::path::Path) -> Result<String> {
 }
 
 pub fn run(a: &AnimateArgs) -> Result<Outcome> {
-    format_of(&a.output, &[Format::Gif, Format::Svg])?;
+    crate::output::check_output("--output", &a.output, &[Format::Gif, Format::Svg])?;
     let user = input::params(&a.model.params)?;
     let name = a.model.model.as_deref().unwrap_or("src-manipulator");
     let (model, task) = match &a.task {
@@ -76,14 +76,18 @@ pub fn run(a: &AnimateArgs) -> Result<Outcome> {
         frames: a.frames,
     };
     let anim = model.animate(&req).cli()?;
-    let what = write(&anim, &a.output)?;
+    let mut what = String::new();
+    crate::output::write_atomically(&a.output, |tmp| {
+        what = write(&anim, tmp)?;
+        Ok(())
+    })?;
     match &anim.note {
-        Some(note) => println!(
+        Some(note) => crate::outln!(
             "wrote {what} of {} to {} ({note})",
             anim.title,
             a.output.display()
-        ),
-        None => println!("wrote {what} of {} to {}", anim.title, a.output.display()),
+        )?,
+        None => crate::outln!("wrote {what} of {} to {}", anim.title, a.output.display())?,
     }
     Ok(if anim.succeeded() {
         Outcome::Success

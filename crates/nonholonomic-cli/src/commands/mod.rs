@@ -163,9 +163,9 @@ pub fn maneuver_spec(m: &ManeuverArgs) -> Result<ManeuverSpec> {
 pub fn print<T: serde::Serialize + std::fmt::Display>(outcome: &T, json: bool) -> Result<()> {
     if json {
         let v = serde_json::to_value(outcome)?;
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        crate::outln!("{}", serde_json::to_string_pretty(&v)?)?;
     } else {
-        println!("{outcome}");
+        crate::outln!("{outcome}")?;
     }
     Ok(())
 }

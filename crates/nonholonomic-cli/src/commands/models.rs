@@ -8,15 +8,17 @@ use crate::Outcome;
 pub fn run(json: bool) -> Result<Outcome> {
     let catalog = api::catalog();
     if json {
-        println!(
+        crate::outln!(
             "{}",
             serde_json::to_string_pretty(&serde_json::to_value(&catalog)?)?
-        );
+        )?;
         return Ok(Outcome::Success);
     }
-    println!("Built-in models (use with --model NAME, parameters with --param NAME=VALUE):\n");
+    crate::outln!(
+        "Built-in models (use with --model NAME, parameters with --param NAME=VALUE):\n"
+    )?;
     for m in &catalog.models {
-        println!("{}\n    {}", m.name, m.description);
+        crate::outln!("{}\n    {}", m.name, m.description)?;
         if !m.states.is_empty() {
             let states: Vec<String> = m
                 .states
@@ -30,27 +32,27 @@ pub fn run(json: bool) -> Result<Outcome> {
                     }
                 })
                 .collect();
-            println!(
+            crate::outln!(
                 "    states: {}; inputs: {}",
                 states.join(", "),
                 m.inputs.join(", ")
-            );
+            )?;
         }
         for p in &m.params {
-            println!("    --param {}={:<10} {}", p.name, p.default, p.description);
+            crate::outln!("    --param {}={:<10} {}", p.name, p.default, p.description)?;
         }
-        println!();
+        crate::outln!()?;
     }
-    println!("Built-in tasks (use with --task NAME; T = 1 s):\n");
+    crate::outln!("Built-in tasks (use with --task NAME; T = 1 s):\n")?;
     for t in &catalog.tasks {
         let params: Vec<String> = t.params.iter().map(|(k, v)| format!("{k}={v}")).collect();
-        println!(
+        crate::outln!(
             "  {:<18} {:<16} {:<8} {}",
             t.name,
             t.model,
             params.join(","),
             t.feature
-        );
+        )?;
     }
     Ok(Outcome::Success)
 }

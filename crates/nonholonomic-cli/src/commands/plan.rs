@@ -1,7 +1,10 @@
 //! `nonholonomic plan`.
 
+use std::path::Path;
+
 use anyhow::Result;
 use nonholonomic_models::api::{self, Guess, PlanMethod, PlanRequest};
+use nonholonomic_viz::Format;
 
 use super::{CliResult, basis_request, maneuver_spec, print};
 use crate::Outcome;
@@ -68,7 +71,19 @@ pub fn request(a: &PlanArgs, task: Option<&nonholonomic::plan::Task>) -> Result<
     })
 }
 
+/// Check the output files before planning.
+pub fn check_outputs(trajectory: Option<&Path>, plot: Option<&Path>) -> Result<()> {
+    if let Some(p) = trajectory {
+        output::check_output("--trajectory", p, &[])?;
+    }
+    if let Some(p) = plot {
+        output::check_output("--plot", p, &[Format::Svg, Format::Png])?;
+    }
+    Ok(())
+}
+
 pub fn run(a: &PlanArgs) -> Result<Outcome> {
+    check_outputs(a.trajectory.as_deref(), a.plot.as_deref())?;
     let (model, task) = resolve(a)?;
     let req = request(a, task.as_ref())?;
     let outcome = model.plan(&req).cli()?;

@@ -51,6 +51,8 @@ fn command(a: &ReportArgs) -> String {
 }
 
 pub fn run(a: &ReportArgs) -> Result<Outcome> {
+    std::fs::create_dir_all(&a.output)
+        .with_context(|| format!("cannot create the folder '{}'", a.output.display()))?;
     let user = input::params(&a.params)?;
     let (model, task) = match &a.model {
         Some(m) => {
@@ -86,8 +88,6 @@ pub fn run(a: &ReportArgs) -> Result<Outcome> {
     } else {
         vec![PlanMethod::Pinv]
     };
-    std::fs::create_dir_all(&a.output)
-        .with_context(|| format!("cannot create the folder '{}'", a.output.display()))?;
     let mut outcomes = Vec::new();
     let mut plots = Vec::new();
     for (i, &method) in methods.iter().enumerate() {
@@ -155,13 +155,13 @@ pub fn run(a: &ReportArgs) -> Result<Outcome> {
         .heading(2, "Reproduce")
         .command(&command(a));
     let page = a.output.join("index.html");
-    html.write(&page)?;
-    println!(
+    crate::output::write_atomically(&page, |tmp| Ok(html.write(tmp)?))?;
+    crate::outln!(
         "wrote {} ({}, error {:.2e})",
         page.display(),
         last.label(),
         last.endpoint_error()
-    );
+    )?;
     Ok(if last.succeeded() {
         Outcome::Success
     } else {

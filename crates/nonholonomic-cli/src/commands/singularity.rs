@@ -11,6 +11,8 @@ use super::{CliResult, basis_request, model_with_defaults, print};
 use crate::Outcome;
 use crate::args::SingularityArgs;
 use crate::input;
+use crate::output;
+use nonholonomic_viz::Format;
 
 fn range(flag: &str, text: &str) -> Result<(f64, f64, usize)> {
     let parts: Vec<&str> = text.split(':').collect();
@@ -51,6 +53,10 @@ pub fn run(a: &SingularityArgs) -> Result<Outcome> {
         print(&model.singularity(&req).cli()?, a.json)?;
         return Ok(Outcome::Success);
     }
+    output::check_output("--output", &a.output, &[])?;
+    if let Some(p) = &a.plot {
+        output::check_output("--plot", p, &[Format::Svg, Format::Png])?;
+    }
     let grid = GridRequest {
         coordinate_range: range("--grid-range", &a.grid_range)?,
         param_range: range("--grid-param-range", &a.grid_param_range)?,
@@ -69,63 +75,66 @@ pub fn run(a: &SingularityArgs) -> Result<Outcome> {
     );
     let map = model.singularity_grid(&grid, &|| bar.inc(1)).cli()?;
     bar.finish_and_clear();
-    let file = std::fs::File::create(&a.output)
-        .with_context(|| format!("cannot create '{}'", a.output.display()))?;
-    let mut w = std::io::BufWriter::new(file);
-    writeln!(
-        w,
-        "{},{},gramian_sigma_min,ratio",
-        map.coordinate_name, map.param
-    )?;
-    for c in &map.cells {
+    output::write_atomically(&a.output, |tmp| {
+        let file = std::fs::File::create(tmp)
+            .with_context(|| format!("cannot create '{}'", a.output.display()))?;
+        let mut w = std::io::BufWriter::new(file);
         writeln!(
             w,
-            "{:.17e},{:.17e},{:.17e},{:.17e}",
-            c.coordinate, c.param, c.sigma_min, c.ratio
+            "{},{},gramian_sigma_min,ratio",
+            map.coordinate_name, map.param
         )?;
-    }
-    w.flush()?;
+        for c in &map.cells {
+            writeln!(
+                w,
+                "{:.17e},{:.17e},{:.17e},{:.17e}",
+                c.coordinate, c.param, c.sigma_min, c.ratio
+            )?;
+        }
+        w.flush()
+            .with_context(|| format!("cannot write '{}'", a.output.display()))
+    })?;
     if let Some(plot) = &a.plot {
         let cells: Vec<(f64, f64, f64)> = map
             .cells
             .iter()
             .map(|c| (c.coordinate, c.param, c.ratio))
             .collect();
-        nonholonomic_viz::write_heat_map(
-            plot,
-            &nonholonomic_viz::HeatMap {
-                title: format!(
-                    "log10 λmin/λmax of the Gramian (7) — {}, family {}",
-                    map.model, map.family
-                ),
-                x_label: map.coordinate_label.clone(),
-                y_label: map.param_label.clone(),
-                value_label: "log10 λmin/λmax".into(),
-                cells: &cells,
-                grid: map.shape,
-                log10: true,
-                lines: map
-                    .singular_set
-                    .as_ref()
-                    .map(|label| nonholonomic_viz::VerticalLines {
-                        period: std::f64::consts::PI,
-                        label: label.clone(),
-                    }),
-            },
-        )?;
+        let heat = nonholonomic_viz::HeatMap {
+            title: format!(
+                "log10 λmin/λmax of the Gramian (7) — {}, family {}",
+                map.model, map.family
+            ),
+            x_label: map.coordinate_label.clone(),
+            y_label: map.param_label.clone(),
+            value_label: "log10 λmin/λmax".into(),
+            cells: &cells,
+            grid: map.shape,
+            log10: true,
+            lines: map
+                .singular_set
+                .as_ref()
+                .map(|label| nonholonomic_viz::VerticalLines {
+                    period: std::f64::consts::PI,
+                    label: label.clone(),
+                }),
+        };
+        output::write_atomically(plot, |tmp| {
+            Ok(nonholonomic_viz::write_heat_map(tmp, &heat)?)
+        })?;
     }
     if a.json {
-        println!(
+        crate::outln!(
             "{}",
             json!({"grid_points": map.grid_points, "singular_points": map.singular_points, "output": a.output})
-        );
+        )?;
     } else {
-        println!(
+        crate::outln!(
             "wrote {} grid points ({} singular) to {}",
             map.grid_points,
             map.singular_points,
             a.output.display()
-        );
+        )?;
     }
     Ok(Outcome::Success)
 }

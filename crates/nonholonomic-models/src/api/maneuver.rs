@@ -327,7 +327,7 @@ pub struct ManeuverPlan {
 
 /// The integrator options of maneuvers: rtol = atol = `rtol`, 200 000 steps.
 fn integrator(rtol: f64) -> Result<IntegratorOptions> {
-    positive("rtol", rtol)?;
+    super::rtol_ok(rtol)?;
     Ok(IntegratorOptions {
         rtol,
         atol: rtol,
@@ -607,6 +607,17 @@ pub(crate) fn plan(
             ));
         }
     };
+    super::tol_ok(req.tol)?;
+    positive("perturbation", req.perturbation)?;
+    if !(req.gamma > 0.0 && req.gamma <= 1.0) {
+        return Err(ApiError::field(
+            "gamma",
+            format!("{} must be in (0, 1]", req.gamma),
+        ));
+    }
+    if req.max_iter == 0 {
+        return Err(ApiError::field("max_iter", "must be at least 1"));
+    }
     let warm = perturbative
         .as_ref()
         .filter(|p| (p.horizon - horizon).abs() <= 1e-12 * horizon);

@@ -396,6 +396,45 @@ fn merge(base: &[(String, f64)], user: &[(String, f64)]) -> Vec<(String, f64)> {
     params
 }
 
+/// The loosest integrator tolerance accepted: looser ones cannot give end
+/// points worth calling converged (issue 14: `--rtol 1e300` claimed a goal
+/// missed by 2e-3).
+pub const MAX_RTOL: f64 = 1e-6;
+
+/// The loosest goal tolerance accepted by the iterative planners.
+pub const MAX_TOL: f64 = 1e-3;
+
+/// The tightest integrator tolerance accepted (f64 cannot honour tighter).
+pub const MIN_RTOL: f64 = 1e-15;
+
+/// Check an integrator tolerance lies in [`MIN_RTOL`, `MAX_RTOL`].
+fn rtol_ok(rtol: f64) -> Result<()> {
+    if rtol.is_finite() && (MIN_RTOL..=MAX_RTOL).contains(&rtol) {
+        Ok(())
+    } else {
+        Err(ApiError::field(
+            "rtol",
+            format!(
+                "{rtol} cannot be honoured: give an integrator tolerance between {MIN_RTOL:e} and {MAX_RTOL:e}"
+            ),
+        ))
+    }
+}
+
+/// Check a goal tolerance lies in (0, [`MAX_TOL`]].
+fn tol_ok(tol: f64) -> Result<()> {
+    if tol.is_finite() && tol > 0.0 && tol <= MAX_TOL {
+        Ok(())
+    } else {
+        Err(ApiError::field(
+            "tol",
+            format!(
+                "{tol} must be a number > 0 and at most {MAX_TOL:e} (a looser goal is not reached in any useful sense)"
+            ),
+        ))
+    }
+}
+
 /// Check a scalar option is finite and > 0.
 fn positive(field: &'static str, v: f64) -> Result<()> {
     if v.is_finite() && v > 0.0 {

@@ -338,8 +338,8 @@ impl Model {
             ));
         }
         let task = self.task_of(req)?;
-        positive("tol", req.tol)?;
-        positive("rtol", req.rtol)?;
+        super::tol_ok(req.tol)?;
+        super::rtol_ok(req.rtol)?;
         positive("perturbation", req.perturbation)?;
         if !(req.gamma > 0.0 && req.gamma <= 1.0) {
             return Err(ApiError::field(

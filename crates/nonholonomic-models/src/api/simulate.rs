@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use super::maneuver::{self, ManeuverSimulation, ManeuverSpec};
 use super::plan::fmt_vec;
 use super::series::Sampled;
-use super::{ApiError, Model, Params, Result, positive};
+use super::{ApiError, Model, Params, Result};
 use crate::registry;
 
 /// What to simulate.
@@ -145,7 +145,7 @@ impl Model {
             }
         };
         self.check_state("start", &start)?;
-        positive("rtol", req.rtol)?;
+        super::rtol_ok(req.rtol)?;
         if req.samples == 0 {
             return Err(ApiError::field("samples", "must be at least 1"));
         }

@@ -86,13 +86,7 @@ fn invalid(path: &str, reason: String) -> ChaplyginError {
 /// other files: false, so that they go to the general model-file loader,
 /// which reports them).
 pub fn is_chaplygin_file(path: &str) -> bool {
-    let Ok(meta) = std::fs::metadata(path) else {
-        return false;
-    };
-    if meta.len() > MAX_BYTES {
-        return false;
-    }
-    std::fs::read_to_string(path)
+    crate::read_limited::read_text(std::path::Path::new(path), MAX_BYTES as usize)
         .ok()
         .and_then(|t| toml::from_str::<toml::Table>(&t).ok())
         .is_some_and(|t| t.contains_key("chaplygin"))
@@ -140,17 +134,8 @@ pub fn parse(path: &str, text: &str) -> Result<(ChaplyginParams, Option<String>)
 
 /// Load a `[chaplygin]` model file with overrides (`g` only).
 pub fn load(path: &str, overrides: &[(String, f64)]) -> Result<ChaplyginRobot, ChaplyginError> {
-    let size = std::fs::metadata(path)
-        .map_err(|e| invalid(path, format!("cannot read it: {e}")))?
-        .len();
-    if size > MAX_BYTES {
-        return Err(invalid(
-            path,
-            format!("{size} bytes; model files are limited to 1 MiB"),
-        ));
-    }
-    let text =
-        std::fs::read_to_string(path).map_err(|e| invalid(path, format!("cannot read it: {e}")))?;
+    let text = crate::read_limited::read_text(std::path::Path::new(path), MAX_BYTES as usize)
+        .map_err(|e| invalid(path, format!("cannot read it: {e}")))?;
     let (mut p, _) = parse(path, &text)?;
     for (k, v) in overrides {
         match k.as_str() {

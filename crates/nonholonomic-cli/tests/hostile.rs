@@ -1,0 +1,228 @@
+//! Hostile input (issue 14): every case runs under a time budget and must
+//! end with a clear one-line error (exit 2) or its honest outcome — never a
+//! panic, a hang, a false claim, or a lost or truncated file.
+
+use std::path::PathBuf;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// Seconds a hostile case may take (each is refused or done in well under one).
+const BUDGET: Duration = Duration::from_secs(60);
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_nonholonomic"))
+}
+
+/// Run with a time budget, killing the process when it is exceeded.
+fn run_with(mut cmd: Command) -> Output {
+    let mut child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("the binary runs");
+    let start = Instant::now();
+    loop {
+        if child.try_wait().expect("waits").is_some() {
+            return child.wait_with_output().expect("output");
+        }
+        if start.elapsed() > BUDGET {
+            let _ = child.kill();
+            panic!("{cmd:?} ran past its {BUDGET:?} budget");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn run(args: &[&str]) -> Output {
+    let mut c = bin();
+    c.args(args);
+    run_with(c)
+}
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("nh-hostile-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir.join(name)
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Exit 2 with one `error:` line naming `needle`, no panic.
+fn assert_refused(o: &Output, what: &str, needle: &str) {
+    let err = stderr(o);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{what}: exit {:?}: {err}",
+        o.status.code()
+    );
+    assert!(err.starts_with("error:"), "{what}: {err}");
+    assert!(!err.contains("panicked"), "{what}: {err}");
+    assert!(err.contains(needle), "{what}: '{needle}' not in {err}");
+}
+
+#[test]
+fn reads_are_bounded_whatever_the_file_is() {
+    for path in ["/dev/zero", "/dev/urandom"] {
+        if !std::path::Path::new(path).exists() {
+            continue;
+        }
+        let o = run(&["plan", "--model", path]);
+        assert_refused(&o, path, "more than");
+        let o = run(&["simulate", "--control", path]);
+        assert_refused(&o, path, "more than");
+    }
+    #[cfg(unix)]
+    {
+        let link = temp("zero.toml");
+        let _ = std::fs::remove_file(&link);
+        if std::os::unix::fs::symlink("/dev/zero", &link).is_ok() {
+            let o = run(&["check-model", link.to_str().expect("path")]);
+            assert_refused(&o, "symlink to /dev/zero", "more than");
+        }
+    }
+    let dir = std::env::temp_dir();
+    let o = run(&["plan", "--model", &format!("{}/", dir.display())]);
+    assert_refused(&o, "a folder", "directory");
+}
+
+#[test]
+fn a_full_standard_output_is_an_error_not_a_panic() {
+    let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") else {
+        return;
+    };
+    for args in [
+        &["plan", "--json"][..],
+        &["models"],
+        &["analyze"],
+        &["simulate", "--coefficients", "1,0,0,0,0;0,1,0,0,0"],
+        &["singularity"],
+        &["normal-form"],
+    ] {
+        let mut c = bin();
+        c.args(args).stdout(full.try_clone().expect("clone"));
+        let o = c.stderr(Stdio::piped()).output().expect("runs");
+        assert_refused(
+            &o,
+            &format!("{args:?} > /dev/full"),
+            "cannot write to standard output",
+        );
+    }
+}
+
+#[test]
+fn tolerances_that_cannot_be_honoured_are_refused() {
+    assert_refused(&run(&["plan", "--rtol", "1e300"]), "rtol", "--rtol");
+    assert_refused(
+        &run(&["plan", "--rtol", "1e-3"]),
+        "rtol",
+        "cannot be honoured",
+    );
+    assert_refused(&run(&["plan", "--tol", "1e300"]), "tol", "--tol");
+    assert_refused(
+        &run(&[
+            "plan",
+            "--model",
+            "chaplygin-sphere",
+            "--method",
+            "jacobian",
+            "--tol",
+            "1",
+        ]),
+        "tol (Chaplygin)",
+        "--tol",
+    );
+    assert_refused(
+        &run(&[
+            "simulate",
+            "--rtol",
+            "1",
+            "--coefficients",
+            "1,0,0,0,0;0,1,0,0,0",
+        ]),
+        "simulate rtol",
+        "--rtol",
+    );
+}
+
+#[test]
+fn a_plan_file_is_simulated_on_its_own_model_and_parameters() {
+    let plan = temp("t10.json");
+    let o = run(&["plan", "--task", "T10", "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    std::fs::write(&plan, &o.stdout).expect("write");
+    let p = plan.to_str().expect("path");
+    // Without -p p3=-0.3: the file's p3 and start, so the goal is reached.
+    let o = run(&["simulate", "--control", p, "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(v["params"]["p3"], -0.3);
+    let q: Vec<f64> = serde_json::from_value(v["final_state"].clone()).expect("state");
+    let goal = [-0.4, 3.7, 0.06];
+    let err = q
+        .iter()
+        .zip(goal)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(err < 1e-8, "ends {err} from T10's goal");
+    // A contradicting model or parameter is refused.
+    assert_refused(
+        &run(&["simulate", "--control", p, "--model", "unicycle"]),
+        "model",
+        "planned on model",
+    );
+    assert_refused(
+        &run(&["simulate", "--control", p, "-p", "p3=0.1"]),
+        "param",
+        "p3 = -0.3",
+    );
+    // Repeating the file's value is fine.
+    let o = run(&["simulate", "--control", p, "-p", "p3=-0.3"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+}
+
+#[test]
+fn a_failed_command_keeps_the_users_files() {
+    let csv = temp("keep.csv");
+    std::fs::write(&csv, "precious").expect("write");
+    let c = csv.to_str().expect("path");
+    // A bad plot format is found before planning, and the CSV is untouched.
+    let o = run(&["plan", "--trajectory", c, "--plot", "/tmp/x.bmp"]);
+    assert_refused(&o, "bad plot format", ".svg");
+    assert_eq!(std::fs::read_to_string(&csv).expect("read"), "precious");
+    // The σ-grid does not overwrite its CSV when its plot cannot be written.
+    let o = run(&[
+        "singularity",
+        "--grid",
+        "--grid-range",
+        "0:1:2",
+        "--grid-param-range",
+        "0:0.1:2",
+        "--output",
+        c,
+        "--plot",
+        "/tmp/x.jpg",
+    ]);
+    assert_refused(&o, "grid plot format", ".svg");
+    assert_eq!(std::fs::read_to_string(&csv).expect("read"), "precious");
+    // A missing folder is found before the work.
+    let o = run(&["plan", "--trajectory", "/no/such/folder/t.csv"]);
+    assert_refused(&o, "missing folder", "does not exist");
+    // A successful write replaces the file whole, and leaves no temporary file.
+    let o = run(&["plan", "--trajectory", c]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&csv).expect("read");
+    assert!(
+        text.starts_with("t,theta1"),
+        "{}",
+        &text[..20.min(text.len())]
+    );
+    let dir = csv.parent().expect("dir");
+    let partial = std::fs::read_dir(dir)
+        .expect("dir")
+        .filter_map(Result::ok)
+        .any(|e| e.file_name().to_string_lossy().contains(".partial-"));
+    assert!(!partial, "a temporary file was left behind");
+}
