@@ -226,3 +226,64 @@ fn a_failed_command_keeps_the_users_files() {
         .any(|e| e.file_name().to_string_lossy().contains(".partial-"));
     assert!(!partial, "a temporary file was left behind");
 }
+
+/// A unicycle file whose first field entry is `expr`.
+fn unicycle_with(expr: &str, name: &str) -> PathBuf {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/models/unicycle.toml"
+    ))
+    .expect("example model");
+    let path = temp(name);
+    std::fs::write(
+        &path,
+        text.replace("[\"cos(theta)\", \"0\"]", &format!("[\"{expr}\", \"0\"]")),
+    )
+    .expect("write");
+    path
+}
+
+#[test]
+fn undefined_derivatives_are_reported_where_and_which_never_a_panic_or_a_hang() {
+    for (i, expr) in [
+        "sqrt(x)",
+        "x^0.5",
+        "sqrt(x^2+y^2)",
+        "acos(1-x)",
+        "2^(x+1020)",
+    ]
+    .iter()
+    .enumerate()
+    {
+        let path = unicycle_with(expr, &format!("undefined{i}.toml"));
+        let p = path.to_str().expect("path");
+        for cmd in ["analyze", "check-model"] {
+            let o = if cmd == "analyze" {
+                run(&["analyze", "--model", p])
+            } else {
+                run(&["check-model", p])
+            };
+            assert_refused(
+                &o,
+                &format!("{cmd} {expr}"),
+                "is not defined at q = [0.0, 0.0, 0.0]",
+            );
+            assert!(
+                stderr(&o).contains("the field ["),
+                "{expr}: names the bracket"
+            );
+        }
+    }
+    let o = run(&["analyze", "--model", "kinematic-car", "-p", "L=1e-300"]);
+    assert_refused(&o, "car L=1e-300", "is not defined");
+    // Planning the same car ends with a status (exit 1), not a hang.
+    let o = run(&[
+        "plan",
+        "--model",
+        "kinematic-car",
+        "-p",
+        "L=1e-300",
+        "--json",
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+}

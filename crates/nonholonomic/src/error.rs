@@ -34,6 +34,17 @@ pub enum Error {
         /// Why it is invalid and how to fix it.
         reason: String,
     },
+    /// A quantity is not defined at a point (a singular point of the model):
+    /// a result to report, with where and what.
+    #[error("{what} is not defined at q = {at:?}: {detail}")]
+    Undefined {
+        /// What (e.g. "the field [g1,g2]").
+        what: String,
+        /// The point.
+        at: Vec<f64>,
+        /// Which entry and why.
+        detail: String,
+    },
     /// The ODE integrator failed (step size underflow, too many steps, non-finite state).
     #[error("integration failed at t = {t}: {reason}")]
     Integration {

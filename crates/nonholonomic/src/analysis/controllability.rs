@@ -59,7 +59,7 @@ pub fn rank_test(vectors: &[Vec<f64>], n: usize, rank_tol: f64) -> RankTest {
         };
     }
     let m = DMatrix::from_fn(n, vectors.len(), |i, j| vectors[j][i]);
-    let mut s: Vec<f64> = m.singular_values().iter().copied().collect();
+    let mut s = crate::plan::singular_values(&m);
     s.sort_by(|a, b| b.total_cmp(a));
     let smax = s.first().copied().unwrap_or(0.0);
     let threshold = rank_tol * smax;

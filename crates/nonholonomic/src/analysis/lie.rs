@@ -146,14 +146,27 @@ pub fn eval_field<M: ControlAffine + ?Sized>(
 ) -> Result<Vec<f64>> {
     check_vector("point", q, sys.nx())?;
     check_field(sys, field)?;
-    Ok(match field.depth() {
+    let v = match field.depth() {
         0 => depth0::<f64, M>(sys, field, q),
         1 => depth1::<f64, M>(sys, field, q),
         2 => depth2::<f64, M>(sys, field, q),
         3 => depth3::<f64, M>(sys, field, q),
         4 => depth4::<f64, M>(sys, field, q),
         _ => depth5::<f64, M>(sys, field, q),
-    })
+    };
+    // A field or one of its derivatives undefined at q (sqrt at 0, overflow):
+    // a singular point to report, never a NaN for the linear algebra.
+    if let Some((i, x)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+        return Err(Error::Undefined {
+            what: format!("the field {field}"),
+            at: q.to_vec(),
+            detail: format!(
+                "its component {} is {x}: the model or its derivatives are not defined there (e.g. sqrt or a power at 0, or an overflow); analyse at another point",
+                i + 1
+            ),
+        });
+    }
+    Ok(v)
 }
 
 fn check_field<M: ControlAffine + ?Sized>(sys: &M, field: &Field) -> Result<()> {

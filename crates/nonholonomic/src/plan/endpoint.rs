@@ -108,9 +108,21 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
     }
 }
 
-/// Singular values of `j`, in decreasing order.
+/// Singular values of `j`, in decreasing order. A matrix with extreme
+/// entries is scaled by its largest |entry| first, so that no intermediate of the SVD overflows
+/// (nalgebra's iteration does not terminate on entries near f64::MAX); a
+/// matrix with a non-finite entry has NaN singular values (nalgebra's SVD
+/// would panic), which callers report.
 pub fn singular_values(j: &DMatrix<f64>) -> Vec<f64> {
-    let mut s: Vec<f64> = j.clone().singular_values().iter().copied().collect();
+    if j.iter().any(|x| !x.is_finite()) {
+        return vec![f64::NAN; j.nrows().min(j.ncols())];
+    }
+    let scale = super::linalg::svd_scale(j);
+    let mut s: Vec<f64> = (j / scale)
+        .singular_values()
+        .iter()
+        .map(|v| v * scale)
+        .collect();
     s.sort_by(|a, b| b.total_cmp(a));
     s
 }

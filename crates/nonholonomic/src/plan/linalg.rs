@@ -10,6 +10,19 @@ pub(crate) fn norm(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
 
+/// The factor an SVD divides its matrix by: max|jᵢⱼ| when that is outside
+/// [1e-100, 1e100] (where squares of entries would overflow or underflow and
+/// nalgebra's iteration may not terminate), else 1, so that ordinary
+/// matrices are factored bit for bit as before.
+pub fn svd_scale(j: &DMatrix<f64>) -> f64 {
+    let m = j.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+    if m.is_finite() && m > 0.0 && !(1e-100..=1e100).contains(&m) {
+        m
+    } else {
+        1.0
+    }
+}
+
 /// A thin SVD J = U Σ Vᵀ, computed once per matrix and reused for every step.
 #[derive(Clone)]
 pub(crate) struct Svd {
@@ -19,14 +32,18 @@ pub(crate) struct Svd {
 }
 
 impl Svd {
+    /// The SVD of `j`, computed on j/max|jᵢⱼ| when its entries are extreme
+    /// (see [`svd_scale`]) so that no intermediate overflows (callers pass finite matrices: `Solver::evaluate` refuses
+    /// non-finite Jacobians, on which nalgebra's SVD would panic).
     pub fn new(j: &DMatrix<f64>) -> Self {
-        let svd = j.clone().svd(true, true);
+        let scale = svd_scale(j);
+        let svd = (j / scale).svd(true, true);
         let k = svd.singular_values.len();
         let u = svd.u.unwrap_or_else(|| DMatrix::zeros(j.nrows(), k));
         let vt = svd.v_t.unwrap_or_else(|| DMatrix::zeros(k, j.ncols()));
         Self {
             u,
-            s: svd.singular_values.iter().copied().collect(),
+            s: svd.singular_values.iter().map(|v| v * scale).collect(),
             vt,
         }
     }

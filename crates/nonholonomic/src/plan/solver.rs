@@ -66,7 +66,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         let (endpoint, jacobian) = self.map.eval_jacobian(&lambda)?;
         let error = self.goal.error(&endpoint);
         let jacobian = self.output_jacobian(&endpoint, jacobian);
-        if error.iter().any(|v| !v.is_finite()) {
+        if error.iter().any(|v| !v.is_finite()) || jacobian.iter().any(|v| !v.is_finite()) {
             return Err(self.non_finite_endpoint());
         }
         Ok(Iterate {
@@ -144,6 +144,9 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         self.map.set_options(work);
         let (_, jacobian) = j.ok()?;
         let jacobian = self.output_jacobian(&endpoint, jacobian);
+        if jacobian.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
         Some(Iterate {
             lambda,
             endpoint,
