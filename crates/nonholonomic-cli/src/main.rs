@@ -42,12 +42,33 @@ fn quiet_broken_pipe() {
     }));
 }
 
+/// Whether an error is the outcome of a run rather than bad input: the
+/// integration of a valid request failed (a motion that blows up, a step
+/// budget spent). One rule for every command: 0 = done, 1 = ran but did not
+/// get there, 2 = the input is wrong.
+fn ran_but_failed(e: &anyhow::Error) -> bool {
+    use nonholonomic_models::api::ApiError;
+    e.chain().any(|c| {
+        matches!(
+            c.downcast_ref::<ApiError>(),
+            Some(ApiError::Core(nonholonomic::Error::Integration { .. }))
+        ) || matches!(
+            c.downcast_ref::<nonholonomic::Error>(),
+            Some(nonholonomic::Error::Integration { .. })
+        )
+    })
+}
+
 fn main() -> ExitCode {
     quiet_broken_pipe();
     let cli = args::Cli::parse();
     match commands::run(cli) {
         Ok(Outcome::Success) => ExitCode::SUCCESS,
         Ok(Outcome::NotConverged) => ExitCode::from(1),
+        Err(e) if ran_but_failed(&e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::from(2)

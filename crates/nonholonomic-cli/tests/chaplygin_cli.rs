@@ -447,7 +447,9 @@ fn the_stage_one_family_is_an_option() {
 
 #[test]
 fn a_maneuver_too_large_for_the_perturbative_planner_is_flagged() {
-    let v = json(&run(&[
+    // Outside the planner's range: status `inaccurate`, exit 1 (ran but did
+    // not reach the goal), with the warning in the message.
+    let o = run(&[
         "plan",
         "--model",
         "chaplygin-sphere",
@@ -456,7 +458,10 @@ fn a_maneuver_too_large_for_the_perturbative_planner_is_flagged() {
         "--xf",
         "10,10",
         "--json",
-    ]));
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(v["status"], "inaccurate");
     assert!(
         v["message"]
             .as_str()

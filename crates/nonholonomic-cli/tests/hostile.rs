@@ -287,3 +287,58 @@ fn undefined_derivatives_are_reported_where_and_which_never_a_panic_or_a_hang() 
     ]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
 }
+
+#[test]
+fn work_too_large_to_finish_is_refused_with_its_limit() {
+    for (args, needle) in [
+        (&["plan", "--harmonics", "100000"][..], "at most 2001"),
+        (
+            &[
+                "plan",
+                "--basis",
+                "piecewise-constant",
+                "--segments",
+                "100000",
+            ],
+            "at most 2001",
+        ),
+        (
+            &[
+                "singularity",
+                "--grid",
+                "--grid-range",
+                "0:1:10000",
+                "--grid-param-range",
+                "0:1:10000",
+            ],
+            "--grid-param-range",
+        ),
+        (&["animate", "--frames", "100000"], "2000 supported"),
+        (
+            &["plan", "--model", "chaplygin-sphere", "--xf", "1e10,0"],
+            "ball radii",
+        ),
+        (
+            &["plan", "--model", "chaplygin-sphere", "--horizon", "1000"],
+            "at most 200",
+        ),
+        (
+            &["plan", "--model", "chaplygin-sphere", "--zf", "4,0,0"],
+            "< π",
+        ),
+        (
+            &[
+                "plan",
+                "--model",
+                "chaplygin-sphere",
+                "--method",
+                "perturbation",
+                "--guess",
+                "zero",
+            ],
+            "exact planner",
+        ),
+    ] {
+        assert_refused(&run(args), &format!("{args:?}"), needle);
+    }
+}

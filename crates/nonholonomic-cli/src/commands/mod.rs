@@ -42,12 +42,23 @@ pub fn run(cli: Cli) -> Result<Outcome> {
 /// named by its flag (`rank_tol` → `--rank-tol`).
 pub fn cli_error(e: ApiError) -> anyhow::Error {
     match e {
-        ApiError::Field { field, reason } => {
-            anyhow::anyhow!("--{} {reason}", field.replace('_', "-"))
-        }
+        ApiError::Field { field, reason } => anyhow::anyhow!("{} {reason}", flag(field)),
         ApiError::Request(msg) => anyhow::anyhow!("{}", flags_for_fields(&msg)),
         other => anyhow::Error::new(other),
     }
+}
+
+/// The flag of a request field: `rank_tol` → `--rank-tol`, and the σ-grid's
+/// fields by their `--grid-*` names.
+fn flag(field: &str) -> String {
+    let name = match field {
+        "coordinate_range" => "grid_range",
+        "param_range" => "grid_param_range",
+        "coordinate" => "grid_coordinate",
+        "param" => "grid_param",
+        other => other,
+    };
+    format!("--{}", name.replace('_', "-"))
 }
 
 /// Respell the request fields a message names in backticks as flags:
@@ -56,8 +67,7 @@ fn flags_for_fields(msg: &str) -> String {
     let mut out = String::with_capacity(msg.len() + 8);
     for (i, part) in msg.split('`').enumerate() {
         if i % 2 == 1 {
-            out.push_str("--");
-            out.push_str(&part.replace('_', "-"));
+            out.push_str(&flag(part));
         } else {
             out.push_str(part);
         }

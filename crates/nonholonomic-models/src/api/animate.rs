@@ -83,6 +83,7 @@ impl Model {
         if req.frames < 2 {
             return Err(ApiError::field("frames", "must be at least 2"));
         }
+        super::count_ok("frames", req.frames, super::MAX_FRAMES)?;
         let Some(robot) = self.robot() else {
             return self.animate_task(req);
         };

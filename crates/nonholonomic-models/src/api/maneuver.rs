@@ -142,6 +142,25 @@ impl Maneuver {
         };
         finite("zf", &zf)?;
         finite("xf", &xf)?;
+        let zn = zf.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if zn >= std::f64::consts::PI {
+            return Err(ApiError::field(
+                "zf",
+                format!("has |zf| = {zn}: exponential coordinates of a rotation need |zf| < π"),
+            ));
+        }
+        let xn = xf.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let radius = robot.params().radius;
+        if xn > super::MAX_MANEUVER_RADII * radius {
+            return Err(ApiError::field(
+                "xf",
+                format!(
+                    "has |xf| = {xn} m, more than {} ball radii ({} m); plan long rolls in legs",
+                    super::MAX_MANEUVER_RADII,
+                    super::MAX_MANEUVER_RADII * radius
+                ),
+            ));
+        }
         let k = spec.k.unwrap_or([4, 3, 2, 2]);
         if k.iter().any(|&x| !(2..=1_000_000).contains(&x)) {
             return Err(ApiError::field(
@@ -255,7 +274,8 @@ pub struct ManeuverPlan {
     /// `perturbation` or `jacobian`.
     pub method: String,
     /// How it ended: `approximate` for the perturbative planner (its error is
-    /// O(ε²), see `output_error`), the core planner's status for the exact one.
+    /// O(ε²), see `output_error`; `inaccurate` when that error exceeds half
+    /// the maneuver's size), the core planner's status for the exact one.
     pub status: PlanStatus,
     /// A sentence on the outcome.
     pub message: String,
@@ -531,6 +551,11 @@ pub(crate) fn plan(
         )
     };
     if req.method == PlanMethod::Perturbation {
+        if req.guess != Guess::Default || req.maneuver.initial.is_some() || req.refine_energy {
+            return Err(ApiError::Request(
+                "`guess`, `initial` and `refine_energy` are options of the exact planner (`method` jacobian); the perturbative planner computes its torques in closed form".into(),
+            ));
+        }
         let p = perturbative.ok_or_else(|| {
             ApiError::Request(
                 "the perturbative planner needs three rotors; use `method` jacobian".into(),
@@ -553,7 +578,11 @@ pub(crate) fn plan(
             model: name,
             params: model.params().clone(),
             method: "perturbation".into(),
-            status: PlanStatus::Approximate,
+            status: if r.output_error > 0.5 * maneuver.size() {
+                PlanStatus::Inaccurate
+            } else {
+                PlanStatus::Approximate
+            },
             message: perturbative_message(&r, &maneuver),
             zf: mopts.zf,
             xf: mopts.xf,
@@ -588,10 +617,13 @@ pub(crate) fn plan(
         // No perturbative plan (not three rotors): the paper's T = 4π.
         (None, None) => 4.0 * std::f64::consts::PI,
     };
-    if !(horizon.is_finite() && horizon > 0.0) {
+    if !(horizon.is_finite() && horizon > 0.0 && horizon <= super::MAX_MANEUVER_HORIZON) {
         return Err(ApiError::field(
             "horizon",
-            format!("{horizon} must be a finite number > 0 (seconds)"),
+            format!(
+                "{horizon} must be a number > 0 and at most {} (seconds)",
+                super::MAX_MANEUVER_HORIZON
+            ),
         ));
     }
     let harmonics = match req.basis {

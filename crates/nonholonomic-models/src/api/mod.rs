@@ -407,6 +407,36 @@ pub const MAX_TOL: f64 = 1e-3;
 /// The tightest integrator tolerance accepted (f64 cannot honour tighter).
 pub const MIN_RTOL: f64 = 1e-15;
 
+/// The most trajectory samples an outcome returns.
+pub const MAX_SAMPLES: usize = 1_000_000;
+
+/// The most frames of an animation.
+pub const MAX_FRAMES: usize = 2_000;
+
+/// The most points of a σ-grid.
+pub const MAX_GRID_POINTS: usize = 1_000_000;
+
+/// The longest maneuver horizon (s): the paper's maneuvers last 0.1–4π s, and
+/// the exact planner integrates the full dynamics with sensitivities over it.
+pub const MAX_MANEUVER_HORIZON: f64 = 200.0;
+
+/// The largest contact displacement of a maneuver, in ball radii.
+pub const MAX_MANEUVER_RADII: f64 = 1_000.0;
+
+/// Check a count lies in 1 ..= `max`.
+fn count_ok(field: &'static str, v: usize, max: usize) -> Result<()> {
+    if v == 0 {
+        Err(ApiError::field(field, "must be at least 1"))
+    } else if v > max {
+        Err(ApiError::field(
+            field,
+            format!("{v} is more than the {max} supported"),
+        ))
+    } else {
+        Ok(())
+    }
+}
+
 /// Check an integrator tolerance lies in [`MIN_RTOL`, `MAX_RTOL`].
 fn rtol_ok(rtol: f64) -> Result<()> {
     if rtol.is_finite() && (MIN_RTOL..=MAX_RTOL).contains(&rtol) {

@@ -347,15 +347,9 @@ impl Model {
                 format!("{} must be in (0, 1]", req.gamma),
             ));
         }
-        for (field, v) in [
-            ("max_iter", req.max_iter),
-            ("samples", req.samples),
-            ("repeat", req.repeat),
-        ] {
-            if v == 0 {
-                return Err(ApiError::field(field, "must be at least 1"));
-            }
-        }
+        super::count_ok("max_iter", req.max_iter, 100_000)?;
+        super::count_ok("samples", req.samples, super::MAX_SAMPLES)?;
+        super::count_ok("repeat", req.repeat, 100_000)?;
         let spec = req.basis.unwrap_or(BasisSpec::Fourier { harmonics: 2 });
         let param = nonholonomic::param::Parametrization::new(spec.build(task.horizon)?, self.nu());
         let guess = match &req.guess {

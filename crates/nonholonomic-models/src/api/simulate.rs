@@ -146,9 +146,7 @@ impl Model {
         };
         self.check_state("start", &start)?;
         super::rtol_ok(req.rtol)?;
-        if req.samples == 0 {
-            return Err(ApiError::field("samples", "must be at least 1"));
-        }
+        super::count_ok("samples", req.samples, super::MAX_SAMPLES)?;
         let control = req.control.as_ref().ok_or_else(|| {
             ApiError::field(
                 "control",

@@ -354,6 +354,16 @@ impl Model {
                 ));
             }
         }
+        let n_points = req.coordinate_range.2.saturating_mul(req.param_range.2);
+        if n_points > super::MAX_GRID_POINTS {
+            return Err(ApiError::field(
+                "param_range",
+                format!(
+                    "with the coordinate range the grid has {n_points} points, more than the {} supported",
+                    super::MAX_GRID_POINTS
+                ),
+            ));
+        }
         if req.coordinate >= start.len() {
             return Err(ApiError::field(
                 "coordinate",

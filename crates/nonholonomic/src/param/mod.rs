@@ -21,6 +21,11 @@ use std::sync::Arc;
 
 use crate::error::{Error, Result};
 
+/// The most basis functions per input a [`BasisSpec`] may have (1000
+/// harmonics, degree 2000, 2000 segments): planning integrates one
+/// sensitivity column per function and input.
+pub const MAX_BASIS_FUNCTIONS: usize = 2001;
+
 /// A scalar orthonormal basis φ₀ … φ_{p−1} of functions on [0, T].
 pub trait Basis: Send + Sync + std::fmt::Debug {
     /// Short name, e.g. `"fourier"`.
@@ -93,6 +98,24 @@ impl BasisSpec {
                 Ok(())
             }
         };
+        let (what, size, functions) = match *self {
+            BasisSpec::Fourier { harmonics } => {
+                ("number of harmonics", harmonics, 2 * harmonics + 1)
+            }
+            BasisSpec::Legendre { degree } => ("Legendre degree", degree, degree + 1),
+            BasisSpec::PiecewiseConstant { segments } => ("number of segments", segments, segments),
+            BasisSpec::PiecewiseLinear { segments } => {
+                ("number of segments", segments, segments + 1)
+            }
+        };
+        if functions > MAX_BASIS_FUNCTIONS {
+            return Err(Error::InvalidOption {
+                what: what.into(),
+                reason: format!(
+                    "{size} gives {functions} basis functions per input; at most {MAX_BASIS_FUNCTIONS} are supported (every function adds a sensitivity column to each integration)"
+                ),
+            });
+        }
         Ok(match *self {
             BasisSpec::Fourier { harmonics } => {
                 nonzero("number of harmonics", harmonics)?;

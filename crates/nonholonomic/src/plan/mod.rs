@@ -156,6 +156,9 @@ pub enum PlanStatus {
     /// models): the goal is reached only to the method's order, and the
     /// outcome reports the error actually reached.
     Approximate,
+    /// A non-iterative plan whose error exceeds what its method promises
+    /// (the perturbative planner on a maneuver too large for it).
+    Inaccurate,
 }
 
 impl PlanStatus {
@@ -183,6 +186,7 @@ impl PlanStatus {
             PlanStatus::Singular => "singular",
             PlanStatus::Diverged => "diverged",
             PlanStatus::Approximate => "approximate",
+            PlanStatus::Inaccurate => "inaccurate",
         }
     }
 }

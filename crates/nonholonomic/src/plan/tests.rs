@@ -138,6 +138,7 @@ fn status_names_are_the_serialized_ones() {
         PlanStatus::Singular,
         PlanStatus::Diverged,
         PlanStatus::Approximate,
+        PlanStatus::Inaccurate,
     ] {
         let json = serde_json::to_string(&s).expect("serializable");
         assert_eq!(json, format!("\"{}\"", s.as_str()));
