@@ -449,9 +449,22 @@ impl Model {
     }
 }
 
-/// `(a, b, c)` with six decimals.
+/// One number for a summary: six decimals, or six significant digits in
+/// scientific notation when it is huge or tiny (no 300-digit expansions, no
+/// "-0.000000" for a small negative number), `0.000000` for ±0.
+pub(crate) fn fmt_num(x: f64) -> String {
+    if x == 0.0 {
+        "0.000000".to_string()
+    } else if x.is_finite() && (x.abs() >= 1e6 || x.abs() < 1e-4) {
+        format!("{x:.6e}")
+    } else {
+        format!("{x:.6}")
+    }
+}
+
+/// `(a, b, c)` formatted by [`fmt_num`].
 pub(crate) fn fmt_vec(v: &[f64]) -> String {
-    let items: Vec<String> = v.iter().map(|x| format!("{x:.6}")).collect();
+    let items: Vec<String> = v.iter().map(|&x| fmt_num(x)).collect();
     format!("({})", items.join(", "))
 }
 
@@ -513,7 +526,7 @@ impl fmt::Display for TaskPlan {
                 )?,
             }
         }
-        writeln!(f, "  control energy   = {:.6}", self.control_energy)?;
+        writeln!(f, "  control energy   = {}", fmt_num(self.control_energy))?;
         if let Some(r) = &self.refinement {
             writeln!(
                 f,
