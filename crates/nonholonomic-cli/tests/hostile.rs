@@ -342,3 +342,24 @@ fn work_too_large_to_finish_is_refused_with_its_limit() {
         assert_refused(&run(args), &format!("{args:?}"), needle);
     }
 }
+
+#[test]
+fn a_model_file_is_checked_where_it_is_used_not_at_its_own_task_start() {
+    let path = unicycle_with("1/x", "inverse.toml");
+    let p = path.to_str().expect("path");
+    // Its task starts at x = 0, where 1/x is undefined: the default task is refused…
+    assert_refused(
+        &run(&["plan", "--model", p]),
+        "default start",
+        "not defined",
+    );
+    // …but a start away from x = 0 plans.
+    let o = run(&["plan", "--model", p, "--start", "1,0,0", "--goal", "1,1,0"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    // A goal too large to be a state is bad input, not a divergence.
+    assert_refused(
+        &run(&["plan", "--start", "0,0,0", "--goal", "1e308,0,0"]),
+        "huge goal",
+        "too large",
+    );
+}

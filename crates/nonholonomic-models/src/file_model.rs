@@ -887,7 +887,8 @@ impl FileModel {
         Ok(model)
     }
 
-    /// Check every expression is finite at the task start (if there is a task).
+    /// Check the constraint block is solvable at the task start (if there is
+    /// a task and constraints).
     fn check_finite_at_start(&self) -> Result<(), FileModelError> {
         let Some(task) = &self.task else {
             return Ok(());
@@ -905,11 +906,24 @@ impl FileModel {
                 ),
             });
         }
+        // Finite values are checked where the model is used (the facade's
+        // start or point, [`FileModel::check_defined_at`]), not here: a start
+        // elsewhere may be regular.
+        Ok(())
+    }
+
+    /// Check every expression is finite at `q`, naming the first that is not
+    /// (`fields.g[1][0] = "sqrt(x - 1)" evaluates to NaN at [0.0, 0.0]`).
+    pub fn check_defined_at(&self, q: &[f64]) -> Result<(), FileModelError> {
+        let values = self.values::<f64>(q);
         let n_f = if self.has_drift { self.nx() } else { 0 };
         for (k, v) in values.iter().enumerate() {
             if !v.is_finite() {
                 let what = if k < self.n_named {
-                    format!("expression '{}'", self.named_name(k))
+                    format!(
+                        "expression '{}'",
+                        self.expr_names.get(k).map_or("?", |s| s.as_str())
+                    )
                 } else if k < self.n_named + n_f {
                     format!("fields.f[{}]", k - self.n_named)
                 } else {
@@ -919,17 +933,13 @@ impl FileModel {
                 return Err(FileModelError::Invalid {
                     origin: self.origin.clone(),
                     message: format!(
-                        "{what} = \"{}\" evaluates to {v} at the task start {:?}",
-                        self.compiled[k].text, task.start
+                        "{what} = \"{}\" evaluates to {v} at {q:?}",
+                        self.compiled[k].text
                     ),
                 });
             }
         }
         Ok(())
-    }
-
-    fn named_name(&self, k: usize) -> &str {
-        self.expr_names.get(k).map_or("?", |s| s.as_str())
     }
 
     /// Derive [`ControlAffine::is_driftless`] and [`ControlAffine::direct_input`]

@@ -284,12 +284,22 @@ fn non_finite_parameters_are_rejected() {
 }
 
 #[test]
-fn nan_at_the_task_start_is_rejected() {
-    let e = error(&GOOD.replace("k*x", "sqrt(x - 1)"));
+fn nan_at_the_task_start_is_reported_where_the_model_is_used() {
+    // The file loads (a start elsewhere may be regular), and the point where
+    // an expression is undefined is named with the expression.
+    let m = FileModel::from_str(&GOOD.replace("k*x", "sqrt(x - 1)"), "bad.toml").expect("loads");
+    let e = m
+        .check_defined_at(&[0.0, 0.0])
+        .expect_err("undefined at x = 0")
+        .to_string();
     assert!(e.contains("fields.g[1][0]") && e.contains("NaN"), "{e}");
+    assert!(m.check_defined_at(&[2.0, 0.0]).is_ok());
     let text = GOOD.replace("[fields]", "[expressions]\nr = \"ln(x)\"\n[fields]");
-    let text = text.replace("k*x", "r");
-    let e = error(&text);
+    let m = FileModel::from_str(&text.replace("k*x", "r"), "bad.toml").expect("loads");
+    let e = m
+        .check_defined_at(&[0.0, 0.0])
+        .expect_err("ln(0)")
+        .to_string();
     assert!(e.contains("expression 'r'"), "{e}");
 }
 

@@ -380,7 +380,49 @@ impl Model {
                 reason: format!("contains {x}, which is not finite; give finite numbers"),
             });
         }
-        Ok(())
+        if let Some(x) = v.iter().find(|x| x.abs() > 1e100) {
+            return Err(ApiError::Field {
+                field,
+                reason: format!("contains {x:e}, too large to be a state (|q| ≤ 1e100)"),
+            });
+        }
+        if field == "goal" {
+            return Ok(());
+        }
+        self.check_defined(field, v)
+    }
+
+    /// Check f and G are finite at `q` (a model file's `1/x` at x = 0 is not):
+    /// the point a request uses, not the file's own task start.
+    fn check_defined(&self, field: &'static str, q: &[f64]) -> Result<()> {
+        if let registry::Model::File(fm) = &self.system {
+            return fm.check_defined_at(q).map_err(|e| ApiError::Field {
+                field,
+                reason: format!("{q:?} is a point where the model is not defined: {e}"),
+            });
+        }
+        let (n, m) = (self.nx(), self.nu());
+        let (mut f, mut g) = (vec![0.0_f64; n], vec![0.0_f64; n * m]);
+        self.system.fields(q, &mut f, &mut g);
+        let bad = f
+            .iter()
+            .enumerate()
+            .map(|(i, v)| (format!("f[{}]", i + 1), *v))
+            .chain(
+                g.iter()
+                    .enumerate()
+                    .map(|(k, v)| (format!("g{}[{}]", k % m + 1, k / m + 1), *v)),
+            )
+            .find(|(_, v)| !v.is_finite());
+        match bad {
+            Some((entry, v)) => Err(ApiError::Field {
+                field,
+                reason: format!(
+                    "{q:?} is a point where the model is not defined: {entry} = {v}; choose another point"
+                ),
+            }),
+            None => Ok(()),
+        }
     }
 }
 
