@@ -1,0 +1,65 @@
+"""nonholonomic: analysis and motion planning of nonholonomic robots.
+
+The Rust toolkit from Python::
+
+    import nonholonomic as nh
+    m = nh.Model("src-manipulator")
+    r = m.plan()                       # task T01 by the Jacobian pseudoinverse
+    r.status, r.final_state, r.coefficients
+    batch = m.plan_many(starts, goals)  # in parallel, the GIL released
+
+Every result's ``to_dict()`` equals the command line's ``--json`` output;
+bad input raises ``ValueError`` with the command line's message.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from . import _native
+from ._model import Model
+from ._results import (
+    AnalysisResult,
+    BatchResult,
+    Control,
+    GridResult,
+    NormalFormResult,
+    PlanResult,
+    SimulationResult,
+    SingularityResult,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Model",
+    "Control",
+    "PlanResult",
+    "BatchResult",
+    "SimulationResult",
+    "AnalysisResult",
+    "SingularityResult",
+    "GridResult",
+    "NormalFormResult",
+    "catalog",
+    "models",
+    "tasks",
+    "__version__",
+]
+
+
+def catalog() -> dict[str, Any]:
+    """Every built-in model (parameters, states, inputs, angles) and task,
+    as ``nonholonomic models --json`` prints them."""
+    return json.loads(_native.catalog_json())  # type: ignore[no-any-return]
+
+
+def models() -> list[str]:
+    """The names of the built-in models."""
+    return [m["name"] for m in catalog()["models"]]
+
+
+def tasks() -> list[str]:
+    """The names of the built-in tasks (T01–T12 and the reference tasks)."""
+    return [t["name"] for t in catalog()["tasks"]]

@@ -1,0 +1,849 @@
+//! `nonholonomic._native`: the Python extension module over the library
+//! facade [`nonholonomic_models::api`].
+//!
+//! Requests arrive as Python dictionaries in the facade's serde shape
+//! (converted by `pythonize`, so NaN and infinities reach the facade's own
+//! checks); outcomes leave as their `serde_json` text, which is what the
+//! command line prints for `--json`. The pure-Python package `nonholonomic`
+//! wraps these functions in the documented API. Every call that computes
+//! releases the GIL and turns a Rust panic into a Python `RuntimeError`.
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+use nonholonomic::param::Control;
+use nonholonomic::plan::Task;
+use nonholonomic::sim::{self, IntegratorOptions};
+use nonholonomic::system::ControlAffine;
+use nonholonomic_models::api::{
+    self, AnalyzeRequest, ApiError, GridRequest, NormalFormRequest, PlanOutcome, PlanRequest,
+    Sampled, SimulateRequest, SingularityRequest,
+};
+use nonholonomic_models::file_model::FileModelError;
+use nonholonomic_models::registry::{self, ModelError};
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray2};
+use pyo3::exceptions::{PyFileNotFoundError, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// Why a native call failed: a facade error, or a Rust panic (a bug).
+enum Failure {
+    Api(ApiError),
+    Panic(String),
+    Other(String),
+}
+
+impl From<ApiError> for Failure {
+    fn from(e: ApiError) -> Self {
+        Self::Api(e)
+    }
+}
+
+/// The Python keyword argument of a request field, where they differ.
+fn kwarg(field: &str) -> &str {
+    match field {
+        "guess" => "initial",
+        other => other,
+    }
+}
+
+/// A facade error as the Python exception carrying the command line's message
+/// (a request field named by its keyword argument instead of its flag).
+fn api_err(e: ApiError) -> PyErr {
+    match e {
+        ApiError::Field { field, reason } => {
+            PyValueError::new_err(format!("{} {reason}", kwarg(field)))
+        }
+        ApiError::Model(ModelError::File(FileModelError::Io { ref message, .. }))
+            if message.contains("os error 2") =>
+        {
+            PyFileNotFoundError::new_err(e.to_string())
+        }
+        other => PyValueError::new_err(other.to_string()),
+    }
+}
+
+fn to_py(f: Failure) -> PyErr {
+    match f {
+        Failure::Api(e) => api_err(e),
+        Failure::Panic(msg) => PyRuntimeError::new_err(format!(
+            "internal error in nonholonomic (a bug: please report it with the call that caused it): {msg}"
+        )),
+        Failure::Other(msg) => PyValueError::new_err(msg),
+    }
+}
+
+/// Run `f` with the GIL released, catching panics.
+fn compute<T: Send>(py: Python<'_>, f: impl FnOnce() -> Result<T, Failure> + Send) -> PyResult<T> {
+    py.detach(|| guard(f)).map_err(to_py)
+}
+
+/// Run `f`, turning a panic into a [`Failure::Panic`].
+fn guard<T>(f: impl FnOnce() -> Result<T, Failure>) -> Result<T, Failure> {
+    match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(r) => r,
+        Err(payload) => {
+            let msg = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "a panic without a message".into());
+            Err(Failure::Panic(msg))
+        }
+    }
+}
+
+/// A Python dictionary (or other object) as a request of the facade.
+fn request<T: serde::de::DeserializeOwned>(what: &str, obj: &Bound<'_, PyAny>) -> PyResult<T> {
+    pythonize::depythonize(obj).map_err(|e| PyValueError::new_err(format!("{what}: {e}")))
+}
+
+/// An outcome as JSON text, exactly as `--json` serializes it.
+fn json<T: Serialize>(v: &T) -> Result<String, Failure> {
+    serde_json::to_value(v)
+        .and_then(|v| serde_json::to_string(&v))
+        .map_err(|e| Failure::Other(format!("cannot serialize the outcome: {e}")))
+}
+
+/// A model of the facade, resolved the way each command of the command line
+/// resolves it: `plain` (`Model::new`, for plans between given states and the
+/// normal form), `defaults` (`Model::with_default_params`, for the analyses,
+/// simulation, singularity tests and default-task plans).
+#[pyclass(frozen, module = "nonholonomic._native", name = "Model")]
+struct PyModel {
+    plain: Arc<api::Model>,
+    defaults: Arc<api::Model>,
+    /// The default task (or the task the model was made for).
+    task: Option<Task>,
+    /// Made for a named task: plans always start from it.
+    for_task: bool,
+}
+
+impl PyModel {
+    /// The model and the request a plan uses, as `nonholonomic plan` resolves
+    /// them: a named task fills what the request leaves out; without start
+    /// and goal, the default task does.
+    fn resolve(&self, mut req: PlanRequest) -> (Arc<api::Model>, PlanRequest) {
+        let use_task = self.for_task || (req.start.is_none() && req.goal.is_none());
+        match (&self.task, use_task) {
+            (Some(t), true) => {
+                req.task = Some(t.name.clone());
+                req.start = req.start.or_else(|| Some(t.start.clone()));
+                req.goal = req.goal.or_else(|| Some(t.goal.clone()));
+                req.horizon = req.horizon.or(Some(t.horizon));
+                (self.defaults.clone(), req)
+            }
+            _ if self.for_task => (self.defaults.clone(), req),
+            _ => (self.plain.clone(), req),
+        }
+    }
+}
+
+#[pymethods]
+impl PyModel {
+    /// The model `name` (built in or a `.toml` path) with parameter overrides.
+    #[new]
+    fn new(py: Python<'_>, name: String, params: Vec<(String, f64)>) -> PyResult<Self> {
+        compute(py, move || {
+            let plain = api::Model::new(&name, &params)?;
+            let defaults = api::Model::with_default_params(&name, &params)?;
+            let task = api::Model::default_task(&name, &params)?.map(|(_, t)| t);
+            Ok(Self {
+                plain: Arc::new(plain),
+                defaults: Arc::new(defaults),
+                task,
+                for_task: false,
+            })
+        })
+    }
+
+    /// The model a built-in task is posed on, with the task's parameters and
+    /// then `params`.
+    #[staticmethod]
+    fn for_task(py: Python<'_>, task: String, params: Vec<(String, f64)>) -> PyResult<Self> {
+        compute(py, move || {
+            let (m, t) = api::Model::for_task(&task, &params)?;
+            let m = Arc::new(m);
+            Ok(Self {
+                plain: m.clone(),
+                defaults: m,
+                task: Some(t),
+                for_task: true,
+            })
+        })
+    }
+
+    /// Name (or file path).
+    #[getter]
+    fn name(&self) -> String {
+        self.defaults.name().to_string()
+    }
+
+    /// State names.
+    #[getter]
+    fn state_names(&self) -> Vec<String> {
+        self.defaults.state_names()
+    }
+
+    /// Input names.
+    #[getter]
+    fn input_names(&self) -> Vec<String> {
+        self.defaults.input_names()
+    }
+
+    /// Which states are angles.
+    #[getter]
+    fn angles(&self) -> Vec<bool> {
+        let s = self.defaults.system();
+        (0..s.nx()).map(|i| s.is_angle(i)).collect()
+    }
+
+    /// Dimension of the state.
+    #[getter]
+    fn nx(&self) -> usize {
+        self.defaults.nx()
+    }
+
+    /// Number of inputs.
+    #[getter]
+    fn nu(&self) -> usize {
+        self.defaults.nu()
+    }
+
+    /// The parameter overrides in effect for plans of the default problem
+    /// (the default task's, then the user's), in order.
+    #[getter]
+    fn overrides(&self) -> Vec<(String, f64)> {
+        self.defaults.params().pairs().to_vec()
+    }
+
+    /// Every parameter with the value in effect (built-in models and model
+    /// files; overrides only for Chaplygin files).
+    #[getter]
+    fn param_values(&self) -> Vec<(String, f64)> {
+        let mut out: Vec<(String, f64)> = match self.defaults.system() {
+            registry::Model::File(f) => f.params(),
+            _ => api::catalog()
+                .models
+                .into_iter()
+                .find(|m| m.name == self.defaults.name())
+                .map(|m| {
+                    m.params
+                        .iter()
+                        .map(|p| (p.name.to_string(), p.default))
+                        .collect()
+                })
+                .unwrap_or_default(),
+        };
+        for (k, v) in self.defaults.params().pairs() {
+            match out.iter_mut().find(|(n, _)| n == k) {
+                Some(slot) => slot.1 = *v,
+                None => out.push((k.clone(), *v)),
+            }
+        }
+        out
+    }
+
+    /// The default task as JSON (`null` if none).
+    fn task_json(&self) -> PyResult<String> {
+        json(&self.task).map_err(to_py)
+    }
+
+    /// What the model supports, as JSON.
+    fn capabilities_json(&self) -> PyResult<String> {
+        json(&self.defaults.capabilities()).map_err(to_py)
+    }
+
+    /// The default problem, as JSON.
+    fn default_problem_json(&self) -> PyResult<String> {
+        json(&self.defaults.default_problem()).map_err(to_py)
+    }
+
+    /// Plan (`nonholonomic plan`).
+    fn plan(&self, py: Python<'_>, req: &Bound<'_, PyAny>) -> PyResult<PyPlan> {
+        let req: PlanRequest = request("plan", req)?;
+        let (model, req) = self.resolve(req);
+        compute(py, move || {
+            let outcome = model.plan(&req)?;
+            Ok(PyPlan {
+                outcome,
+                model,
+                req,
+            })
+        })
+    }
+
+    /// Plan one task per row of `starts` and `goals` in parallel (rayon, the
+    /// GIL released); `threads` limits the pool. Returns a dict of arrays.
+    #[pyo3(signature = (starts, goals, req, threads=None))]
+    fn plan_many<'py>(
+        &self,
+        py: Python<'py>,
+        starts: PyReadonlyArray2<'py, f64>,
+        goals: PyReadonlyArray2<'py, f64>,
+        req: &Bound<'py, PyAny>,
+        threads: Option<usize>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let base: PlanRequest = request("plan_many", req)?;
+        let rows = |a: &PyReadonlyArray2<'py, f64>| -> Vec<Vec<f64>> {
+            a.as_array()
+                .rows()
+                .into_iter()
+                .map(|r| r.to_vec())
+                .collect()
+        };
+        let (s, g) = (rows(&starts), rows(&goals));
+        if s.len() != g.len() {
+            return Err(PyValueError::new_err(format!(
+                "starts has {} rows but goals has {}; give one start per goal (or one start for all)",
+                s.len(),
+                g.len()
+            )));
+        }
+        if threads == Some(0) {
+            return Err(PyValueError::new_err(
+                "threads 0 must be at least 1 (or None for all cores)",
+            ));
+        }
+        let mut first = base.clone();
+        first.start = Some(vec![]);
+        first.goal = Some(vec![]);
+        let (model, _) = self.resolve(first);
+        if model.capabilities().maneuvers {
+            return Err(PyValueError::new_err(format!(
+                "plan_many plans point-to-point tasks; model '{}' plans Chaplygin maneuvers from rest: call plan() per maneuver",
+                model.name()
+            )));
+        }
+        let nx = model.nx();
+        let b = s.len();
+        let out = compute(py, move || {
+            for (k, (a, z)) in s.iter().zip(&g).enumerate() {
+                model
+                    .check_state("start", a)
+                    .and_then(|_| model.check_state("goal", z))
+                    .map_err(|e| Failure::Other(format!("row {k}: {}", api_err_text(e))))?;
+            }
+            let one = |k: usize| -> Result<api::TaskPlan, Failure> {
+                let mut r = base.clone();
+                r.start = Some(s[k].clone());
+                r.goal = Some(g[k].clone());
+                guard(|| match model.plan(&r) {
+                    Ok(PlanOutcome::Task(p)) => Ok(p),
+                    Ok(PlanOutcome::Maneuver(_)) => {
+                        Err(Failure::Other("a maneuver in a batch of tasks".into()))
+                    }
+                    Err(e) => Err(Failure::Other(format!("row {k}: {}", api_err_text(e)))),
+                })
+            };
+            let run = || -> Result<Vec<api::TaskPlan>, Failure> {
+                (0..b).into_par_iter().map(one).collect()
+            };
+            match threads {
+                Some(n) => rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build()
+                    .map_err(|e| Failure::Other(format!("cannot start {n} threads: {e}")))?
+                    .install(run),
+                None => run(),
+            }
+        })?;
+        let m = out.first().map_or(0, |p| p.control.coefficients.len());
+        let n = out
+            .first()
+            .and_then(|p| p.control.coefficients.first())
+            .map_or(0, Vec::len);
+        let d = PyDict::new(py);
+        let status: Vec<&'static str> = out.iter().map(|p| p.status.as_str()).collect();
+        d.set_item("status", status)?;
+        let converged: Vec<bool> = out.iter().map(|p| p.status.is_success()).collect();
+        d.set_item("converged", converged.into_pyarray(py))?;
+        let iterations: Vec<i64> = out.iter().map(|p| p.iterations as i64).collect();
+        d.set_item("iterations", iterations.into_pyarray(py))?;
+        let col = |f: &dyn Fn(&api::TaskPlan) -> f64| -> Bound<'py, PyArray1<f64>> {
+            out.iter().map(f).collect::<Vec<f64>>().into_pyarray(py)
+        };
+        d.set_item("endpoint_error", col(&|p| p.endpoint_error))?;
+        d.set_item("control_energy", col(&|p| p.control_energy))?;
+        d.set_item("sigma_min", col(&|p| p.sigma_min))?;
+        d.set_item("wall_time_s", col(&|p| p.wall_time_s))?;
+        let finals: Vec<f64> = out
+            .iter()
+            .flat_map(|p| {
+                let mut v = p.final_state.clone();
+                v.resize(nx, f64::NAN);
+                v
+            })
+            .collect();
+        d.set_item("final_state", finals.into_pyarray(py))?;
+        let coefs: Vec<f64> = out
+            .iter()
+            .flat_map(|p| p.control.coefficients.concat())
+            .collect();
+        d.set_item("coefficients", coefs.into_pyarray(py))?;
+        d.set_item("shape", (b, nx, m, n))?;
+        Ok(d)
+    }
+
+    /// Simulate (`nonholonomic simulate`); the outcome as JSON.
+    fn simulate(&self, py: Python<'_>, req: &Bound<'_, PyAny>) -> PyResult<String> {
+        let req: SimulateRequest = request("simulate", req)?;
+        let model = self.defaults.clone();
+        compute(py, move || json(&model.simulate(&req)?))
+    }
+
+    /// Analyze (`nonholonomic analyze`); the outcome as JSON.
+    fn analyze(&self, py: Python<'_>, req: &Bound<'_, PyAny>) -> PyResult<String> {
+        let req: AnalyzeRequest = request("analyze", req)?;
+        let model = self.defaults.clone();
+        compute(py, move || json(&model.analyze(&req)?))
+    }
+
+    /// The singularity tests (`nonholonomic singularity`); JSON.
+    fn singularity(&self, py: Python<'_>, req: &Bound<'_, PyAny>) -> PyResult<String> {
+        let req: SingularityRequest = request("singularity", req)?;
+        let model = self.defaults.clone();
+        compute(py, move || json(&model.singularity(&req)?))
+    }
+
+    /// The σ-map sweep (`nonholonomic singularity --grid`); JSON.
+    fn singularity_grid(&self, py: Python<'_>, req: &Bound<'_, PyAny>) -> PyResult<String> {
+        let req: GridRequest = request("singularity_grid", req)?;
+        let model = self.defaults.clone();
+        compute(py, move || json(&model.singularity_grid(&req, &|| {})?))
+    }
+
+    /// Draw a σ-map (the JSON of a grid outcome) as the command line's heat
+    /// map (`.svg` or `.png`).
+    fn plot_grid(&self, py: Python<'_>, grid_json: String, path: String) -> PyResult<()> {
+        compute(py, move || {
+            let map: api::GridOutcome = serde_json::from_str(&grid_json)
+                .map_err(|e| Failure::Other(format!("not a grid outcome: {e}")))?;
+            let cells: Vec<(f64, f64, f64)> = map
+                .cells
+                .iter()
+                .map(|c| (c.coordinate, c.param, c.ratio))
+                .collect();
+            nonholonomic_viz::write_heat_map(
+                Path::new(&path),
+                &nonholonomic_viz::HeatMap {
+                    title: format!(
+                        "log10 λmin/λmax of the Gramian (7) — {}, family {}",
+                        map.model, map.family
+                    ),
+                    x_label: map.coordinate_label.clone(),
+                    y_label: map.param_label.clone(),
+                    value_label: "log10 λmin/λmax".into(),
+                    cells: &cells,
+                    grid: map.shape,
+                    log10: true,
+                    lines: map
+                        .singular_set
+                        .as_ref()
+                        .map(|label| nonholonomic_viz::VerticalLines {
+                            period: std::f64::consts::PI,
+                            label: label.clone(),
+                        }),
+                },
+            )
+            .map_err(|e| Failure::Other(e.to_string()))
+        })
+    }
+
+    /// The normal form (`nonholonomic normal-form`); JSON.
+    fn normal_form(&self, py: Python<'_>, req: &Bound<'_, PyAny>) -> PyResult<String> {
+        let req: NormalFormRequest = request("normal_form", req)?;
+        let model = self.plain.clone();
+        compute(py, move || json(&model.normal_form(&req)?))
+    }
+
+    /// Simulate `control_json` from the plan defaults and write the plot
+    /// (`simulate --plot`).
+    #[pyo3(signature = (req, path, csv=None))]
+    fn plot_simulation(
+        &self,
+        py: Python<'_>,
+        req: &Bound<'_, PyAny>,
+        path: Option<String>,
+        csv: Option<String>,
+    ) -> PyResult<()> {
+        let mut req: SimulateRequest = request("simulate", req)?;
+        req.trajectory = true;
+        let model = self.defaults.clone();
+        compute(py, move || {
+            let out = model.simulate(&req)?;
+            match out.sampled() {
+                Some(s) => write_sampled(s, csv.as_deref(), path.as_deref()),
+                None => Err(Failure::Other("the simulation has no samples".into())),
+            }
+        })
+    }
+}
+
+/// The text of a facade error as Python shows it.
+fn api_err_text(e: ApiError) -> String {
+    match e {
+        ApiError::Field { field, reason } => format!("{} {reason}", kwarg(field)),
+        other => other.to_string(),
+    }
+}
+
+/// A plan's outcome, with the model and request that made it (for its
+/// trajectory and pictures).
+#[pyclass(frozen, module = "nonholonomic._native", name = "Plan")]
+struct PyPlan {
+    outcome: PlanOutcome,
+    model: Arc<api::Model>,
+    req: PlanRequest,
+}
+
+#[pymethods]
+impl PyPlan {
+    /// The command line's status string.
+    #[getter]
+    fn status(&self) -> &'static str {
+        self.outcome.status().as_str()
+    }
+
+    /// Whether the goal was reached within the tolerance.
+    #[getter]
+    fn converged(&self) -> bool {
+        self.outcome.converged()
+    }
+
+    /// Whether the planner did what it promises (converged, or its approximate plan).
+    #[getter]
+    fn succeeded(&self) -> bool {
+        self.outcome.succeeded()
+    }
+
+    /// `"task"` or `"maneuver"`.
+    #[getter]
+    fn kind(&self) -> &'static str {
+        match self.outcome {
+            PlanOutcome::Task(_) => "task",
+            PlanOutcome::Maneuver(_) => "maneuver",
+        }
+    }
+
+    /// Iterations (None for the perturbative planner).
+    #[getter]
+    fn iterations(&self) -> Option<usize> {
+        match &self.outcome {
+            PlanOutcome::Task(p) => Some(p.iterations),
+            PlanOutcome::Maneuver(p) => p.iterations,
+        }
+    }
+
+    /// The end-point (or output) error.
+    #[getter]
+    fn endpoint_error(&self) -> f64 {
+        self.outcome.endpoint_error()
+    }
+
+    /// The final state (tasks) or the final outputs z, x (maneuvers).
+    #[getter]
+    fn final_state(&self) -> Vec<f64> {
+        match &self.outcome {
+            PlanOutcome::Task(p) => p.final_state.clone(),
+            PlanOutcome::Maneuver(p) => p.z_final.iter().chain(&p.x_final).copied().collect(),
+        }
+    }
+
+    /// Coefficients, one list per input (None for the perturbative planner).
+    #[getter]
+    fn coefficients(&self) -> Option<Vec<Vec<f64>>> {
+        self.outcome.control().map(|c| c.coefficients.clone())
+    }
+
+    /// ∫|u|²dt.
+    #[getter]
+    fn control_energy(&self) -> f64 {
+        self.outcome.control_energy()
+    }
+
+    /// σ_min of the Jacobian at the result (NaN where not reported).
+    #[getter]
+    fn sigma_min(&self) -> f64 {
+        match &self.outcome {
+            PlanOutcome::Task(p) => p.sigma_min,
+            PlanOutcome::Maneuver(p) => p.sigma_min.unwrap_or(f64::NAN),
+        }
+    }
+
+    /// Wall time of the planner [s].
+    #[getter]
+    fn wall_time_s(&self) -> f64 {
+        match &self.outcome {
+            PlanOutcome::Task(p) => p.wall_time_s,
+            PlanOutcome::Maneuver(p) => p.wall_time_s,
+        }
+    }
+
+    /// The start state of a task plan.
+    #[getter]
+    fn start(&self) -> Option<Vec<f64>> {
+        match &self.outcome {
+            PlanOutcome::Task(p) => Some(p.start.clone()),
+            PlanOutcome::Maneuver(_) => None,
+        }
+    }
+
+    /// The control as JSON (`null` for the perturbative planner).
+    fn control_json(&self) -> PyResult<String> {
+        json(&self.outcome.control()).map_err(to_py)
+    }
+
+    /// The outcome as JSON, as `plan --json` prints it.
+    fn to_json(&self) -> PyResult<String> {
+        json(&self.outcome).map_err(to_py)
+    }
+
+    /// The command line's summary.
+    fn summary(&self) -> String {
+        self.outcome.to_string()
+    }
+
+    /// States (k × n) and controls (k × m) at `times` (task plans), by
+    /// integration from the start with exact stops at each time.
+    fn trajectory(&self, py: Python<'_>, times: Vec<f64>) -> PyResult<Samples> {
+        let PlanOutcome::Task(p) = &self.outcome else {
+            return Err(PyValueError::new_err(
+                "trajectory(times) samples task plans; for a Chaplygin maneuver use plot() or model.simulate(result.control)",
+            ));
+        };
+        let (control, start) = (p.control.clone(), p.start.clone());
+        let model = self.model.clone();
+        let rtol = self.req.rtol;
+        compute(py, move || {
+            sample_at(&model, &control, &start, &times, rtol)
+        })
+    }
+
+    /// Write the plot (`plan --plot`: .png or .svg) and/or the CSV
+    /// (`plan --trajectory`) of this plan, re-planned with the samples.
+    #[pyo3(signature = (path=None, csv=None, samples=None))]
+    fn write_files(
+        &self,
+        py: Python<'_>,
+        path: Option<String>,
+        csv: Option<String>,
+        samples: Option<usize>,
+    ) -> PyResult<()> {
+        let mut req = self.req.clone();
+        req.trajectory = true;
+        req.repeat = 1;
+        if let Some(s) = samples {
+            req.samples = s;
+        }
+        let model = self.model.clone();
+        compute(py, move || {
+            let out = model.plan(&req)?;
+            match out.sampled() {
+                Some(s) => write_sampled(s, csv.as_deref(), path.as_deref()),
+                None => Err(Failure::Other("the plan has no samples".into())),
+            }
+        })
+    }
+}
+
+/// Sampled states and controls (one row per time).
+type Samples = (Vec<Vec<f64>>, Vec<Vec<f64>>);
+
+/// States and controls of `control` from `start` at sorted `times` in [0, T].
+fn sample_at(
+    model: &api::Model,
+    control: &Control,
+    start: &[f64],
+    times: &[f64],
+    rtol: f64,
+) -> Result<Samples, Failure> {
+    let t_end = control.horizon;
+    if let Some(t) = times
+        .iter()
+        .find(|t| !(t.is_finite() && (0.0..=t_end * (1.0 + 1e-12)).contains(*t)))
+    {
+        return Err(Failure::Other(format!(
+            "times contains {t}, outside [0, {t_end}] (the horizon); give times in [0, T]"
+        )));
+    }
+    if times.windows(2).any(|w| w[1] < w[0]) {
+        return Err(Failure::Other(
+            "times must be sorted (non-decreasing)".into(),
+        ));
+    }
+    let param = control
+        .validate(model.nu())
+        .map_err(|e| Failure::Api(e.into()))?;
+    let lambda = control.lambda();
+    let opts = IntegratorOptions {
+        rtol,
+        atol: rtol,
+        ..IntegratorOptions::default()
+    };
+    let sys = model.system();
+    let mut phi = vec![0.0; param.basis().len()];
+    let mut u_at = |t: f64| {
+        let mut u = vec![0.0; sys.nu()];
+        param.eval(t.min(t_end), &lambda, &mut phi, &mut u);
+        u
+    };
+    let breaks = param.basis().breakpoints();
+    let mut q = start.to_vec();
+    let mut t0 = 0.0;
+    let mut states = Vec::with_capacity(times.len());
+    let mut controls = Vec::with_capacity(times.len());
+    for &t in times {
+        let t = t.min(t_end);
+        if t > t0 {
+            let shifted: Vec<f64> = breaks
+                .iter()
+                .filter(|b| **b > t0 && **b < t)
+                .map(|b| b - t0)
+                .collect();
+            let (p2, l2) = (&param, &lambda);
+            let offset = t0;
+            let law = move |s: f64, _q: &[f64], u: &mut [f64]| {
+                let mut phi = vec![0.0; p2.basis().len()];
+                p2.eval((s + offset).min(t_end), l2, &mut phi, u);
+            };
+            let tr = sim::simulate_law(sys, &q, t - t0, law, &shifted, 1, &opts)
+                .map_err(|e| Failure::Api(e.into()))?;
+            q = tr.final_state().to_vec();
+            t0 = t;
+        }
+        states.push(q.clone());
+        controls.push(u_at(t));
+    }
+    Ok((states, controls))
+}
+
+/// Write a sampled motion as CSV and/or a plot, as the command line does.
+fn write_sampled(s: &Sampled, csv: Option<&str>, plot: Option<&str>) -> Result<(), Failure> {
+    let tr = &s.trajectory;
+    if let Some(path) = csv {
+        let mut text = String::new();
+        let header: Vec<String> = std::iter::once("t".to_string())
+            .chain(s.names.iter().cloned())
+            .chain(s.inputs.iter().cloned())
+            .collect();
+        text.push_str(&header.join(","));
+        text.push('\n');
+        for k in 0..tr.t.len() {
+            let row: Vec<String> = std::iter::once(tr.t[k])
+                .chain(tr.q[k].iter().copied())
+                .chain(tr.u[k].iter().copied())
+                .map(|v| format!("{v:.17e}"))
+                .collect();
+            text.push_str(&row.join(","));
+            text.push('\n');
+        }
+        std::fs::write(path, text)
+            .map_err(|e| Failure::Other(format!("cannot write '{path}': {e}")))?;
+    }
+    let Some(path) = plot else {
+        return Ok(());
+    };
+    let path = Path::new(path);
+    let viz = |e: nonholonomic_viz::VizError| Failure::Other(e.to_string());
+    if s.panels.is_empty() {
+        let goal: Option<Vec<f64>> = s.goals.iter().copied().collect();
+        let spec = nonholonomic_viz::PlotSpec {
+            title: s.title.clone(),
+            states: s.names.clone(),
+            state_units: s.units.clone(),
+            inputs: s.inputs.clone(),
+            input_units: s.input_units.clone(),
+            goal,
+        };
+        return nonholonomic_viz::write_plot(path, tr, &spec).map_err(viz);
+    }
+    let column = |k: usize| tr.q.iter().map(|q| q[k]).collect::<Vec<f64>>();
+    let mut panels: Vec<nonholonomic_viz::Panel> = s
+        .panels
+        .iter()
+        .map(|p| nonholonomic_viz::Panel {
+            caption: p.caption.clone(),
+            unit: p.unit.clone(),
+            series: p
+                .columns
+                .iter()
+                .map(|&k| nonholonomic_viz::PanelSeries {
+                    name: s.names[k].clone(),
+                    values: column(k),
+                    goal: s.goals[k],
+                })
+                .collect(),
+        })
+        .collect();
+    panels.push(nonholonomic_viz::Panel {
+        caption: s.input_caption.clone(),
+        unit: s.input_unit.clone(),
+        series: s
+            .inputs
+            .iter()
+            .enumerate()
+            .map(|(j, name)| nonholonomic_viz::PanelSeries {
+                name: name.clone(),
+                values: tr.u.iter().map(|u| u[j]).collect(),
+                goal: None,
+            })
+            .collect(),
+    });
+    nonholonomic_viz::write_panels(path, &s.title, &tr.t, &panels).map_err(viz)
+}
+
+/// The built-in models and tasks (`nonholonomic models --json`), as JSON.
+#[pyfunction]
+fn catalog_json() -> PyResult<String> {
+    json(&api::catalog()).map_err(to_py)
+}
+
+/// Check a model file's text loads (the loader's error as ValueError).
+#[pyfunction]
+fn check_model_text(py: Python<'_>, text: String, origin: String) -> PyResult<Vec<String>> {
+    compute(py, move || {
+        let m = nonholonomic_models::file_model::FileModel::from_str(&text, &origin)
+            .map_err(|e| Failure::Api(ApiError::Model(ModelError::File(e))))?;
+        Ok(m.state_names())
+    })
+}
+
+/// Panic on purpose (tests: a Rust panic surfaces as RuntimeError).
+#[pyfunction]
+fn _panic_for_test(py: Python<'_>) -> PyResult<()> {
+    compute(py, || -> Result<(), Failure> {
+        let v: Vec<u8> = Vec::new();
+        let i = std::hint::black_box(v.len() + 1);
+        let tail = &v[i..];
+        Err(Failure::Other(format!("unreachable: {}", tail.len())))
+    })
+}
+
+/// Seconds of a wall clock, for the benchmark of the call overhead.
+#[pyfunction]
+fn _rust_plan_seconds(py: Python<'_>, model: &PyModel, req: &Bound<'_, PyAny>) -> PyResult<f64> {
+    let req: PlanRequest = request("plan", req)?;
+    let (m, req) = model.resolve(req);
+    compute(py, move || {
+        let t = Instant::now();
+        let _ = m.plan(&req)?;
+        Ok(t.elapsed().as_secs_f64())
+    })
+}
+
+/// The extension module.
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyModel>()?;
+    m.add_class::<PyPlan>()?;
+    m.add_function(wrap_pyfunction!(catalog_json, m)?)?;
+    m.add_function(wrap_pyfunction!(check_model_text, m)?)?;
+    m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;
+    m.add_function(wrap_pyfunction!(_rust_plan_seconds, m)?)?;
+    Ok(())
+}
