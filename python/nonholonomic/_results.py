@@ -30,6 +30,16 @@ __all__ = [
 _SUCCESS = {"converged"}
 
 
+def _rust_e17(v: float) -> str:
+    """``v`` as Rust's ``{:.17e}`` writes it (``1.5e-5``, ``NaN``, ``inf``)."""
+    if v != v:
+        return "NaN"
+    if v in (float("inf"), float("-inf")):
+        return "inf" if v > 0 else "-inf"
+    mantissa, exp = f"{v:.17e}".split("e")
+    return f"{mantissa}e{int(exp)}"
+
+
 def _nan(v: Any) -> float:
     return float("nan") if v is None else float(v)
 
@@ -578,7 +588,7 @@ class GridResult(_Result):
             f.write(f"{d['coordinate_name']},{d['param']},gramian_sigma_min,ratio\n")
             for c in d["cells"]:
                 vals = [_nan(c["coordinate"]), _nan(c["param"]), _nan(c["sigma_min"]), _nan(c["ratio"])]
-                f.write(",".join(f"{v:.17e}" for v in vals) + "\n")
+                f.write(",".join(_rust_e17(v) for v in vals) + "\n")
         return os.fspath(path)
 
     def plot(self, path: str | os.PathLike[str] | None = None) -> Any:

@@ -1,0 +1,143 @@
+"""Every result's to_dict() equals the CLI's --json output of the same command
+(timings aside)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import nonholonomic as nh
+
+from conftest import MODELS, strip_timing
+
+
+def same(py: dict, cli: dict) -> None:
+    assert strip_timing(py) == strip_timing(cli)
+
+
+@pytest.mark.parametrize(
+    "kwargs,args",
+    [
+        ({}, []),
+        ({"method": "damped", "refine_energy": True, "harmonics": 3}, ["--method", "damped", "--refine-energy", "--harmonics", "3"]),
+        ({"start": [0, 1, 0], "goal": [0.5, 1.2, -0.3], "horizon": 2.0, "basis": "legendre", "degree": 3},
+         ["--start", "0,1,0", "--goal", "0.5,1.2,-0.3", "--horizon", "2", "--basis", "legendre", "--degree", "3"]),
+        ({"tol": 1e-6, "max_iter": 2, "initial": "zero"}, ["--tol", "1e-6", "--max-iter", "2", "--guess", "zero"]),
+    ],
+)
+def test_plan_src(cli, kwargs, args):
+    r = nh.Model("src-manipulator").plan(**kwargs)
+    rc, out, _ = cli("plan", "--json", *args)
+    same(r.to_dict(), out)
+    assert r.status == out["status"]
+    assert r.converged == (out["status"] == "converged")
+    assert r.iterations == out["iterations"]
+    assert np.array_equal(r.final_state, out["final_state"])
+    assert r.coefficients.shape == (2, len(out["control"]["coefficients"][0]))
+    assert np.array_equal(r.coefficients, out["control"]["coefficients"])
+    assert r.control_energy == out["control_energy"]
+    assert r.endpoint_error == out["endpoint_error"]
+
+
+def test_plan_task_and_params(cli):
+    r = nh.Model.for_task("T07").plan()
+    _, out, _ = cli("plan", "--task", "T07", "--json")
+    same(r.to_dict(), out)
+    r = nh.Model("src-manipulator", {"p3": 0.1}).plan()
+    _, out, _ = cli("plan", "--param", "p3=0.1", "--json")
+    same(r.to_dict(), out)
+    assert r.to_dict()["params"] == {"p3": 0.1}
+
+
+@pytest.mark.parametrize("model", ["unicycle", "kinematic-car", "brockett", "chained-form", str(MODELS / "unicycle.toml")])
+def test_plan_other_models(cli, model):
+    r = nh.Model(model).plan()
+    _, out, _ = cli("plan", "--model", model, "--json")
+    same(r.to_dict(), out)
+
+
+def test_plan_chaplygin(cli):
+    sphere = nh.Model("chaplygin-sphere")
+    r = sphere.plan(method="jacobian", xf=[-0.0025, 0.0025])
+    _, out, _ = cli("plan", "--model", "chaplygin-sphere", "--method", "jacobian", "--xf=-0.0025,0.0025", "--json")
+    same(r.to_dict(), out)
+    assert r.converged and r.kind == "maneuver"
+    r = sphere.plan(method="perturbation")
+    _, out, _ = cli("plan", "--model", "chaplygin-sphere", "--method", "perturbation", "--json")
+    same(r.to_dict(), out)
+    assert r.status == "approximate" and r.succeeded and r.coefficients is None
+
+
+def test_simulate(cli, tmp_path):
+    m = nh.Model("src-manipulator")
+    r = m.plan()
+    s = m.simulate(r.control)
+    f = tmp_path / "plan.json"
+    f.write_text(json.dumps(r.to_dict()))
+    _, out, _ = cli("simulate", "--control", str(f), "--json")
+    same(s.to_dict(), out)
+    assert np.allclose(s.final_state, r.final_state, atol=1e-9)
+    # the plan object itself is accepted, and a given start
+    s2 = m.simulate(r, start=[0.1, 1.5, 0.0], times=50)
+    _, out2, _ = cli("simulate", "--control", str(f), "--start", "0.1,1.5,0", "--samples", "50", "--json")
+    same(s2.to_dict(), out2)
+
+
+@pytest.mark.parametrize("model,args", [("src-manipulator", []), ("unicycle", ["--at", "0,0,1"]), ("chaplygin-sphere", [])])
+def test_analyze(cli, model, args):
+    m = nh.Model(model)
+    at = [0, 0, 1] if args else None
+    a = m.analyze(at=at)
+    _, out, _ = cli("analyze", "--model", model, "--json", *args)
+    same(a.to_dict(), out)
+    if a.kind == "lie":
+        assert a.growth_vector == out["growth_vector"]
+        assert a.accessible == out["accessible"]
+        assert a.bracket_generating == out["bracket_generating"]
+        assert a.in_E == out.get("in_e") and a.in_S == out.get("in_s")
+        assert all(isinstance(v, np.ndarray) for v in a.brackets.values())
+
+
+def test_analyze_depth(cli):
+    a = nh.Model("src-manipulator").analyze(depth=2)
+    _, out, _ = cli("analyze", "--depth", "2", "--json")
+    same(a.to_dict(), out)
+
+
+@pytest.mark.parametrize("family", ["zero", "loop", "corollary2-case1"])
+def test_singularity(cli, family):
+    s = nh.Model("src-manipulator").singularity(family=family)
+    _, out, _ = cli("singularity", "--family", family, "--json")
+    same(s.to_dict(), out)
+
+
+def test_grid(cli, tmp_path):
+    g = nh.Model("src-manipulator").singularity_grid(coordinate_range=(0, 3.0, 4), param_range=(-0.2, 0.2, 3))
+    csv = tmp_path / "map.csv"
+    _, out, _ = cli("singularity", "--grid", "--grid-range", "0:3:4", "--grid-param-range=-0.2:0.2:3",
+                    "--output", str(csv), "--json")
+    assert out["grid_points"] == g.grid_points == 12
+    assert out["singular_points"] == g.singular_points
+    mine = tmp_path / "mine.csv"
+    g.to_csv(mine)
+    assert mine.read_text() == csv.read_text()
+    assert g.sigma_map.shape == (3, 4) and g.ratio_map.shape == (3, 4)
+    assert np.allclose(g.coordinates, [0, 1, 2, 3]) and np.allclose(g.param_values, [-0.2, 0, 0.2])
+
+
+def test_normal_form(cli):
+    n = nh.Model("src-manipulator").normal_form()
+    _, out, _ = cli("normal-form", "--json")
+    same(n.to_dict(), out)
+    assert n.residual == out["residual"] and n.residual < 1e-9
+    n = nh.Model("src-manipulator", {"p3": 0.2}).normal_form(at=[0.1, 1.0, 0.0])
+    _, out, _ = cli("normal-form", "--param", "p3=0.2", "--at", "0.1,1,0", "--json")
+    same(n.to_dict(), out)
+
+
+def test_catalog(cli):
+    _, out, _ = cli("models", "--json")
+    assert nh.catalog() == out
+    assert "src-manipulator" in nh.models() and "T01" in nh.tasks()
