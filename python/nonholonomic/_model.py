@@ -625,7 +625,7 @@ def _matrix_rows(G: Any) -> list[list[Any]]:
 
 
 def _checked(text: str, e: Any, names: Sequence[str], params: Mapping[str, float], where: str) -> str:
-    free = getattr(e, "free_symbols", set())
+    free: set[Any] = getattr(e, "free_symbols", set())
     unknown = sorted(s.name for s in free if s.name not in names and s.name not in params)
     if unknown:
         raise ValueError(

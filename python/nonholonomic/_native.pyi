@@ -1,9 +1,19 @@
 """Type stubs of the extension module (the documented API is in nonholonomic)."""
 
-from typing import Any
+from typing import Any, final
 
 import numpy as np
 
+__all__ = [
+    "Model",
+    "Plan",
+    "catalog_json",
+    "check_model_text",
+    "_panic_for_test",
+    "_rust_plan_seconds",
+]
+
+@final
 class Model:
     def __new__(cls, name: str, params: list[tuple[str, float]]) -> Model: ...
     @staticmethod
@@ -43,6 +53,7 @@ class Model:
     def normal_form(self, req: dict[str, Any]) -> str: ...
     def plot_simulation(self, req: dict[str, Any], path: str | None, csv: str | None = None) -> None: ...
 
+@final
 class Plan:
     @property
     def status(self) -> str: ...

@@ -121,7 +121,7 @@ class _Result:
         return f"{type(self).__name__}({json.dumps(self._d)[:200]}...)"
 
     def __eq__(self, other: object) -> bool:
-        return type(other) is type(self) and self._d == other._d  # type: ignore[attr-defined]
+        return type(other) is type(self) and self._d == other._d
 
 
 def _png_of(write: Any) -> bytes:
@@ -321,7 +321,7 @@ class PlanResult:
 
     def figure(self, times: Any = None) -> Any:
         """A matplotlib Figure of states and controls (needs matplotlib)."""
-        import matplotlib.pyplot as plt
+        import matplotlib.pyplot as plt  # type: ignore[import-not-found, unused-ignore]
 
         q, u = self.trajectory(times)
         t = np.linspace(0.0, self.horizon, q.shape[0]) if times is None or isinstance(times, int) else np.asarray(times)

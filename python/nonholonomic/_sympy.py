@@ -42,7 +42,7 @@ def _number(x: float) -> str:
 def to_expression(e: Any) -> str:
     """Translate one SymPy expression (or a number) into the model-file
     expression language; raise ``ValueError`` naming what it cannot translate."""
-    import sympy as sp
+    import sympy as sp  # type: ignore[import-untyped, unused-ignore]
 
     e = sp.sympify(e)
     return _tr(e, sp)
