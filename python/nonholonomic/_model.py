@@ -416,6 +416,11 @@ class Model:
         (n,) for all. Takes :meth:`plan`'s options; ``threads`` limits the
         pool (default: all cores). Row k is bit-identical to
         ``plan(starts[k], goals[k], ...)``."""
+        if self.is_chaplygin:
+            raise ValueError(
+                f"plan_many plans point-to-point tasks; model '{self.name}' plans Chaplygin "
+                "maneuvers from rest: call plan() per maneuver"
+            )
         g = np.asarray(goals, dtype=float)
         s = np.asarray(starts, dtype=float)
         if g.ndim == 1:
@@ -436,8 +441,17 @@ class Model:
             threads = int(threads)
             if threads < 1:
                 raise ValueError(f"threads {threads} must be at least 1 (or None for all cores)")
+        if s.shape[1] != self.nx or g.shape[1] != self.nx:
+            bad, arr = ("starts", s) if s.shape[1] != self.nx else ("goals", g)
+            raise ValueError(
+                f"{bad} has {arr.shape[1]} columns but the model has {self.nx} "
+                f"({', '.join(self.state_names)}); give arrays of shape (B, {self.nx})"
+            )
         out = self._native.plan_many(
-            np.ascontiguousarray(s), np.ascontiguousarray(g), req, threads
+            np.ascontiguousarray(s, dtype=np.float64).tobytes(),
+            np.ascontiguousarray(g, dtype=np.float64).tobytes(),
+            req,
+            threads,
         )
         return BatchResult(out)
 

@@ -2,7 +2,6 @@
 
 from typing import Any, final
 
-import numpy as np
 
 __all__ = [
     "Model",
@@ -40,8 +39,8 @@ class Model:
     def plan(self, req: dict[str, Any]) -> Plan: ...
     def plan_many(
         self,
-        starts: np.ndarray,
-        goals: np.ndarray,
+        starts: bytes,
+        goals: bytes,
         req: dict[str, Any],
         threads: int | None = None,
     ) -> dict[str, Any]: ...

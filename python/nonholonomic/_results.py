@@ -377,15 +377,19 @@ class BatchResult:
 
     def __init__(self, arrays: dict[str, Any]) -> None:
         b, n, m, N = arrays["shape"]
+
+        def f64(key: str) -> np.ndarray:
+            return np.frombuffer(arrays[key], dtype=np.float64).copy()
+
         self.status = np.array(arrays["status"], dtype=object)
         self.converged = np.asarray(arrays["converged"], dtype=bool)
         self.iterations = np.asarray(arrays["iterations"], dtype=np.int64)
-        self.endpoint_error = np.asarray(arrays["endpoint_error"], dtype=float)
-        self.final_state = np.asarray(arrays["final_state"], dtype=float).reshape(b, n)
-        self.coefficients = np.asarray(arrays["coefficients"], dtype=float).reshape(b, m, N)
-        self.control_energy = np.asarray(arrays["control_energy"], dtype=float)
-        self.sigma_min = np.asarray(arrays["sigma_min"], dtype=float)
-        self.wall_time_s = np.asarray(arrays["wall_time_s"], dtype=float)
+        self.endpoint_error = f64("endpoint_error")
+        self.final_state = f64("final_state").reshape(b, n)
+        self.coefficients = f64("coefficients").reshape(b, m, N)
+        self.control_energy = f64("control_energy")
+        self.sigma_min = f64("sigma_min")
+        self.wall_time_s = f64("wall_time_s")
 
     _FIELDS = (
         "status", "converged", "iterations", "endpoint_error", "final_state",

@@ -23,10 +23,9 @@ use nonholonomic_models::api::{
 };
 use nonholonomic_models::file_model::FileModelError;
 use nonholonomic_models::registry::{self, ModelError};
-use numpy::{IntoPyArray, PyArray1, PyReadonlyArray2};
 use pyo3::exceptions::{PyFileNotFoundError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -278,25 +277,40 @@ impl PyModel {
     }
 
     /// Plan one task per row of `starts` and `goals` in parallel (rayon, the
-    /// GIL released); `threads` limits the pool. Returns a dict of arrays.
+    /// GIL released); `threads` limits the pool. `starts` and `goals` are
+    /// the native-endian bytes of C-contiguous float64 arrays of shape (B, n);
+    /// returns a dict of lists and float64 bytes.
     #[pyo3(signature = (starts, goals, req, threads=None))]
     fn plan_many<'py>(
         &self,
         py: Python<'py>,
-        starts: PyReadonlyArray2<'py, f64>,
-        goals: PyReadonlyArray2<'py, f64>,
+        starts: &[u8],
+        goals: &[u8],
         req: &Bound<'py, PyAny>,
         threads: Option<usize>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let base: PlanRequest = request("plan_many", req)?;
-        let rows = |a: &PyReadonlyArray2<'py, f64>| -> Vec<Vec<f64>> {
-            a.as_array()
-                .rows()
-                .into_iter()
-                .map(|r| r.to_vec())
-                .collect()
+        let nx0 = self.defaults.nx();
+        let rows = |what: &str, bytes: &[u8]| -> PyResult<Vec<Vec<f64>>> {
+            if !bytes.len().is_multiple_of(8 * nx0.max(1)) {
+                return Err(PyValueError::new_err(format!(
+                    "{what} must have shape (B, {nx0}): one row of {nx0} numbers per task"
+                )));
+            }
+            Ok(bytes
+                .chunks_exact(8 * nx0.max(1))
+                .map(|row| {
+                    row.chunks_exact(8)
+                        .map(|b| {
+                            let mut a = [0u8; 8];
+                            a.copy_from_slice(b);
+                            f64::from_ne_bytes(a)
+                        })
+                        .collect()
+                })
+                .collect())
         };
-        let (s, g) = (rows(&starts), rows(&goals));
+        let (s, g) = (rows("starts", starts)?, rows("goals", goals)?);
         if s.len() != g.len() {
             return Err(PyValueError::new_err(format!(
                 "starts has {} rows but goals has {}; give one start per goal (or one start for all)",
@@ -361,16 +375,18 @@ impl PyModel {
         let status: Vec<&'static str> = out.iter().map(|p| p.status.as_str()).collect();
         d.set_item("status", status)?;
         let converged: Vec<bool> = out.iter().map(|p| p.status.is_success()).collect();
-        d.set_item("converged", converged.into_pyarray(py))?;
-        let iterations: Vec<i64> = out.iter().map(|p| p.iterations as i64).collect();
-        d.set_item("iterations", iterations.into_pyarray(py))?;
-        let col = |f: &dyn Fn(&api::TaskPlan) -> f64| -> Bound<'py, PyArray1<f64>> {
-            out.iter().map(f).collect::<Vec<f64>>().into_pyarray(py)
+        d.set_item("converged", converged)?;
+        let iterations: Vec<usize> = out.iter().map(|p| p.iterations).collect();
+        d.set_item("iterations", iterations)?;
+        let bytes = |v: Vec<f64>| -> Bound<'py, PyBytes> {
+            let raw: Vec<u8> = v.iter().flat_map(|x| x.to_ne_bytes()).collect();
+            PyBytes::new(py, &raw)
         };
-        d.set_item("endpoint_error", col(&|p| p.endpoint_error))?;
-        d.set_item("control_energy", col(&|p| p.control_energy))?;
-        d.set_item("sigma_min", col(&|p| p.sigma_min))?;
-        d.set_item("wall_time_s", col(&|p| p.wall_time_s))?;
+        let col = |f: &dyn Fn(&api::TaskPlan) -> f64| out.iter().map(f).collect::<Vec<f64>>();
+        d.set_item("endpoint_error", bytes(col(&|p| p.endpoint_error)))?;
+        d.set_item("control_energy", bytes(col(&|p| p.control_energy)))?;
+        d.set_item("sigma_min", bytes(col(&|p| p.sigma_min)))?;
+        d.set_item("wall_time_s", bytes(col(&|p| p.wall_time_s)))?;
         let finals: Vec<f64> = out
             .iter()
             .flat_map(|p| {
@@ -379,12 +395,12 @@ impl PyModel {
                 v
             })
             .collect();
-        d.set_item("final_state", finals.into_pyarray(py))?;
+        d.set_item("final_state", bytes(finals))?;
         let coefs: Vec<f64> = out
             .iter()
             .flat_map(|p| p.control.coefficients.concat())
             .collect();
-        d.set_item("coefficients", coefs.into_pyarray(py))?;
+        d.set_item("coefficients", bytes(coefs))?;
         d.set_item("shape", (b, nx, m, n))?;
         Ok(d)
     }
