@@ -1,0 +1,72 @@
+"""Pictures from Python are the command line's, through the pictures crate."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+import nonholonomic as nh
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def test_plan_plot_is_the_clis(cli, tmp_path):
+    r = nh.Model("src-manipulator").plan()
+    mine, theirs = tmp_path / "mine.svg", tmp_path / "cli.svg"
+    assert r.plot(mine) == str(mine)
+    cli("plan", "--plot", str(theirs), json_out=False)
+    assert mine.read_text() == theirs.read_text()
+    png = r.plot()
+    assert png.startswith(PNG) and len(png) > 1000
+    r.plot(tmp_path / "p.png")
+    assert (tmp_path / "p.png").read_bytes().startswith(PNG)
+    csv_mine, csv_cli = tmp_path / "m.csv", tmp_path / "c.csv"
+    r.to_csv(csv_mine)
+    cli("plan", "--trajectory", str(csv_cli), json_out=False)
+    assert csv_mine.read_text() == csv_cli.read_text()
+
+
+def test_maneuver_plot_is_the_clis(cli, tmp_path):
+    r = nh.Model("chaplygin-sphere").plan(method="perturbation")
+    mine, theirs = tmp_path / "mine.svg", tmp_path / "cli.svg"
+    r.plot(mine)
+    cli("plan", "--model", "chaplygin-sphere", "--method", "perturbation", "--plot", str(theirs), json_out=False)
+    assert mine.read_text() == theirs.read_text()
+
+
+def test_simulation_and_grid_pictures(cli, tmp_path):
+    m = nh.Model("src-manipulator")
+    r = m.plan()
+    s = m.simulate(r)
+    f = tmp_path / "plan.json"
+    f.write_text(json.dumps(r.to_dict()))
+    s.plot(tmp_path / "s.svg")
+    cli("simulate", "--control", str(f), "--plot", str(tmp_path / "c.svg"), json_out=False)
+    assert (tmp_path / "s.svg").read_text() == (tmp_path / "c.svg").read_text()
+    g = m.singularity_grid(coordinate_range=(0, 3, 4), param_range=(-0.2, 0.2, 3))
+    g.plot(tmp_path / "g.svg")
+    cli("singularity", "--grid", "--grid-range", "0:3:4", "--grid-param-range=-0.2:0.2:3",
+        "--output", str(tmp_path / "g.csv"), "--plot", str(tmp_path / "gc.svg"), json_out=False)
+    assert (tmp_path / "g.svg").read_text() == (tmp_path / "gc.svg").read_text()
+    assert g._repr_png_().startswith(PNG)
+
+
+def test_jupyter_display():
+    r = nh.Model("unicycle").plan()
+    html = r._repr_html_()
+    assert "nonholonomic plan" in html and "data:image/png;base64," in html
+    assert r._repr_png_().startswith(PNG)
+    assert "converged" in repr(r)
+
+
+def test_bad_picture_path():
+    r = nh.Model("unicycle").plan()
+    with pytest.raises(ValueError):
+        r.plot("picture.bmp")
+
+
+def test_matplotlib_figure():
+    pytest.importorskip("matplotlib", reason="matplotlib is not installed")
+    fig = nh.Model("unicycle").plan().figure()
+    assert len(fig.axes) == 2
