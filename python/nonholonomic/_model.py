@@ -600,6 +600,30 @@ class Model:
         }
         return GridResult(json.loads(self._native.singularity_grid(req)), self)
 
+    def animate(
+        self,
+        path: str | os.PathLike[str] = "animation.gif",
+        control: Any = None,
+        start: Any = None,
+        *,
+        frames: int = 60,
+    ) -> int:
+        """Animate a motion as ``nonholonomic animate`` does (``.gif``: one
+        frame per sample; ``.svg``: one stroboscopic picture): ``control`` (a
+        :class:`Control` or :class:`PlanResult`) from ``start`` (default: the
+        default task's start), or else the default task as the command line
+        plans it. Returns the number of frames. (Chaplygin maneuvers: use the
+        command line for now.)"""
+        if isinstance(control, PlanResult):
+            if start is None and control.kind == "task":
+                start = control.to_dict()["start"]
+            control = control.control
+        if isinstance(control, dict):
+            control = Control.from_dict(control)
+        text = None if control is None else json.dumps(control.to_dict())
+        st = None if start is None else _vector("start", start)
+        return int(self._native.animate(os.fspath(path), int(frames), text, st))
+
     def normal_form(self, at: Any = None, *, form: int | None = None) -> NormalFormResult:
         """The feedback transformation to the normal forms (31)–(34)
         (``nonholonomic normal-form``) at ``at``, with its eq. (18) residual;

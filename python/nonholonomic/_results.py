@@ -314,6 +314,11 @@ class PlanResult:
         native.write_files(os.fspath(path), None, samples)
         return os.fspath(path)
 
+    def animate(self, path: str | os.PathLike[str] = "animation.gif", *, frames: int = 60) -> int:
+        """Animate this plan's motion (``nonholonomic animate --control``):
+        .gif frames or a stroboscopic .svg; returns the number of frames."""
+        return self._model.animate(path, self, frames=frames)
+
     def to_csv(self, path: str | os.PathLike[str], *, samples: int = 200) -> str:
         """Write t, states and controls as CSV (``plan --trajectory``)."""
         self._ensure_native().write_files(None, os.fspath(path), samples)

@@ -70,3 +70,23 @@ def test_matplotlib_figure():
     pytest.importorskip("matplotlib", reason="matplotlib is not installed")
     fig = nh.Model("unicycle").plan().figure()
     assert len(fig.axes) == 2
+
+
+def test_animate_is_the_clis(cli, tmp_path):
+    m = nh.Model("src-manipulator")
+    mine, theirs = tmp_path / "a.svg", tmp_path / "b.svg"
+    assert m.animate(mine, frames=12) == 12
+    cli("animate", "--output", str(theirs), "--frames", "12", json_out=False)
+    assert mine.read_text() == theirs.read_text()
+    r = nh.Model("unicycle").plan()
+    f = tmp_path / "plan.json"
+    f.write_text(json.dumps(r.to_dict()))
+    r.animate(tmp_path / "u.gif", frames=8)
+    cli("animate", "--model", "unicycle", "--control", str(f), "--frames", "8", "--output", str(tmp_path / "c.gif"),
+        json_out=False)
+    assert (tmp_path / "u.gif").read_bytes() == (tmp_path / "c.gif").read_bytes()
+    assert (tmp_path / "u.gif").read_bytes()[:3] == b"GIF"
+    with pytest.raises(ValueError, match="frames must be at least 2"):
+        m.animate(tmp_path / "x.gif", frames=1)
+    with pytest.raises(ValueError):
+        m.animate(tmp_path / "x.png")
