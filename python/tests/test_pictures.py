@@ -90,3 +90,20 @@ def test_animate_is_the_clis(cli, tmp_path):
         m.animate(tmp_path / "x.gif", frames=1)
     with pytest.raises(ValueError):
         m.animate(tmp_path / "x.png")
+
+
+def test_quickstart_example_runs(tmp_path):
+    import runpy
+    import sys
+
+    pytest.importorskip("sympy", reason="sympy is not installed")
+    from conftest import ROOT
+
+    argv = sys.argv
+    sys.argv = ["quickstart.py", str(tmp_path)]
+    try:
+        runpy.run_path(str(ROOT / "examples" / "python" / "quickstart.py"), run_name="__main__")
+    finally:
+        sys.argv = argv
+    for f in ("plan.png", "sigma_map.svg", "motion.svg"):
+        assert (tmp_path / f).stat().st_size > 0
