@@ -15,6 +15,7 @@ bad input raises ``ValueError`` with the command line's message.
 from __future__ import annotations
 
 import json
+import os
 from typing import Any
 
 from . import _native
@@ -43,6 +44,7 @@ __all__ = [
     "GridResult",
     "NormalFormResult",
     "catalog",
+    "report",
     "models",
     "tasks",
     "__version__",
@@ -53,6 +55,23 @@ def catalog() -> dict[str, Any]:
     """Every built-in model (parameters, states, inputs, angles) and task,
     as ``nonholonomic models --json`` prints them."""
     return json.loads(_native.catalog_json())  # type: ignore[no-any-return]
+
+
+def report(
+    task: str = "T01",
+    output: str | os.PathLike[str] = "report",
+    *,
+    harmonics: int | None = None,
+    params: dict[str, float] | None = None,
+) -> str:
+    """Write the HTML report of a built-in task (``nonholonomic report
+    --task``): one self-contained page (images embedded, no network) with the
+    task, the result, the time-response plot, the animation and the command
+    that reproduces it, in the folder ``output``. Returns the page's path."""
+    page, _status = _native.report(
+        str(task), os.fspath(output), harmonics, [(str(k), float(v)) for k, v in (params or {}).items()]
+    )
+    return page
 
 
 def models() -> list[str]:

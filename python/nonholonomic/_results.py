@@ -503,6 +503,19 @@ class AnalysisResult(_Result):
         raise AttributeError("this analysis has no Lie-algebraic part")
 
     @property
+    def verdict(self) -> str | None:
+        """Chaplygin models: the configuration-controllability verdict of Sec. 5
+        (e.g. ``"controllable"``); None for the Lie analysis of a kinematic model."""
+        v = self._d.get("verdict")
+        return None if v is None else str(v)
+
+    @property
+    def reason(self) -> str | None:
+        """Chaplygin models: why the verdict holds."""
+        v = self._d.get("reason")
+        return None if v is None else str(v)
+
+    @property
     def growth_vector(self) -> list[int]:
         """Dimensions of the distributions Δ₁ ⊂ Δ₂ ⊂ ... ."""
         return list(self._lie()["growth_vector"])

@@ -98,6 +98,10 @@ def test_analyze(cli, model, args):
         assert a.bracket_generating == out["bracket_generating"]
         assert a.in_E == out.get("in_e") and a.in_S == out.get("in_s")
         assert all(isinstance(v, np.ndarray) for v in a.brackets.values())
+        assert a.verdict is None
+    else:
+        assert a.verdict == out["verdict"] and a.reason == out["reason"]
+        assert a.growth_vector == out["lie"]["growth_vector"]
 
 
 def test_analyze_depth(cli):

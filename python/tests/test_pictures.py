@@ -107,3 +107,24 @@ def test_quickstart_example_runs(tmp_path):
         sys.argv = argv
     for f in ("plan.png", "sigma_map.svg", "motion.svg"):
         assert (tmp_path / f).stat().st_size > 0
+
+
+@pytest.mark.parametrize("task,params", [("T07", {"p3": 0.25}), ("unicycle-sideways", None)])
+def test_report_is_the_clis(cli, tmp_path, task, params):
+    import re
+
+    if task not in nh.tasks():
+        pytest.skip(f"no task {task}")
+    mine = nh.report(task, tmp_path / "mine", params=params)
+    args = ["report", "--task", task, "--output", str(tmp_path / "cli")]
+    for k, v in (params or {}).items():
+        args += ["--param", f"{k}={v}"]
+    cli(*args, json_out=False)
+
+    def norm(p):
+        text = open(p, encoding="utf-8").read().replace(str(tmp_path / "mine"), "OUT").replace(str(tmp_path / "cli"), "OUT")
+        return re.sub(r"[0-9.]+ ms", "T ms", text)
+
+    assert norm(mine) == norm(tmp_path / "cli" / "index.html")
+    for f in ("plan.png", "animation.gif"):
+        assert (tmp_path / "mine" / f).read_bytes() == (tmp_path / "cli" / f).read_bytes()
