@@ -368,7 +368,13 @@ class PlanResult:
 
 class BatchResult:
     """The outcome of :meth:`Model.plan_many`: one row per task, as arrays.
-    Row k is bit-identical to ``model.plan(starts[k], goals[k], ...)``."""
+    Row k is bit-identical to ``model.plan(starts[k], goals[k], ...)``.
+
+    Attributes (B rows, n states, m inputs, N basis functions):
+    ``status`` (B,) the CLI's status strings; ``converged`` (B,) bool;
+    ``iterations`` (B,) int; ``endpoint_error`` (B,); ``final_state`` (B, n);
+    ``coefficients`` (B, m, N); ``control_energy`` (B,); ``sigma_min`` (B,);
+    ``wall_time_s`` (B,) the Rust planner's wall time of each row."""
 
     status: np.ndarray
     converged: np.ndarray

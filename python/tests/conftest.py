@@ -25,12 +25,29 @@ def cli_path() -> Path | None:
     return None
 
 
+#: Set by scripts/test (and so by .ci/run): what the tests would skip is required.
+REQUIRED = os.environ.get("NONHOLONOMIC_REQUIRE_OPTIONAL") == "1"
+
+
+def optional(module: str, reason: str) -> Any:
+    """Import an optional dependency, or skip with ``reason`` (fail under
+    NONHOLONOMIC_REQUIRE_OPTIONAL=1)."""
+    if REQUIRED:
+        import importlib
+
+        return importlib.import_module(module)
+    return pytest.importorskip(module, reason=reason)
+
+
 @pytest.fixture(scope="session")
 def cli():
     """Run the CLI: ``cli("plan", "--json", ...)`` → (rc, parsed JSON or None, stderr)."""
     path = cli_path()
     if path is None:
-        pytest.skip("the CLI binary is not built (cargo build --release -p nonholonomic-cli; or set NONHOLONOMIC_CLI)")
+        msg = "the CLI binary is not built (cargo build --release -p nonholonomic-cli; or set NONHOLONOMIC_CLI)"
+        if REQUIRED:
+            pytest.fail(msg)
+        pytest.skip(msg)
 
     def run(*args: str, json_out: bool = True) -> tuple[int, Any, str]:
         p = subprocess.run([str(path), *args], capture_output=True, text=True, cwd=ROOT)

@@ -10,11 +10,9 @@ import pytest
 
 import nonholonomic as nh
 
-from conftest import ROOT
+from conftest import ROOT, optional
 
-distributed = pytest.importorskip(
-    "dask.distributed", reason='dask[distributed] is not installed (pip install "./python[dask]")'
-)
+distributed = optional("dask.distributed", 'dask[distributed] is not installed (pip install "./python[dask]")')
 sys.path.insert(0, str(ROOT / "examples" / "python"))
 import dask_sweep  # noqa: E402
 

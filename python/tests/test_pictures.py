@@ -67,7 +67,9 @@ def test_bad_picture_path():
 
 
 def test_matplotlib_figure():
-    pytest.importorskip("matplotlib", reason="matplotlib is not installed")
+    from conftest import optional
+
+    optional("matplotlib", "matplotlib is not installed")
     fig = nh.Model("unicycle").plan().figure()
     assert len(fig.axes) == 2
 
@@ -96,8 +98,9 @@ def test_quickstart_example_runs(tmp_path):
     import runpy
     import sys
 
-    pytest.importorskip("sympy", reason="sympy is not installed")
-    from conftest import ROOT
+    from conftest import ROOT, optional
+
+    optional("sympy", "sympy is not installed")
 
     argv = sys.argv
     sys.argv = ["quickstart.py", str(tmp_path)]

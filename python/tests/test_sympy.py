@@ -8,9 +8,9 @@ import pytest
 
 import nonholonomic as nh
 
-from conftest import MODELS
+from conftest import MODELS, optional
 
-sp = pytest.importorskip("sympy", reason="sympy is not installed (pip install sympy)")
+sp = optional("sympy", 'sympy is not installed (pip install "./python[sympy]")')
 
 
 def test_unicycle_from_sympy_equals_the_builtin():
