@@ -145,3 +145,29 @@ def test_trajectory():
     assert np.allclose(q2[-1], r.final_state, atol=1e-9)
     qa, _ = r.trajectory(2)  # t = 0, 0.5, 1
     assert np.allclose(qa[1], q2[2], atol=1e-9)
+
+
+def test_plan_many_releases_the_gil():
+    import threading
+    import time
+
+    m = nh.Model("src-manipulator")
+    g = goals(600, seed=5)
+    done = threading.Event()
+
+    def work():
+        m.plan_many(START, g, threads=1)
+        done.set()
+
+    t = threading.Thread(target=work)
+    t0 = time.perf_counter()
+    t.start()
+    ticks = 0
+    while not done.is_set():
+        ticks += 1  # pure Python: runs only while the batch does not hold the GIL
+        time.sleep(0.001)
+    t.join()
+    elapsed = time.perf_counter() - t0
+    assert elapsed > 0.02
+    # with the GIL held for the whole batch, the loop could not tick at all
+    assert ticks >= 10, (ticks, elapsed)
