@@ -326,7 +326,7 @@ impl PyModel {
         let mut first = base.clone();
         first.start = Some(vec![]);
         first.goal = Some(vec![]);
-        let (model, _) = self.resolve(first);
+        let (model, base) = self.resolve(first);
         if model.capabilities().maneuvers {
             return Err(PyValueError::new_err(format!(
                 "plan_many plans point-to-point tasks; model '{}' plans Chaplygin maneuvers from rest: call plan() per maneuver",

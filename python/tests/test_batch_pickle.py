@@ -171,3 +171,14 @@ def test_plan_many_releases_the_gil():
     assert elapsed > 0.02
     # with the GIL held for the whole batch, the loop could not tick at all
     assert ticks >= 10, (ticks, elapsed)
+
+
+def test_plan_many_on_a_task_model_equals_its_single_plans():
+    m = nh.Model.for_task("T07")  # p3 = 0.2: with drift
+    start = np.array(m.default_task["start"])
+    g = np.array(m.default_task["goal"]) + np.random.default_rng(2).uniform(-0.2, 0.2, (5, 3))
+    b = m.plan_many(start, g)
+    for k in range(5):
+        r = m.plan(start, g[k])
+        assert r.to_dict()["task"] == "T07" and r.to_dict()["params"] == {"p3": 0.2}
+        assert b.coefficients[k].tobytes() == r.coefficients.tobytes()
