@@ -50,6 +50,15 @@ fn kwarg(field: &str) -> &str {
     }
 }
 
+/// A request message with the fields it names in backticks spelled as
+/// keyword arguments ("give `zf` and `xf`" → "give zf and xf").
+fn kwargs_for_fields(msg: &str) -> String {
+    msg.split('`')
+        .enumerate()
+        .map(|(i, part)| if i % 2 == 1 { kwarg(part) } else { part })
+        .collect()
+}
+
 /// A facade error as the Python exception carrying the command line's message
 /// (a request field named by its keyword argument instead of its flag).
 fn api_err(e: ApiError) -> PyErr {
@@ -57,6 +66,7 @@ fn api_err(e: ApiError) -> PyErr {
         ApiError::Field { field, reason } => {
             PyValueError::new_err(format!("{} {reason}", kwarg(field)))
         }
+        ApiError::Request(msg) => PyValueError::new_err(kwargs_for_fields(&msg)),
         ApiError::Model(ModelError::File(FileModelError::Io { ref message, .. }))
             if message.contains("os error 2") =>
         {
@@ -590,6 +600,7 @@ impl PyModel {
 fn api_err_text(e: ApiError) -> String {
     match e {
         ApiError::Field { field, reason } => format!("{} {reason}", kwarg(field)),
+        ApiError::Request(msg) => kwargs_for_fields(&msg),
         other => other.to_string(),
     }
 }
@@ -899,17 +910,11 @@ fn write_sampled(s: &Sampled, csv: Option<&str>, plot: Option<&str>) -> Result<(
     nonholonomic_viz::write_panels(path, &s.title, &tr.t, &panels).map_err(viz)
 }
 
-/// `(a, b, c)` with six decimals, as the report prints vectors.
-fn vec_str(v: &[f64]) -> String {
-    let items: Vec<String> = v.iter().map(|x| format!("{x:.6}")).collect();
-    format!("({})", items.join(", "))
-}
-
 /// The HTML report of a built-in task (`nonholonomic report --task`): one
 /// self-contained page with the task, the result, the time-response plot and
-/// the animation, in the folder `output` (with `plan.png` and
-/// `animation.gif`). Mirrors the command line's report until the facade has
-/// one. Returns the page's path and the status.
+/// the animation, in the folder `output` (with `plan0.png` and
+/// `animation.gif`), drawn by the pictures crate exactly as the command line
+/// draws it. Returns the page's path and the status of the last plan.
 #[pyfunction]
 #[pyo3(signature = (task, output, harmonics=None, params=Vec::new()))]
 fn report(
@@ -920,110 +925,27 @@ fn report(
     params: Vec<(String, f64)>,
 ) -> PyResult<(String, &'static str)> {
     compute(py, move || {
-        use nonholonomic::param::{BasisSpec, Parametrization};
-        use nonholonomic::plan::PlannerOptions;
-        use nonholonomic_viz::{Page, PlotSpec};
-        let viz = |e: nonholonomic_viz::VizError| Failure::Other(e.to_string());
-        let api = |e: nonholonomic::Error| Failure::Api(e.into());
-        let harmonics = harmonics.unwrap_or(2);
-        let bt = registry::builtin_task(&task).map_err(|e| Failure::Api(e.into()))?;
-        let mut all = bt.params.clone();
-        for (k, v) in &params {
-            match all.iter_mut().find(|(n, _)| n == k) {
-                Some(slot) => slot.1 = *v,
-                None => all.push((k.clone(), *v)),
-            }
+        let (model, t) = api::Model::for_task(&task, &params).map_err(Failure::Api)?;
+        let mut command = format!("nonholonomic report --task {task}");
+        if let Some(h) = harmonics {
+            command.push_str(&format!(" --harmonics {h}"));
         }
-        let model = registry::build(&bt.model, &all).map_err(|e| Failure::Api(e.into()))?;
-        if matches!(model, registry::Model::Chaplygin(_)) {
-            return Err(Failure::Other(
-                "reports of Chaplygin maneuvers are not in the Python package yet; use `nonholonomic report --model ...`".into(),
-            ));
-        }
-        let spec = BasisSpec::Fourier { harmonics };
-        let param = Parametrization::new(spec.build(bt.task.horizon).map_err(api)?, model.nu());
-        let clock = Instant::now();
-        let report = nonholonomic::plan::plan(&model, &bt.task, &param, &PlannerOptions::default())
-            .map_err(api)?;
-        let wall = clock.elapsed().as_secs_f64();
-        let opts = IntegratorOptions::default();
-        let traj = sim::simulate(&model, &param, &report.lambda, &bt.task.start, 200, &opts)
-            .map_err(|e| Failure::Other(format!("cannot simulate the planned control: {e}")))?;
-        let dir = Path::new(&output);
-        std::fs::create_dir_all(dir)
-            .map_err(|e| Failure::Other(format!("cannot create the folder '{output}': {e}")))?;
-        let plot_path = dir.join("plan.png");
-        let title = format!("{} — task {} — {:?}", bt.model, bt.task.name, report.status);
-        let pspec = PlotSpec::for_system(title, &model).with_goal(&bt.task.goal);
-        nonholonomic_viz::write_plot(&plot_path, &traj, &pspec).map_err(viz)?;
-        let anim = sim::simulate(&model, &param, &report.lambda, &bt.task.start, 47, &opts)
-            .map_err(|e| Failure::Other(format!("cannot simulate the planned control: {e}")))?;
-        let anim_path = dir.join("animation.gif");
-        let scene = match &model {
-            registry::Model::Src(m) => nonholonomic_models::scene::src_frames(m, &anim),
-            _ => nonholonomic_models::scene::planar_frames(&anim),
-        }
-        .map_err(|e| Failure::Other(e.to_string()))?;
-        let anim_title = format!("{} — task {}", bt.model, bt.task.name);
-        nonholonomic_viz::write_scene(&anim_path, &scene.titled(&anim_title)).map_err(viz)?;
-        let shown: Vec<String> = all.iter().map(|(k, v)| format!("{k}={v}")).collect();
-        let mut command = format!(
-            "nonholonomic report --task {} --harmonics {}",
-            bt.task.name, harmonics
-        );
         for (k, v) in &params {
             command.push_str(&format!(" --param {k}={v}"));
         }
         command.push_str(&format!(" --output {output}"));
-        let rows = [
-            (
-                "status",
-                format!("{:?} — {}", report.status, report.message),
-            ),
-            ("iterations", report.iterations.to_string()),
-            ("end-point error", format!("{:.3e}", report.endpoint_error)),
-            ("final state", vec_str(&report.final_state)),
-            ("control energy", format!("{:.6}", report.control_energy)),
-            (
-                "σ(J) min / max",
-                format!("{:.4e} / {:.4e}", report.sigma_min, report.sigma_max),
-            ),
-            ("planning time", format!("{:.3} ms", wall * 1e3)),
-        ];
-        let task_rows = [
-            ("model", format!("{} ({})", bt.model, shown.join(", "))),
-            ("state", model.state_names().join(", ")),
-            ("start", vec_str(&bt.task.start)),
-            ("goal", vec_str(&bt.task.goal)),
-            ("horizon", format!("{} s", bt.task.horizon)),
-            (
-                "control",
-                format!(
-                    "Fourier basis, {harmonics} harmonics, {} coefficients",
-                    param.n_params()
-                ),
-            ),
-        ];
-        let mut html = Page::new(format!("nonholonomic report: {}", bt.task.name));
-        html.heading(
-            1,
-            &format!("Motion plan: task {} on {}", bt.task.name, bt.model),
-        )
-        .heading(2, "Task")
-        .table(&task_rows)
-        .heading(2, "Result")
-        .table(&rows)
-        .heading(2, "Time responses");
-        html.image_file("plot", "states and controls against time", &plot_path)
-            .map_err(viz)?
-            .heading(2, "Motion");
-        html.image_file("animation", "animation of the motion", &anim_path)
-            .map_err(viz)?
-            .heading(2, "Reproduce")
-            .command(&command);
-        let page = dir.join("index.html");
-        html.write(&page).map_err(viz)?;
-        Ok((page.display().to_string(), report.status.as_str()))
+        let base = PlanRequest {
+            basis: harmonics.map(|harmonics| nonholonomic::param::BasisSpec::Fourier { harmonics }),
+            ..PlanRequest::for_task(&t)
+        };
+        let report =
+            nonholonomic_viz::write_report(&model, &base, &t.name, Path::new(&output), &command)
+                .map_err(|e| match e {
+                    nonholonomic_viz::ReportError::Api(e) => Failure::Api(e),
+                    other => Failure::Other(other.to_string()),
+                })?;
+        let status = report.last().map_or("diverged", |p| p.status().as_str());
+        Ok((report.page.display().to_string(), status))
     })
 }
 

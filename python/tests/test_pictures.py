@@ -129,5 +129,5 @@ def test_report_is_the_clis(cli, tmp_path, task, params):
         return re.sub(r"[0-9.]+ ms", "T ms", text)
 
     assert norm(mine) == norm(tmp_path / "cli" / "index.html")
-    for f in ("plan.png", "animation.gif"):
+    for f in ("plan0.png", "animation.gif"):
         assert (tmp_path / "mine" / f).read_bytes() == (tmp_path / "cli" / f).read_bytes()

@@ -100,9 +100,11 @@ def test_unknown_symbols_and_shapes_are_refused():
         nh.Model.from_sympy([x, y], [u], [[x], [y]], f=[x])
     with pytest.raises(ValueError, match="angles names z"):
         nh.Model.from_sympy([x], [u], [[1]], angles=["z"])
-    # the Rust loader's own checks come through as well (a NaN at the task start)
+    # the Rust checks come through as well: a NaN at the point a request uses
+    # (the task start here), checked where the model is used, not at load
+    m = nh.Model.from_sympy([x], [u], [[sp.sqrt(x - 1)]], task={"start": [0], "goal": [1]})
     with pytest.raises(ValueError, match="evaluates to NaN"):
-        nh.Model.from_sympy([x], [u], [[sp.sqrt(x - 1)]], task={"start": [0], "goal": [1]})
+        m.plan()
 
 
 def test_from_pfaffian_equals_the_src_file():

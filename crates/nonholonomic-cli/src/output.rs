@@ -71,60 +71,7 @@ pub fn write_sampled(s: &Sampled, csv: Option<&Path>, plot: Option<&Path>) -> Re
     let Some(path) = plot else {
         return Ok(());
     };
-    write_atomically(path, |tmp| write_plot(s, tmp))
-}
-
-/// Draw a sampled motion: one panel of states and one of inputs, or the
-/// panels the outcome asks for.
-fn write_plot(s: &Sampled, path: &Path) -> Result<()> {
-    let tr = &s.trajectory;
-    if s.panels.is_empty() {
-        let goal: Option<Vec<f64>> = s.goals.iter().copied().collect();
-        let spec = nonholonomic_viz::PlotSpec {
-            title: s.title.clone(),
-            states: s.names.clone(),
-            state_units: s.units.clone(),
-            inputs: s.inputs.clone(),
-            input_units: s.input_units.clone(),
-            goal,
-        };
-        return Ok(nonholonomic_viz::write_plot(path, tr, &spec)?);
-    }
-    let column = |k: usize| tr.q.iter().map(|q| q[k]).collect::<Vec<f64>>();
-    let mut panels: Vec<nonholonomic_viz::Panel> = s
-        .panels
-        .iter()
-        .map(|p| nonholonomic_viz::Panel {
-            caption: p.caption.clone(),
-            unit: p.unit.clone(),
-            series: p
-                .columns
-                .iter()
-                .map(|&k| nonholonomic_viz::PanelSeries {
-                    name: s.names[k].clone(),
-                    values: column(k),
-                    goal: s.goals[k],
-                })
-                .collect(),
-        })
-        .collect();
-    panels.push(nonholonomic_viz::Panel {
-        caption: s.input_caption.clone(),
-        unit: s.input_unit.clone(),
-        series: s
-            .inputs
-            .iter()
-            .enumerate()
-            .map(|(j, name)| nonholonomic_viz::PanelSeries {
-                name: name.clone(),
-                values: tr.u.iter().map(|u| u[j]).collect(),
-                goal: None,
-            })
-            .collect(),
-    });
-    Ok(nonholonomic_viz::write_panels(
-        path, &s.title, &tr.t, &panels,
-    )?)
+    write_atomically(path, |tmp| Ok(nonholonomic_viz::write_sampled(tmp, s)?))
 }
 
 /// Write t, states and controls as CSV with the given column names.

@@ -1,30 +1,13 @@
 //! `nonholonomic animate`.
 
 use anyhow::Result;
-use nonholonomic_models::api::{self, AnimateRequest, Picture, PlanMethod, PlanRequest};
-use nonholonomic_viz::{Format, format_of};
+use nonholonomic_models::api::{self, AnimateRequest, PlanMethod, PlanRequest};
+use nonholonomic_viz::Format;
 
 use super::{CliResult, maneuver_spec};
 use crate::Outcome;
 use crate::args::{AnimateArgs, MethodArg};
 use crate::input;
-
-/// Render `anim` into `path` (.gif: one frame per sample; .svg: one
-/// stroboscopic picture); returns what was written, e.g. "60 frames".
-pub fn write(anim: &api::Animation, path: &std::path::Path) -> Result<String> {
-    let gif = format_of(path, &[Format::Gif, Format::Svg])? == Format::Gif;
-    Ok(match &anim.picture {
-        Picture::Scene(s) => format!("{} frames", nonholonomic_viz::write_scene(path, s)?),
-        Picture::Maneuver(v) => {
-            let n = nonholonomic_viz::write_maneuver(path, v)?;
-            if gif {
-                format!("{n} frames")
-            } else {
-                "one picture of the whole motion".to_string()
-            }
-        }
-    })
-}
 
 pub fn run(a: &AnimateArgs) -> Result<Outcome> {
     crate::output::check_output("--output", &a.output, &[Format::Gif, Format::Svg])?;
@@ -78,7 +61,7 @@ pub fn run(a: &AnimateArgs) -> Result<Outcome> {
     let anim = model.animate(&req).cli()?;
     let mut what = String::new();
     crate::output::write_atomically(&a.output, |tmp| {
-        what = write(&anim, tmp)?;
+        what = nonholonomic_viz::write_animation(tmp, &anim)?;
         Ok(())
     })?;
     match &anim.note {

@@ -1,0 +1,206 @@
+//! Pictures of the facade's outcomes: a sampled motion's time responses, an
+//! animation's scene data, and the report page of a model's plans — one
+//! implementation for the command line and the Python package.
+
+use std::path::{Path, PathBuf};
+
+use nonholonomic_models::api::{
+    self, AnimateRequest, Animation, ApiError, Picture, PlanMethod, PlanOutcome, PlanRequest,
+    Sampled,
+};
+
+use crate::{Format, Page, Panel, PanelSeries, PlotSpec, VizError, format_of};
+
+/// Draw a sampled motion into `path` (.svg or .png): one panel of states and
+/// one of inputs, or the panels the outcome asks for (a Chaplygin maneuver's
+/// z, x, ω, r, ṙ, u).
+pub fn write_sampled(path: &Path, s: &Sampled) -> Result<(), VizError> {
+    let tr = &s.trajectory;
+    if s.panels.is_empty() {
+        let goal: Option<Vec<f64>> = s.goals.iter().copied().collect();
+        let spec = PlotSpec {
+            title: s.title.clone(),
+            states: s.names.clone(),
+            state_units: s.units.clone(),
+            inputs: s.inputs.clone(),
+            input_units: s.input_units.clone(),
+            goal,
+        };
+        return crate::write_plot(path, tr, &spec);
+    }
+    let column = |k: usize| tr.q.iter().map(|q| q[k]).collect::<Vec<f64>>();
+    let mut panels: Vec<Panel> = s
+        .panels
+        .iter()
+        .map(|p| Panel {
+            caption: p.caption.clone(),
+            unit: p.unit.clone(),
+            series: p
+                .columns
+                .iter()
+                .map(|&k| PanelSeries {
+                    name: s.names[k].clone(),
+                    values: column(k),
+                    goal: s.goals[k],
+                })
+                .collect(),
+        })
+        .collect();
+    panels.push(Panel {
+        caption: s.input_caption.clone(),
+        unit: s.input_unit.clone(),
+        series: s
+            .inputs
+            .iter()
+            .enumerate()
+            .map(|(j, name)| PanelSeries {
+                name: name.clone(),
+                values: tr.u.iter().map(|u| u[j]).collect(),
+                goal: None,
+            })
+            .collect(),
+    });
+    crate::write_panels(path, &s.title, &tr.t, &panels)
+}
+
+/// Render an animation into `path` (.gif: one frame per sample; .svg: one
+/// stroboscopic picture); returns what was written, e.g. "60 frames".
+pub fn write_animation(path: &Path, anim: &Animation) -> Result<String, VizError> {
+    let gif = format_of(path, &[Format::Gif, Format::Svg])? == Format::Gif;
+    Ok(match &anim.picture {
+        Picture::Scene(s) => format!("{} frames", crate::write_scene(path, s)?),
+        Picture::Maneuver(v) => {
+            let n = crate::write_maneuver(path, v)?;
+            if gif {
+                format!("{n} frames")
+            } else {
+                "one picture of the whole motion".to_string()
+            }
+        }
+    })
+}
+
+/// Why a report could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// A plan or animation request was refused.
+    #[error(transparent)]
+    Api(#[from] ApiError),
+    /// A picture or the page could not be drawn or written.
+    #[error(transparent)]
+    Viz(#[from] VizError),
+}
+
+/// What a report page shows, and where it is.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Report {
+    /// The page (`DIR/index.html`).
+    pub page: PathBuf,
+    /// The plans, in the page's order.
+    pub plans: Vec<PlanOutcome>,
+}
+
+impl Report {
+    /// The last plan (the exact one of a Chaplygin model).
+    pub fn last(&self) -> Option<&PlanOutcome> {
+        self.plans.last()
+    }
+}
+
+/// Write one self-contained HTML page into `dir` (created if needed): the
+/// problem of `base`, the results of every planner the model has (a
+/// Chaplygin model with three rotors: the perturbative plan of Sec. 6 and the
+/// exact plan side by side), their time responses (`plan0.png`, ...), the
+/// animation of the last plan (`animation.gif`) and `command`, the command
+/// that reproduces the page. `what` names the problem in the title (a task's
+/// name, or the model's).
+pub fn write_report(
+    model: &api::Model,
+    base: &PlanRequest,
+    what: &str,
+    dir: &Path,
+    command: &str,
+) -> Result<Report, ReportError> {
+    std::fs::create_dir_all(dir).map_err(|source| VizError::Io {
+        action: "create the folder",
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let caps = model.capabilities();
+    let methods = if caps.perturbative_planner {
+        vec![PlanMethod::Perturbation, PlanMethod::Jacobian]
+    } else if caps.maneuvers {
+        vec![PlanMethod::Jacobian]
+    } else {
+        vec![base.method]
+    };
+    let base = PlanRequest {
+        trajectory: true,
+        samples: 400,
+        ..base.clone()
+    };
+    let mut plans = Vec::new();
+    let mut plots = Vec::new();
+    for (i, &method) in methods.iter().enumerate() {
+        let outcome = model.plan(&PlanRequest {
+            method,
+            ..base.clone()
+        })?;
+        let path = dir.join(format!("plan{i}.png"));
+        if let Some(s) = outcome.sampled() {
+            write_sampled(&path, s)?;
+            plots.push((outcome.label(), path));
+        }
+        plans.push(outcome);
+    }
+    let Some(last) = plans.last() else {
+        return Err(ApiError::Request("the model has no planner".into()).into());
+    };
+    let anim_path = dir.join("animation.gif");
+    let anim = model.animate(&AnimateRequest {
+        plan: PlanRequest {
+            trajectory: false,
+            ..base.clone()
+        },
+        method: caps.maneuvers.then(|| methods[methods.len() - 1]),
+        frames: 48,
+        ..AnimateRequest::default()
+    })?;
+    write_animation(&anim_path, &anim)?;
+    let names: Vec<String> = plans.iter().map(PlanOutcome::label).collect();
+    let rows: Vec<(String, Vec<String>)> = last
+        .result_rows()
+        .into_iter()
+        .enumerate()
+        .map(|(k, (label, _))| {
+            let cells = plans
+                .iter()
+                .map(|o| {
+                    o.result_rows()
+                        .get(k)
+                        .map(|r| r.1.clone())
+                        .unwrap_or_default()
+                })
+                .collect();
+            (label, cells)
+        })
+        .collect();
+    let mut html = Page::new(format!("nonholonomic report: {what}"));
+    html.heading(1, &format!("Motion plan: {what} on {}", model.name()))
+        .heading(2, "Problem")
+        .table(&last.problem_rows())
+        .heading(2, "Results")
+        .column_table(&names, &rows)
+        .heading(2, "Time responses");
+    for (i, (caption, path)) in plots.iter().enumerate() {
+        html.heading(3, caption);
+        html.image_file(&format!("plot{i}"), caption, path)?;
+    }
+    html.heading(2, &format!("Motion ({})", anim.title));
+    html.image_file("animation", "animation of the motion", &anim_path)?
+        .heading(2, "Reproduce")
+        .command(command);
+    let page = dir.join("index.html");
+    html.write(&page)?;
+    Ok(Report { page, plans })
+}
