@@ -1,7 +1,10 @@
 //! Planning on every built-in task, checked by an independent integrator.
 
 use nonholonomic::param::{BasisSpec, Parametrization};
-use nonholonomic::plan::{EndpointMap, InitialGuess, Method, PlanStatus, PlannerOptions, plan};
+use nonholonomic::plan::{
+    EndpointMap, InitialGuess, Method, PlanReport, PlanStatus, PlannerOptions, RefinementMethod,
+    plan,
+};
 use nonholonomic::sim::IntegratorOptions;
 use nonholonomic::system::{ControlAffine, Evaluator, state_error};
 use nonholonomic_models::registry::{BuiltinTask, build, models, reference_tasks, src_tasks};
@@ -342,4 +345,163 @@ fn refinement_finds_the_known_minimum_energy_of_the_brockett_lift() {
         "energy {} vs 2π",
         r.control_energy
     );
+}
+
+/// Minimum energies of T01–T12 (Fourier nh = 2, T = 1): CasADi + IPOPT with
+/// an exact Hessian found the first nine (the tasks with a unique optimum)
+/// to 6 decimals; T08, T10 and T11 have several local minima and the values
+/// are the prototype's (design note performance.md), never above IPOPT's.
+const SRC_MIN_ENERGY: [(&str, f64); 12] = [
+    ("T01", 9.000932),
+    ("T02", 25.555196),
+    ("T03", 29.599068),
+    ("T04", 12.683267),
+    ("T05", 14.355626),
+    ("T06", 20.572791),
+    ("T07", 6.439134),
+    ("T08", 30.055079),
+    ("T09", 1.401389),
+    ("T10", 24.047206),
+    ("T11", 26.479465),
+    ("T12", 45.309964),
+];
+
+/// Energies of the first-order refinement this one replaces (README table).
+const FEASIBLE_PATH_ENERGY: [f64; 12] = [
+    9.0009, 25.5552, 29.5991, 12.6833, 14.3556, 20.5728, 6.4391, 30.0551, 1.4014, 24.0472, 26.4830,
+    45.3100,
+];
+
+fn refined(m: &impl ControlAffine, bt: &BuiltinTask, p: &Parametrization) -> PlanReport {
+    refined_checked(m, bt, p, true)
+}
+
+/// The refined plan, converged and verified; `rk4`: also re-checked by the
+/// fixed-step RK4 (not for discontinuous controls, which it does not resolve).
+fn refined_checked(
+    m: &impl ControlAffine,
+    bt: &BuiltinTask,
+    p: &Parametrization,
+    rk4: bool,
+) -> PlanReport {
+    let opts = PlannerOptions {
+        refine_energy: true,
+        ..PlannerOptions::default()
+    };
+    let r = plan(m, &bt.task, p, &opts).expect("valid");
+    assert_eq!(
+        r.status,
+        PlanStatus::Converged,
+        "{}: {}",
+        bt.task.name,
+        r.message
+    );
+    assert!(
+        r.endpoint_error <= 1e-10,
+        "{}: {:e}",
+        bt.task.name,
+        r.endpoint_error
+    );
+    if rk4 {
+        let k = rk4_endpoint(m, p, &r.lambda, &bt.task.start, 20_000);
+        let e = norm(&state_error(m, &k, &bt.task.goal, false));
+        assert!(
+            e <= 1e-9,
+            "{} ({}): independent RK4 re-check error {e:e}",
+            bt.task.name,
+            p.basis().name()
+        );
+    }
+    r
+}
+
+#[test]
+fn sqp_reaches_the_minimum_energies_of_the_src_task_set() {
+    for (i, bt) in src_tasks().iter().enumerate() {
+        let m = build(&bt.model, &bt.params).expect("model");
+        let p = fourier(2, 1.0, 2);
+        let r = refined(&m, bt, &p);
+        let f = r.refinement.as_ref().expect("refined");
+        let (name, want) = SRC_MIN_ENERGY[i];
+        assert_eq!(name, bt.task.name);
+        assert_eq!(f.method, RefinementMethod::Sqp, "{name}: {}", f.message);
+        assert!(!f.kept_original);
+        assert_eq!(f.reduced_hessian_pd, Some(true), "{name}: {}", f.message);
+        assert!(
+            f.iterations <= 20,
+            "{name}: {} SQP iterations",
+            f.iterations
+        );
+        assert!(
+            f.kkt_residual <= 1e-9,
+            "{name}: KKT residual {:e}",
+            f.kkt_residual
+        );
+        assert_eq!(f.log.len(), f.iterations);
+        assert!(
+            (r.control_energy - want).abs() <= 1e-6 * want,
+            "{name}: energy {} vs {want}",
+            r.control_energy
+        );
+        assert!(r.control_energy <= FEASIBLE_PATH_ENERGY[i] + 1e-4);
+        assert!((f.energy_after - r.control_energy).abs() <= 1e-12 * want);
+    }
+}
+
+#[test]
+fn sqp_refines_with_every_basis_and_more_harmonics() {
+    let bt = &src_tasks()[6]; // T07, with drift
+    let m = build(&bt.model, &bt.params).expect("model");
+    for spec in [
+        BasisSpec::Legendre { degree: 3 },
+        BasisSpec::PiecewiseConstant { segments: 4 },
+        BasisSpec::PiecewiseLinear { segments: 3 },
+        BasisSpec::Fourier { harmonics: 4 },
+    ] {
+        let p = Parametrization::new(spec.build(1.0).expect("basis"), 2);
+        let smooth = !matches!(spec, BasisSpec::PiecewiseConstant { .. });
+        let r = refined_checked(&m, bt, &p, smooth);
+        let f = r.refinement.as_ref().expect("refined");
+        assert_eq!(f.method, RefinementMethod::Sqp, "{spec:?}: {}", f.message);
+        assert!(f.kkt_residual <= 1e-9, "{spec:?}: {:e}", f.kkt_residual);
+        assert!(r.control_energy < f.energy_before, "{spec:?}");
+    }
+    // More harmonics can only lower the minimum (nested bases).
+    let p4 = fourier(4, 1.0, 2);
+    let e4 = refined(&m, bt, &p4).control_energy;
+    assert!(e4 <= SRC_MIN_ENERGY[6].1 + 1e-8, "nh = 4: {e4}");
+}
+
+#[test]
+fn sqp_refines_a_file_model_like_the_compiled_one() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/models/src-manipulator.toml"
+    );
+    let file = build(path, &[]).expect("file model");
+    let bt = &src_tasks()[0];
+    let p = fourier(2, 1.0, 2);
+    let r = refined(&file, bt, &p);
+    let f = r.refinement.as_ref().expect("refined");
+    assert_eq!(f.method, RefinementMethod::Sqp, "{}", f.message);
+    assert!((r.control_energy - SRC_MIN_ENERGY[0].1).abs() <= 1e-6 * SRC_MIN_ENERGY[0].1);
+}
+
+#[test]
+fn sqp_finds_the_brockett_circle_and_reports_its_degeneracy() {
+    // The minimum 2π is attained on a circle of controls (the phase of the
+    // circle is free): the reduced Hessian is singular there, so SQP reports
+    // a KKT point it cannot certify as a strict minimum.
+    let bt = reference_tasks()
+        .into_iter()
+        .find(|t| t.task.name == "brockett-lift")
+        .expect("task");
+    let m = build(&bt.model, &bt.params).expect("model");
+    let r = refined(&m, &bt, &fourier(2, 1.0, 2));
+    let f = r.refinement.as_ref().expect("refined");
+    assert_eq!(f.method, RefinementMethod::Sqp, "{}", f.message);
+    assert!((r.control_energy - 2.0 * std::f64::consts::PI).abs() < 1e-9);
+    assert!(f.kkt_residual <= 1e-9);
+    let lmin = f.reduced_hessian_min_eigenvalue.expect("computed");
+    assert!(lmin.abs() < 1e-6, "smallest reduced eigenvalue {lmin:e}");
 }

@@ -7,11 +7,13 @@ use super::failure::IterationFailure;
 use super::goal::{Goal, StateGoal};
 use super::guess::initial_guess;
 use super::newton::Outcome;
-use super::refine::refine_energy;
+use super::refine::{null_residual, refine_energy};
 use super::solver::{Iterate, Solver};
+use super::sqp::kkt;
 use super::validate::{validate, validate_goal};
 use super::{
-    EndpointMap, PlanReport, PlanStatus, PlannerOptions, SingularStart, Task, Verification,
+    EndpointMap, EnergyRefinement, PlanReport, PlanStatus, PlannerOptions, SingularStart, Task,
+    Verification,
 };
 use crate::error::{Error, Result};
 use crate::param::Parametrization;
@@ -134,31 +136,8 @@ fn run<M: ControlAffine + ?Sized>(
     };
     let mut refinement = None;
     if solver.opts.refine_energy {
-        // Keep the pseudoinverse solution unless the refined and polished
-        // one reaches the goal with less energy.
-        let original = it.clone();
-        let original_verification = solver.verification.clone();
-        let (refined, mut summary) = refine_energy(solver, it);
-        let polished = match solver.newton_loop(refined, max_iter) {
-            Outcome::Done(p)
-                if p.lambda.iter().map(|l| l * l).sum::<f64>() < summary.energy_before =>
-            {
-                Some(p)
-            }
-            _ => None,
-        };
-        it = match polished {
-            Some(p) => {
-                summary.energy_after = p.lambda.iter().map(|l| l * l).sum();
-                p
-            }
-            None => {
-                solver.verification = original_verification;
-                summary.energy_after = summary.energy_before;
-                summary.kept_original = true;
-                original
-            }
-        };
+        let (polished, summary) = refine(solver, it, max_iter);
+        it = polished;
         refinement = Some(summary);
     }
     let verification = Verification {
@@ -174,4 +153,56 @@ fn run<M: ControlAffine + ?Sized>(
         refinement,
         solver.opts.verify.then_some(verification),
     ))
+}
+
+/// Minimum-energy refinement of the converged plan `it`: SQP with the exact
+/// Lagrangian Hessian ([`super::sqp`]), or, where it cannot be used or
+/// stops, the feasible-path method ([`super::refine`]); the result is
+/// polished by the Newton loop (which verifies it) and kept only if it
+/// reaches the goal with less energy than the pseudoinverse plan.
+fn refine<M: ControlAffine + ?Sized>(
+    solver: &mut Solver<'_, M>,
+    it: Iterate,
+    max_iter: usize,
+) -> (Iterate, EnergyRefinement) {
+    let energy = |l: &[f64]| l.iter().map(|v| v * v).sum::<f64>();
+    let cutoff = solver.opts.singular_tol;
+    let original = it.clone();
+    let original_verification = solver.verification.clone();
+    let (refined, mut summary) = match solver.minimum_energy_sqp(&it) {
+        Ok(r) => (r.it, r.summary),
+        Err((reason, log)) => {
+            let (r, mut s) = refine_energy(solver, it);
+            s.message = format!("SQP not used ({reason}); feasible-path refinement");
+            s.log = log;
+            (r, s)
+        }
+    };
+    let polished = match solver.newton_loop(refined, max_iter) {
+        Outcome::Done(p) if energy(&p.lambda) < summary.energy_before => Some(p),
+        _ => None,
+    };
+    let it = match polished {
+        Some(p) => {
+            summary.energy_after = energy(&p.lambda);
+            p
+        }
+        None => {
+            solver.verification = original_verification;
+            summary.energy_after = summary.energy_before;
+            summary.kept_original = true;
+            summary.reduced_hessian_pd = None;
+            summary.reduced_hessian_min_eigenvalue = None;
+            summary.message = format!(
+                "{}; the result did not improve on the pseudoinverse plan, which was kept",
+                summary.message
+            );
+            original
+        }
+    };
+    let (mu, residual) = kkt(&it, cutoff);
+    summary.kkt_residual = residual;
+    summary.multipliers = mu;
+    summary.null_space_residual = null_residual(&it, cutoff);
+    (it, summary)
 }

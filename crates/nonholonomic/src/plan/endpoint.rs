@@ -75,6 +75,12 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             .unwrap_or_else(|| DMatrix::zeros(self.sys.nx(), self.param.n_params()));
         Ok((f.state, j))
     }
+    /// K(λ), J(λ) and the Hessians ∇²Kᵢ(λ) (p × p each) by forward-over-
+    /// forward sensitivities ([`sim::second_order`]): what the SQP
+    /// minimum-energy planner needs for its exact Lagrangian Hessian.
+    pub fn eval_second_order(&self, lambda: &[f64]) -> Result<sim::SecondOrderFlow> {
+        sim::second_order(self.sys, self.param, lambda, &self.q0, &self.opts)
+    }
     /// The function-space controllability Gramian M of eq. (7) along u = Φλ.
     pub fn gramian(&self, lambda: &[f64]) -> Result<DMatrix<f64>> {
         let f = sim::flow(

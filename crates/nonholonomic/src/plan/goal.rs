@@ -37,6 +37,35 @@ pub trait Goal: Sync {
     /// ∂e/∂q (k × n); `None` means the identity (e = q − q_d up to angle
     /// wrapping), which saves a matrix product per iteration.
     fn jacobian(&self, q: &[f64]) -> Option<DMatrix<f64>>;
+    /// The curvature of the weighted error, Σᵢ wᵢ ∇²eᵢ(q) (n × n), used by
+    /// the second-order (SQP) minimum-energy planner (issue 12) in the
+    /// Lagrangian Hessian W = 2I + Jₖᵀ(Σ μᵢ∇²eᵢ)Jₖ + Σⱼ (Dₑᵀμ)ⱼ ∇²Kⱼ.
+    /// `None` means zero (an error affine in q).
+    ///
+    /// The default is `None` when [`Goal::jacobian`] is `None` (the
+    /// identity), and otherwise central differences of the exact Jacobian
+    /// (step 1e-6·max(1, |qₖ|), symmetrized): a fallback for user goals,
+    /// which affects only the convergence rate of the SQP iteration, never
+    /// the feasibility or the reported KKT residual; override it with an
+    /// exact Hessian (nested duals) where it matters.
+    fn weighted_hessian(&self, q: &[f64], w: &[f64]) -> Option<DMatrix<f64>> {
+        self.jacobian(q)?;
+        let n = q.len();
+        let wv = nalgebra::DVector::from_column_slice(w);
+        let mut h = DMatrix::zeros(n, n);
+        let mut x = q.to_vec();
+        for k in 0..n {
+            let step = 1e-6 * q[k].abs().max(1.0);
+            x[k] = q[k] + step;
+            let dp = self.jacobian(&x)?;
+            x[k] = q[k] - step;
+            let dm = self.jacobian(&x)?;
+            x[k] = q[k];
+            let col = (dp - dm).transpose() * &wv / (2.0 * step);
+            h.set_column(k, &col);
+        }
+        Some((&h + h.transpose()) * 0.5)
+    }
 }
 
 /// The goal q(T) = q_d, with angles reached modulo 2π unless lifted, in the
@@ -97,6 +126,18 @@ impl<M: ControlAffine + ?Sized> Goal for StateGoal<'_, M> {
             self.space
                 .difference_jacobian(q, &self.target)
                 .unwrap_or_else(|_| DMatrix::from_element(self.dim(), q.len(), f64::NAN)),
+        )
+    }
+    /// `None` (zero) on a flat space; Σᵢ wᵢ ∇²(q ⊖ q_d)ᵢ exactly (nested
+    /// duals through the quaternion log) otherwise.
+    fn weighted_hessian(&self, q: &[f64], w: &[f64]) -> Option<DMatrix<f64>> {
+        if self.space.is_flat() {
+            return None;
+        }
+        Some(
+            self.space
+                .difference_hessian(q, &self.target, w)
+                .unwrap_or_else(|_| DMatrix::from_element(q.len(), q.len(), f64::NAN)),
         )
     }
 }

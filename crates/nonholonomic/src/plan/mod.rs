@@ -15,7 +15,8 @@
 //! driver   plan, plan_to_goal: validate → guess → newton → refine → report
 //!   ├─ validate   checks of the task and the options
 //!   ├─ guess      initial control λ⁰, deterministic perturbation directions
-//!   ├─ refine     minimum-energy refinement on {K = q_d}      → solver
+//!   ├─ sqp        second-order minimum energy (SQP, exact W)  → solver, linalg
+//!   ├─ refine     feasible-path minimum energy (the fallback) → solver
 //!   └─ newton     Gauss–Newton / damped loop, singular starts → solver, guess
 //!        solver   Iterate, Solver: evaluation, tolerances, verification, report
 //!                                                             → failure, linalg
@@ -33,6 +34,7 @@ mod linalg;
 mod newton;
 mod refine;
 mod solver;
+mod sqp;
 mod validate;
 
 pub use driver::{plan, plan_to_goal};
@@ -214,7 +216,45 @@ pub struct SingularStart {
     pub sigma_ratio_after: f64,
 }
 
-/// Result of the minimum-energy refinement.
+/// How the minimum-energy refinement was computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RefinementMethod {
+    /// SQP with the exact Lagrangian Hessian (second-order sensitivities),
+    /// a null-space step with inertia correction, an ℓ1 merit line search
+    /// and a second-order correction (issue 12).
+    Sqp,
+    /// The first-order feasible-path descent with a Gauss–Newton merit
+    /// phase (the fallback where SQP cannot be used or stops).
+    #[default]
+    FeasiblePath,
+}
+
+/// One iteration of the SQP minimum-energy refinement.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SqpIteration {
+    /// |λ|² at the iterate.
+    pub energy: f64,
+    /// ‖e(K(λ))‖ at the iterate.
+    pub constraint_violation: f64,
+    /// ‖2λ + Jᵀμ‖∞ with the least-squares multiplier μ at the iterate.
+    pub kkt_residual: f64,
+    /// Smallest eigenvalue of the reduced Hessian ZᵀWZ at the iterate.
+    pub reduced_hessian_min_eigenvalue: f64,
+    /// Shift δ added to ZᵀWZ for the step (0 when it was positive definite).
+    pub hessian_shift: f64,
+    /// Penalty parameter ρ of the ℓ1 merit |λ|² + ρ‖e‖₁ of the line search.
+    pub penalty: f64,
+    /// ‖Δλ‖ of the accepted step.
+    pub step_norm: f64,
+    /// Step length α of the accepted step.
+    pub step_length: f64,
+    /// Whether the accepted step used the second-order correction.
+    pub second_order_correction: bool,
+}
+
+/// Result of the minimum-energy refinement: a local solution of
+/// min |λ|² s.t. e(K(λ)) = 0 started from the pseudoinverse plan.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EnergyRefinement {
     /// Energy of the pseudoinverse solution.
@@ -229,6 +269,38 @@ pub struct EnergyRefinement {
     /// True when refinement found nothing better and the pseudoinverse
     /// solution was kept.
     pub kept_original: bool,
+    /// The method that produced the result.
+    #[serde(default)]
+    pub method: RefinementMethod,
+    /// First-order optimality at the returned plan: ‖∇ₗL‖∞ = ‖2λ + Jᵀμ‖∞
+    /// with μ = −2(JJᵀ)⁻¹Jλ the least-squares multiplier.
+    #[serde(default = "f64_nan", deserialize_with = "nan_if_null")]
+    pub kkt_residual: f64,
+    /// Whether the reduced Hessian ZᵀWZ of the Lagrangian at the SQP
+    /// solution (W = 2I + Σ μᵢ∇²eᵢ, Z a basis of ker J) is positive
+    /// definite: with the KKT conditions, a certified strict local minimum.
+    /// `None` when it was not computed (the feasible-path method).
+    #[serde(default)]
+    pub reduced_hessian_pd: Option<bool>,
+    /// Smallest eigenvalue of ZᵀWZ there (`None` when not computed).
+    #[serde(default)]
+    pub reduced_hessian_min_eigenvalue: Option<f64>,
+    /// The Lagrange multipliers μ of the goal constraints at the result
+    /// (empty when not computed).
+    #[serde(default)]
+    pub multipliers: Vec<f64>,
+    /// A sentence on the outcome (certified minimum, stationary point only,
+    /// or why SQP handed over to the feasible-path method).
+    #[serde(default)]
+    pub message: String,
+    /// The SQP iterations (those of the abandoned SQP attempt when the
+    /// feasible-path method was used instead).
+    #[serde(default)]
+    pub log: Vec<SqpIteration>,
+}
+
+fn f64_nan() -> f64 {
+    f64::NAN
 }
 
 /// The final end point's integration at 100× tighter tolerance than the

@@ -11,9 +11,9 @@
 //! (nearly) feasible controls. A local SQP phase on an exact penalty then
 //! finishes where the feasible path converges slowly ([`merit_phase`]).
 
-use super::EnergyRefinement;
 use super::linalg::{Svd, norm};
 use super::solver::{Iterate, Solver};
+use super::{EnergyRefinement, RefinementMethod};
 use crate::system::ControlAffine;
 
 const MAX_REFINE: usize = 300;
@@ -31,7 +31,7 @@ fn energy(lambda: &[f64]) -> f64 {
     lambda.iter().map(|l| l * l).sum()
 }
 
-fn null_residual(it: &Iterate, cutoff: f64) -> f64 {
+pub(super) fn null_residual(it: &Iterate, cutoff: f64) -> f64 {
     // (I − J⁺J) λ = λ − J⁺(Jλ).
     let jl: Vec<f64> = (&it.jacobian * nalgebra::DVector::from_column_slice(&it.lambda))
         .as_slice()
@@ -133,6 +133,13 @@ pub(super) fn refine_energy<M: ControlAffine + ?Sized>(
         iterations,
         null_space_residual: null_residual(&it, cutoff),
         kept_original: false,
+        method: RefinementMethod::FeasiblePath,
+        kkt_residual: f64::NAN,
+        reduced_hessian_pd: None,
+        reduced_hessian_min_eigenvalue: None,
+        multipliers: Vec::new(),
+        message: "feasible-path refinement".into(),
+        log: Vec::new(),
     };
     (it, summary)
 }

@@ -12,9 +12,11 @@
 mod augmented;
 mod dop853;
 mod dop853_tableau;
+mod second_order;
 
 pub use augmented::Mode;
 pub use dop853::{Dop853, Stats, StepFailure};
+pub use second_order::{SecondOrderFlow, second_order, second_order_dim};
 
 use nalgebra::DMatrix;
 

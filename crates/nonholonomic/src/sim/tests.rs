@@ -219,3 +219,84 @@ fn sample_times_end_exactly_at_the_horizon() {
     assert_eq!(tr.t.len(), 48);
     assert_eq!(tr.t.last().copied(), Some(t_end));
 }
+
+/// A nonlinear system with drift and state-dependent inputs: every term of
+/// the second-order sensitivity equation is non-zero.
+struct Curved;
+impl ControlAffine for Curved {
+    fn nx(&self) -> usize {
+        3
+    }
+    fn nu(&self) -> usize {
+        2
+    }
+    fn fields<S: Scalar>(&self, q: &[S], f: &mut [S], g: &mut [S]) {
+        f[0] = q[1] * S::from(0.3);
+        f[1] = -q[0].sin() * S::from(0.5);
+        f[2] = q[0] * q[1] * S::from(0.1);
+        g[0] = q[2].cos();
+        g[1] = S::from(0.0);
+        g[2] = S::from(0.2) * q[0];
+        g[3] = S::from(1.0);
+        g[4] = -q[1];
+        g[5] = q[0] * q[0] * S::from(0.5);
+    }
+}
+
+/// The exact second-order sensitivities agree with central differences of
+/// the (exact, first-order) Jacobian, for a smooth and a piecewise basis.
+#[test]
+fn second_order_sensitivities_match_finite_differences() {
+    let opts = IntegratorOptions {
+        rtol: 1e-13,
+        atol: 1e-13,
+        max_steps: 100_000,
+    };
+    for spec in [
+        BasisSpec::Fourier { harmonics: 1 },
+        BasisSpec::PiecewiseLinear { segments: 2 },
+    ] {
+        let p = Parametrization::new(spec.build(1.2).expect("basis"), 2);
+        let np = p.n_params();
+        let lambda: Vec<f64> = (0..np).map(|k| 0.4 * ((k as f64) * 1.7).sin()).collect();
+        let q0 = [0.2, -0.1, 0.3];
+        let so = second_order(&Curved, &p, &lambda, &q0, &opts).expect("second order");
+        let first = flow(&Curved, &p, &lambda, &q0, Mode::Sensitivity, &opts).expect("flow");
+        assert!(
+            (&so.jacobian - first.jacobian.as_ref().expect("J")).amax() < 1e-11,
+            "{spec:?}: Jacobians differ"
+        );
+        let h = 1e-4;
+        let mut worst = 0.0_f64;
+        for c in 0..np {
+            let mut lp = lambda.clone();
+            let mut lm = lambda.clone();
+            lp[c] += h;
+            lm[c] -= h;
+            let jp = flow(&Curved, &p, &lp, &q0, Mode::Sensitivity, &opts)
+                .expect("flow")
+                .jacobian
+                .expect("J");
+            let jm = flow(&Curved, &p, &lm, &q0, Mode::Sensitivity, &opts)
+                .expect("flow")
+                .jacobian
+                .expect("J");
+            for i in 0..3 {
+                for a in 0..np {
+                    let fd = (jp[(i, a)] - jm[(i, a)]) / (2.0 * h);
+                    worst = worst.max((so.hessians[i][(a, c)] - fd).abs());
+                }
+            }
+        }
+        assert!(
+            worst < 1e-7,
+            "{spec:?}: Hessian vs finite differences {worst:e}"
+        );
+        let scale = so.hessians.iter().map(|m| m.amax()).fold(0.0, f64::max);
+        assert!(scale > 1e-2, "{spec:?}: the test system must be curved");
+        let w = [0.5, -1.0, 2.0];
+        let hw = so.contract(&w);
+        let direct = &so.hessians[0] * 0.5 - &so.hessians[1] + &so.hessians[2] * 2.0;
+        assert!((hw - direct).amax() < 1e-14);
+    }
+}

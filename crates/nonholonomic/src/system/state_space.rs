@@ -298,6 +298,42 @@ impl StateSpace {
         Ok(d)
     }
 
+    /// Σᵢ wᵢ ∂²(q₁ ⊖ q₀)ᵢ/∂q₁² (n × n), exact by nested forward-mode AD
+    /// (hyper-dual numbers): the curvature of a goal error e(q) = q ⊖ q_d
+    /// weighted by the multipliers of a constrained problem.
+    pub fn difference_hessian(&self, q1: &[f64], q0: &[f64], w: &[f64]) -> Result<DMatrix<f64>> {
+        self.check_point("state", q1)?;
+        self.check_point("reference state", q0)?;
+        crate::error::check_vector("weights", w, self.tangent_dim())?;
+        let n = self.config_dim();
+        let mut h = DMatrix::zeros(n, n);
+        for k in 0..n {
+            for l in k..n {
+                let qh: Vec<num_dual::HyperDual64> = q1
+                    .iter()
+                    .enumerate()
+                    .map(|(i, x)| {
+                        num_dual::HyperDual64::new(
+                            *x,
+                            if i == k { 1.0 } else { 0.0 },
+                            if i == l { 1.0 } else { 0.0 },
+                            0.0,
+                        )
+                    })
+                    .collect();
+                let v: f64 = self
+                    .difference_generic(&qh, q0)
+                    .iter()
+                    .zip(w)
+                    .map(|(e, wi)| e.eps1eps2 * wi)
+                    .sum();
+                h[(k, l)] = v;
+                h[(l, k)] = v;
+            }
+        }
+        Ok(h)
+    }
+
     /// E(q) (n × k) with q̇ = E(q) v: identity on Euclidean and angle blocks;
     /// on a quaternion block the columns ½ q ⊗ (0, eⱼ), j = 1, 2, 3
     /// (q̇ = ½ q ⊗ (0, ω)).

@@ -1,0 +1,448 @@
+//! The second-order minimum-energy planner (issue 12): a local solution of
+//!
+//! ```text
+//! min |λ|²  s.t.  c(λ) = e(K(λ)) = 0        (c ∈ ℝᵏ, λ ∈ ℝᵖ)
+//! ```
+//!
+//! (|λ|² = ∫|u|² dt for the orthonormal bases of seed 001's Galerkin form)
+//! by sequential quadratic programming with the exact Lagrangian Hessian
+//!
+//! ```text
+//! L(λ, μ) = |λ|² + μᵀc(λ),
+//! W = 2I + Jₖᵀ(Σᵢ μᵢ∇²eᵢ)Jₖ + Σⱼ (Dₑᵀμ)ⱼ ∇²Kⱼ,
+//! ```
+//!
+//! J = Dₑ Jₖ, Jₖ = ∂K/∂λ, Dₑ = ∂e/∂q, ∇²Kⱼ from forward-over-forward
+//! sensitivities ([`crate::sim::second_order`]) and ∇²eᵢ from
+//! [`Goal::weighted_hessian`](super::Goal::weighted_hessian).
+//!
+//! Each iteration, from a QR factorization Jᵀ = [Y Z][R; 0]:
+//! - μ = −R⁻¹Yᵀg (g = 2λ), the least-squares multiplier; the KKT residual
+//!   is ‖g + Jᵀμ‖∞;
+//! - the null-space step d = Y a + Z b with Rᵀa = −c and
+//!   (ZᵀWZ + δI) b = −Zᵀ(g + WYa), where δ = 0 when the reduced Hessian
+//!   ZᵀWZ is positive definite and otherwise the shift making its smallest
+//!   eigenvalue 1e-4·max(2, ‖ZᵀWZ‖) (inertia correction);
+//! - a line search on the ℓ1 merit φ(λ) = |λ|² + ρ‖c(λ)‖₁ (ρ ≥ 1.1‖μ⁺‖∞,
+//!   μ⁺ the QP multiplier) with the Armijo test φ(λ + αd) ≤ φ(λ) + ηαDφ,
+//!   Dφ = gᵀd − ρ‖c‖₁, and one second-order correction
+//!   d̂ = −Y R⁻ᵀ c(λ + d) of a rejected full step against the Maratos
+//!   effect (Nocedal & Wright, §15.5 and §18.3).
+//!
+//! It stops when ‖g + Jᵀμ‖∞ ≤ 1e-10·max(1, ‖g‖∞) and ‖c‖ ≤ tol, and
+//! certifies a strict local minimum when the unshifted ZᵀWZ is positive
+//! definite there (second-order sufficient conditions). Started from the
+//! feasible pseudoinverse plan, the iteration converges quadratically
+//! (4–6 iterations on the SRC tasks).
+
+use nalgebra::{DMatrix, DVector};
+
+use super::linalg::{Svd, norm};
+use super::solver::{Iterate, Solver};
+use super::{EnergyRefinement, RefinementMethod, SqpIteration};
+use crate::sim::second_order_dim;
+use crate::system::ControlAffine;
+
+/// Largest number of SQP iterations.
+const MAX_SQP: usize = 100;
+/// Largest augmented state of the second-order sensitivities
+/// n(1 + p + p(p+1)/2); beyond it the feasible-path method is used.
+pub(super) const MAX_SECOND_ORDER_DIM: usize = 25_000;
+/// Armijo constant of the merit line search.
+const ARMIJO: f64 = 1e-4;
+/// Step halvings of one line search.
+const MAX_HALVINGS: usize = 30;
+/// Relative stationarity tolerance ‖g + Jᵀμ‖∞ ≤ KKT_TOL·max(1, ‖g‖∞).
+const KKT_TOL: f64 = 1e-10;
+
+fn energy(lambda: &[f64]) -> f64 {
+    lambda.iter().map(|l| l * l).sum()
+}
+
+fn inf_norm(v: &[f64]) -> f64 {
+    v.iter().fold(0.0_f64, |a, x| a.max(x.abs()))
+}
+
+/// The least-squares multiplier and the KKT residual at an iterate:
+/// μ = argmin ‖2λ + Jᵀμ‖ (singular values below `cutoff`·σ_max dropped).
+pub(super) fn kkt(it: &Iterate, cutoff: f64) -> (Vec<f64>, f64) {
+    // μ = −(Jᵀ)⁺ 2λ = −2 U Σ⁻¹ Vᵀ λ.
+    let svd_t = Svd::new(&it.jacobian.transpose());
+    let g: Vec<f64> = it.lambda.iter().map(|l| 2.0 * l).collect();
+    let mu: Vec<f64> = svd_t.solve(&g, 0.0, cutoff).iter().map(|v| -v).collect();
+    let r =
+        DVector::from_column_slice(&g) + it.jacobian.transpose() * DVector::from_column_slice(&mu);
+    (mu, inf_norm(r.as_slice()))
+}
+
+/// A point of the SQP iteration with its first and second derivatives.
+struct Point {
+    lambda: Vec<f64>,
+    endpoint: Vec<f64>,
+    c: Vec<f64>,
+    /// J = Dₑ Jₖ (k × p).
+    j: DMatrix<f64>,
+    /// Jₖ = ∂K/∂λ (n × p).
+    jk: DMatrix<f64>,
+    /// Dₑ (k × n), `None` for the identity.
+    de: Option<DMatrix<f64>>,
+    hessians: crate::sim::SecondOrderFlow,
+}
+
+/// The factorization Jᵀ = [Y Z][R; 0].
+struct NullSpace {
+    y: DMatrix<f64>,
+    z: DMatrix<f64>,
+    r: DMatrix<f64>,
+}
+
+impl NullSpace {
+    fn new(j: &DMatrix<f64>) -> Option<Self> {
+        let (k, p) = j.shape();
+        let qr = j.transpose().qr();
+        let r = qr.r();
+        let mut qt = DMatrix::identity(p, p);
+        qr.q_tr_mul(&mut qt);
+        let q = qt.transpose();
+        let diag = r.diagonal();
+        let rmax = diag.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+        let rmin = diag.iter().fold(f64::INFINITY, |a, v| a.min(v.abs()));
+        if !(rmax > 0.0 && rmin > 1e-12 * rmax) {
+            return None;
+        }
+        Some(Self {
+            y: q.columns(0, k).into_owned(),
+            z: q.columns(k, p - k).into_owned(),
+            r,
+        })
+    }
+    /// a with Rᵀ a = v.
+    fn solve_rt(&self, v: &DVector<f64>) -> Option<DVector<f64>> {
+        self.r.transpose().solve_lower_triangular(v)
+    }
+    /// μ with R μ = v.
+    fn solve_r(&self, v: &DVector<f64>) -> Option<DVector<f64>> {
+        self.r.solve_upper_triangular(v)
+    }
+}
+
+/// The result of a successful SQP run.
+pub(super) struct SqpResult {
+    pub it: Iterate,
+    pub summary: EnergyRefinement,
+}
+
+impl<M: ControlAffine + ?Sized> Solver<'_, M> {
+    /// c, J and the second-order data at λ (integrator at full accuracy).
+    fn sqp_point(&self, lambda: Vec<f64>) -> Result<Point, String> {
+        let so = self
+            .map
+            .eval_second_order(&lambda)
+            .map_err(|e| e.to_string())?;
+        let c = self.goal.error(&so.state);
+        if c.iter().any(|v| !v.is_finite()) {
+            return Err("the end point is not finite".into());
+        }
+        let de = self.goal.jacobian(&so.state);
+        let jk = so.jacobian.clone();
+        let j = match &de {
+            Some(d) => d * &jk,
+            None => jk.clone(),
+        };
+        Ok(Point {
+            lambda,
+            endpoint: so.state.clone(),
+            c,
+            j,
+            jk,
+            de,
+            hessians: so,
+        })
+    }
+
+    /// Σᵢ μᵢ∇²cᵢ = Jₖᵀ(Σ μᵢ∇²eᵢ)Jₖ + Σⱼ (Dₑᵀμ)ⱼ ∇²Kⱼ.
+    fn constraint_curvature(&self, pt: &Point, mu: &[f64]) -> DMatrix<f64> {
+        let w: Vec<f64> = match &pt.de {
+            Some(d) => (d.transpose() * DVector::from_column_slice(mu))
+                .as_slice()
+                .to_vec(),
+            None => mu.to_vec(),
+        };
+        let mut h = pt.hessians.contract(&w);
+        if let Some(he) = self.goal.weighted_hessian(&pt.endpoint, mu) {
+            h += pt.jk.transpose() * he * &pt.jk;
+        }
+        h
+    }
+
+    /// The error at a trial point (state-only integration), `None` on failure.
+    fn trial_error(&self, lambda: &[f64]) -> Option<Vec<f64>> {
+        self.state_error_at(lambda).ok().map(|(_, e)| e)
+    }
+
+    /// The SQP iteration from the feasible plan `start` (see the module
+    /// docs). `Err` says why it could not be used or stopped; the caller then
+    /// falls back to the feasible-path refinement.
+    pub(super) fn minimum_energy_sqp(
+        &mut self,
+        start: &Iterate,
+    ) -> Result<SqpResult, (String, Vec<SqpIteration>)> {
+        let mut log = Vec::new();
+        self.sqp_iterate(start, &mut log)
+            .map_err(|reason| (reason, log))
+    }
+
+    fn sqp_iterate(
+        &mut self,
+        start: &Iterate,
+        log: &mut Vec<SqpIteration>,
+    ) -> Result<SqpResult, String> {
+        let p = start.lambda.len();
+        let n = self.map.system().nx();
+        let k = start.error.len();
+        let dim = second_order_dim(n, p);
+        if dim > MAX_SECOND_ORDER_DIM {
+            return Err(format!(
+                "the second-order sensitivities would have {dim} states (limit {MAX_SECOND_ORDER_DIM})"
+            ));
+        }
+        if k >= p {
+            return Err(format!(
+                "{k} goal components and {p} parameters leave no freedom to minimise"
+            ));
+        }
+        let tol = self.opts.tol;
+        let energy_before = energy(&start.lambda);
+        self.map.set_options(self.base_integrator());
+        let mut pt = self.sqp_point(start.lambda.clone())?;
+        for iter in 0..=MAX_SQP {
+            let ns = NullSpace::new(&pt.j).ok_or_else(|| {
+                "the goal Jacobian lost rank (no constraint qualification)".to_string()
+            })?;
+            let g = DVector::from_iterator(p, pt.lambda.iter().map(|l| 2.0 * l));
+            let c = DVector::from_column_slice(&pt.c);
+            let mu = ns
+                .solve_r(&(-(ns.y.transpose() * &g)))
+                .ok_or("a singular triangular factor")?;
+            let kkt_res = inf_norm((&g + pt.j.transpose() * &mu).as_slice());
+            let cnorm = norm(&pt.c);
+            let w = DMatrix::identity(p, p) * 2.0 + self.constraint_curvature(&pt, mu.as_slice());
+            let w = (&w + w.transpose()) * 0.5;
+            let hr = ns.z.transpose() * &w * &ns.z;
+            let hr = (&hr + hr.transpose()) * 0.5;
+            let eig = hr.clone().symmetric_eigen();
+            let lmin = eig
+                .eigenvalues
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min);
+            let lmax = eig.eigenvalues.iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+            if !lmin.is_finite() {
+                return Err("the reduced Hessian is not finite".into());
+            }
+            let converged = kkt_res <= KKT_TOL * inf_norm(g.as_slice()).max(1.0) && cnorm <= tol;
+            if converged || iter == MAX_SQP {
+                if !converged {
+                    return Err(format!(
+                        "no KKT point within {MAX_SQP} iterations (KKT residual {kkt_res:.1e})"
+                    ));
+                }
+                return Ok(self.sqp_result(
+                    pt,
+                    energy_before,
+                    iter,
+                    kkt_res,
+                    lmin,
+                    mu,
+                    std::mem::take(log),
+                ));
+            }
+            // Null-space step with inertia correction.
+            let scale = lmax.max(2.0);
+            // Inertia correction: mirror a negative spectrum (the shifted
+            // smallest eigenvalue is max(|λ_min|, 1e-4·scale)), so that a
+            // direction of negative curvature gets a step of the size a
+            // positive curvature of the same magnitude would give.
+            let shift = if lmin > 1e-8 * scale {
+                0.0
+            } else {
+                lmin.abs().max(1e-4 * scale) - lmin
+            };
+            let a = ns.solve_rt(&(-&c)).ok_or("a singular triangular factor")?;
+            let dy = &ns.y * &a;
+            let rhs = -(ns.z.transpose() * (&g + &w * &dy));
+            let vt_rhs = eig.eigenvectors.transpose() * rhs;
+            let scaled = DVector::from_iterator(
+                vt_rhs.len(),
+                vt_rhs
+                    .iter()
+                    .zip(eig.eigenvalues.iter())
+                    .map(|(v, e)| v / (e + shift)),
+            );
+            let b = &eig.eigenvectors * scaled;
+            let d = dy + &ns.z * b;
+            let dnorm = d.norm();
+            // The QP multiplier and the penalty parameter.
+            let mu_qp = ns
+                .solve_r(&(-(ns.y.transpose() * (&g + &w * &d))))
+                .ok_or("a singular triangular factor")?;
+            let c1: f64 = pt.c.iter().map(|v| v.abs()).sum();
+            // ρ ≥ 1.1‖μ⁺‖∞ (exactness) and ρ ≥ (gᵀd + ½ max(dᵀWd, 0))/(0.9‖c‖₁),
+            // which makes d a descent direction of the merit with a
+            // predicted decrease (Nocedal & Wright, eq. (18.36)).
+            let curv = d.dot(&(&w * &d)).max(0.0);
+            let needed = if c1 > 0.0 {
+                (g.dot(&d) + 0.5 * curv) / (0.9 * c1)
+            } else {
+                0.0
+            };
+            let rho = (1.1 * inf_norm(mu_qp.as_slice()) + 1e-8).max(needed);
+            let e0 = energy(&pt.lambda);
+            let merit0 = e0 + rho * c1;
+            let slope = g.dot(&d) - rho * c1;
+            // At the limit of the integration accuracy the step no longer
+            // changes anything measurable: stop where the last point is.
+            if dnorm <= 1e-13 * norm(&pt.lambda).max(1.0) || slope >= 0.0 {
+                if cnorm <= tol {
+                    return Ok(self.sqp_result(
+                        pt,
+                        energy_before,
+                        iter,
+                        kkt_res,
+                        lmin,
+                        mu,
+                        std::mem::take(log),
+                    ));
+                }
+                return Err(format!(
+                    "no descent direction at KKT residual {kkt_res:.1e}, error {cnorm:.1e}"
+                ));
+            }
+            let noise = 16.0 * f64::EPSILON * merit0;
+            let merit = |lambda: &[f64], e: &[f64]| {
+                energy(lambda) + rho * e.iter().map(|v| v.abs()).sum::<f64>()
+            };
+            let at = |alpha: f64| -> Vec<f64> {
+                pt.lambda
+                    .iter()
+                    .zip(d.iter())
+                    .map(|(l, s)| l + alpha * s)
+                    .collect()
+            };
+            // Backtracking on α; each rejected trial also gets a
+            // second-order correction d̂ = −Y R⁻ᵀ c(λ + αd) (a chord step
+            // back toward the goal manifold), tried against the same test.
+            let mut accepted: Option<(Vec<f64>, f64, bool)> = None;
+            let mut alpha = 1.0;
+            for _ in 0..=MAX_HALVINGS {
+                let trial = at(alpha);
+                let bound = merit0 + ARMIJO * alpha * slope + noise;
+                if let Some(e) = self.trial_error(&trial) {
+                    if merit(&trial, &e) <= bound {
+                        accepted = Some((trial, alpha, false));
+                        break;
+                    }
+                    let ct = DVector::from_column_slice(&e);
+                    if let Some(a2) = ns.solve_rt(&(-ct)) {
+                        let corr = &ns.y * a2;
+                        let soc: Vec<f64> =
+                            trial.iter().zip(corr.iter()).map(|(l, s)| l + s).collect();
+                        if let Some(e2) = self.trial_error(&soc)
+                            && merit(&soc, &e2) <= bound
+                        {
+                            accepted = Some((soc, alpha, true));
+                            break;
+                        }
+                    }
+                }
+                alpha *= 0.5;
+            }
+            let Some((lambda, alpha, soc)) = accepted else {
+                if cnorm <= tol {
+                    return Ok(self.sqp_result(
+                        pt,
+                        energy_before,
+                        iter,
+                        kkt_res,
+                        lmin,
+                        mu,
+                        std::mem::take(log),
+                    ));
+                }
+                return Err(format!(
+                    "the merit line search failed at KKT residual {kkt_res:.1e}"
+                ));
+            };
+            let step_norm = norm(
+                &lambda
+                    .iter()
+                    .zip(&pt.lambda)
+                    .map(|(a, b)| a - b)
+                    .collect::<Vec<_>>(),
+            );
+            log.push(SqpIteration {
+                energy: e0,
+                constraint_violation: cnorm,
+                kkt_residual: kkt_res,
+                reduced_hessian_min_eigenvalue: lmin,
+                hessian_shift: shift,
+                penalty: rho,
+                step_norm,
+                step_length: alpha,
+                second_order_correction: soc,
+            });
+            pt = self.sqp_point(lambda)?;
+        }
+        Err(format!("no KKT point within {MAX_SQP} iterations"))
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn sqp_result(
+        &self,
+        pt: Point,
+        energy_before: f64,
+        iterations: usize,
+        kkt_residual: f64,
+        lmin: f64,
+        mu: DVector<f64>,
+        log: Vec<SqpIteration>,
+    ) -> SqpResult {
+        let pd = lmin > 0.0;
+        let message = if pd {
+            format!(
+                "SQP: strict local minimum (KKT residual {kkt_residual:.1e}, reduced Hessian \
+                 positive definite, smallest eigenvalue {lmin:.3e})"
+            )
+        } else {
+            format!(
+                "SQP: stationary point (KKT residual {kkt_residual:.1e}) whose reduced Hessian \
+                 is not positive definite (smallest eigenvalue {lmin:.3e}): not certified as a \
+                 local minimum"
+            )
+        };
+        let it = Iterate {
+            lambda: pt.lambda.clone(),
+            endpoint: pt.endpoint,
+            svd: Svd::new(&pt.j),
+            jacobian: pt.j,
+            error: pt.c,
+            rtol: self.map.options().rtol,
+            verified: false,
+        };
+        let summary = EnergyRefinement {
+            energy_before,
+            energy_after: energy(&pt.lambda),
+            iterations,
+            null_space_residual: f64::NAN,
+            kept_original: false,
+            method: RefinementMethod::Sqp,
+            kkt_residual,
+            reduced_hessian_pd: Some(pd),
+            reduced_hessian_min_eigenvalue: Some(lmin),
+            multipliers: mu.as_slice().to_vec(),
+            message,
+            log,
+        };
+        SqpResult { it, summary }
+    }
+}
