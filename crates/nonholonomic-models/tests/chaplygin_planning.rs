@@ -5,6 +5,7 @@
 
 use std::f64::consts::PI;
 
+use nonholonomic::plan::RefinementMethod;
 use nonholonomic::sim::IntegratorOptions;
 use nonholonomic::system::ControlAffine;
 use nonholonomic_models::chaplygin::exact::{ExactOptions, InitialControl, plan_exact};
@@ -670,4 +671,39 @@ fn plan_amplitudes_match_an_independent_computation() {
             );
         }
     }
+}
+
+#[test]
+fn sqp_refines_an_exact_sphere_maneuver_to_a_certified_minimum() {
+    // The doc example's translation with 4 harmonics (27 torque
+    // coefficients, 8 outputs): SQP on the output goal, exact Hessians of
+    // the dynamics and of the quaternion-log attitude error.
+    let robot = sphere();
+    let (zf, xf, horizon) = ([0.0; 3], [-0.0025, 0.0025], 4.0 * PI);
+    let mut o = exact_opts(&robot, zf, xf, horizon);
+    o.harmonics = 4;
+    let plain = plan_exact(&robot, &o, None).expect("plans");
+    assert!(plain.report.status.is_success(), "{}", plain.report.message);
+    o.planner.refine_energy = true;
+    let ex = plan_exact(&robot, &o, None).expect("plans");
+    let rep = &ex.report;
+    assert!(rep.status.is_success(), "{}", rep.message);
+    assert!(rep.endpoint_error <= 1e-10, "{:e}", rep.endpoint_error);
+    let f = rep.refinement.as_ref().expect("refined");
+    assert_eq!(f.method, RefinementMethod::Sqp, "{}", f.message);
+    assert_eq!(f.reduced_hessian_pd, Some(true), "{}", f.message);
+    assert!(
+        f.kkt_residual <= 1e-9 * f.energy_before.max(1.0),
+        "KKT {:e}",
+        f.kkt_residual
+    );
+    assert!(
+        rep.control_energy < 0.5 * plain.report.control_energy,
+        "{} vs {}",
+        rep.control_energy,
+        plain.report.control_energy
+    );
+    let q = rk4(&robot, &rep.lambda, o.harmonics, horizon, 40_000);
+    let err = independent_error(&robot, &q, &zf, &xf);
+    assert!(err <= 1e-9, "RK4 re-simulation error {err:e}");
 }

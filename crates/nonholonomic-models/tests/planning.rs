@@ -504,4 +504,6 @@ fn sqp_finds_the_brockett_circle_and_reports_its_degeneracy() {
     assert!(f.kkt_residual <= 1e-9);
     let lmin = f.reduced_hessian_min_eigenvalue.expect("computed");
     assert!(lmin.abs() < 1e-6, "smallest reduced eigenvalue {lmin:e}");
+    assert_eq!(f.reduced_hessian_pd, Some(false), "{}", f.message);
+    assert!(f.message.contains("singular"), "{}", f.message);
 }

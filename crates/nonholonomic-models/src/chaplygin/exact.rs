@@ -13,7 +13,7 @@
 //! plan's torque history onto the basis (design note §11).
 
 use nalgebra::DMatrix;
-use num_dual::Dual64;
+use num_dual::{Dual64, HyperDual64};
 use serde::Serialize;
 
 use super::perturbation::{PerturbativePlan, simulate_plan};
@@ -105,6 +105,33 @@ impl Goal for ManeuverGoal {
             }
         }
         Some(d)
+    }
+    /// Σᵢ wᵢ ∇²eᵢ: only the attitude error z = log(Reᵀ R) is curved; its
+    /// second derivatives in the quaternion come from hyper-dual numbers
+    /// (exact), for the SQP minimum-energy refinement.
+    fn weighted_hessian(&self, q: &[f64], w: &[f64]) -> Option<DMatrix<f64>> {
+        let mut h = DMatrix::zeros(self.nx, self.nx);
+        for k in 0..4 {
+            for l in k..4 {
+                let qh: Vec<HyperDual64> = q[..4]
+                    .iter()
+                    .enumerate()
+                    .map(|(i, v)| {
+                        HyperDual64::new(
+                            *v,
+                            if i == k { 1.0 } else { 0.0 },
+                            if i == l { 1.0 } else { 0.0 },
+                            0.0,
+                        )
+                    })
+                    .collect();
+                let z = self.attitude_error(&qh);
+                let v: f64 = (0..3).map(|r| w[r] * z[r].eps1eps2).sum();
+                h[(k, l)] = v;
+                h[(l, k)] = v;
+            }
+        }
+        Some(h)
     }
 }
 

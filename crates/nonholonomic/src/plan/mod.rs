@@ -278,8 +278,12 @@ pub struct EnergyRefinement {
     pub kkt_residual: f64,
     /// Whether the reduced Hessian ZᵀWZ of the Lagrangian at the SQP
     /// solution (W = 2I + Σ μᵢ∇²eᵢ, Z a basis of ker J) is positive
-    /// definite: with the KKT conditions, a certified strict local minimum.
-    /// `None` when it was not computed (the feasible-path method).
+    /// definite (smallest eigenvalue above 1e-7·max(2, ‖ZᵀWZ‖), i.e. beyond
+    /// rounding and integration error): with the KKT conditions, a certified
+    /// strict local minimum. `Some(false)` is a saddle point or a singular
+    /// reduced Hessian (e.g. a family of minima, as on the Brockett lift);
+    /// `message` says which. `None` when it was not computed (the
+    /// feasible-path method).
     #[serde(default)]
     pub reduced_hessian_pd: Option<bool>,
     /// Smallest eigenvalue of ZᵀWZ there (`None` when not computed).

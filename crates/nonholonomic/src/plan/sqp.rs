@@ -22,7 +22,9 @@
 //! - the null-space step d = Y a + Z b with Rᵀa = −c and
 //!   (ZᵀWZ + δI) b = −Zᵀ(g + WYa), where δ = 0 when the reduced Hessian
 //!   ZᵀWZ is positive definite and otherwise the shift making its smallest
-//!   eigenvalue 1e-4·max(2, ‖ZᵀWZ‖) (inertia correction);
+//!   eigenvalue max(|λ_min|, 1e-4·max(2, ‖ZᵀWZ‖)) (inertia correction: a
+//!   mirrored spectrum), plus a minimum step along the eigenvector of a
+//!   negative λ_min so that saddle points are left;
 //! - a line search on the ℓ1 merit φ(λ) = |λ|² + ρ‖c(λ)‖₁ (ρ ≥ 1.1‖μ⁺‖∞,
 //!   μ⁺ the QP multiplier) with the Armijo test φ(λ + αd) ≤ φ(λ) + ηαDφ,
 //!   Dφ = gᵀd − ρ‖c‖₁, and one second-order correction
@@ -52,6 +54,11 @@ pub(super) const MAX_SECOND_ORDER_DIM: usize = 25_000;
 const ARMIJO: f64 = 1e-4;
 /// Step halvings of one line search.
 const MAX_HALVINGS: usize = 30;
+/// Relative size |λ_min| ≤ PD_TOL·max(2, ‖ZᵀWZ‖) of an eigenvalue of the
+/// reduced Hessian treated as zero by the second-order test.
+const PD_TOL: f64 = 1e-7;
+/// Integrator tolerance of the second-order sensitivities (the Hessian).
+const HESSIAN_RTOL: f64 = 1e-8;
 /// Relative stationarity tolerance ‖g + Jᵀμ‖∞ ≤ KKT_TOL·max(1, ‖g‖∞).
 const KKT_TOL: f64 = 1e-10;
 
@@ -134,24 +141,35 @@ pub(super) struct SqpResult {
 
 impl<M: ControlAffine + ?Sized> Solver<'_, M> {
     /// c, J and the second-order data at λ (integrator at full accuracy).
-    fn sqp_point(&self, lambda: Vec<f64>) -> Result<Point, String> {
-        let so = self
-            .map
-            .eval_second_order(&lambda)
-            .map_err(|e| e.to_string())?;
-        let c = self.goal.error(&so.state);
+    ///
+    /// K and J come from the first-order integration at the full accuracy
+    /// (they decide feasibility and the KKT residual); the Hessians from
+    /// the second-order one at [`HESSIAN_RTOL`] (they only steer the step:
+    /// a relative error ε in W makes the local rate ε instead of quadratic).
+    fn sqp_point(&mut self, lambda: Vec<f64>) -> Result<Point, String> {
+        let full = self.base_integrator();
+        let (endpoint, jk) = self.map.eval_jacobian(&lambda).map_err(|e| e.to_string())?;
+        let loose = crate::sim::IntegratorOptions {
+            rtol: full.rtol.max(HESSIAN_RTOL),
+            atol: full.atol.max(HESSIAN_RTOL),
+            ..full
+        };
+        self.map.set_options(loose);
+        let so = self.map.eval_second_order(&lambda);
+        self.map.set_options(full);
+        let so = so.map_err(|e| e.to_string())?;
+        let c = self.goal.error(&endpoint);
         if c.iter().any(|v| !v.is_finite()) {
             return Err("the end point is not finite".into());
         }
-        let de = self.goal.jacobian(&so.state);
-        let jk = so.jacobian.clone();
+        let de = self.goal.jacobian(&endpoint);
         let j = match &de {
             Some(d) => d * &jk,
             None => jk.clone(),
         };
         Ok(Point {
             lambda,
-            endpoint: so.state.clone(),
+            endpoint,
             c,
             j,
             jk,
@@ -252,7 +270,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                     energy_before,
                     iter,
                     kkt_res,
-                    lmin,
+                    (lmin, lmax),
                     mu,
                     std::mem::take(log),
                 ));
@@ -279,6 +297,28 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                     .zip(eig.eigenvalues.iter())
                     .map(|(v, e)| v / (e + shift)),
             );
+            let mut scaled = scaled;
+            // Negative curvature: the component of b along the eigenvector of
+            // λ_min is at least τ = 0.1·max(1, ‖λ‖)·|λ_min|/scale, so that the
+            // iteration leaves a saddle point (where Zᵀg → 0) instead of
+            // creeping away from it; its sign makes gᵀd no larger.
+            if lmin < -1e-8 * scale {
+                let imin = eig.eigenvalues.iter().enumerate().fold(0, |best, (i, v)| {
+                    if *v < eig.eigenvalues[best] { i } else { best }
+                });
+                let tau = 0.1 * norm(&pt.lambda).max(1.0) * lmin.abs() / scale;
+                if scaled[imin].abs() < tau {
+                    let v = &ns.z * eig.eigenvectors.column(imin);
+                    let sign = if scaled[imin] != 0.0 {
+                        scaled[imin].signum()
+                    } else if g.dot(&v) > 0.0 {
+                        -1.0
+                    } else {
+                        1.0
+                    };
+                    scaled[imin] = sign * tau;
+                }
+            }
             let b = &eig.eigenvectors * scaled;
             let d = dy + &ns.z * b;
             let dnorm = d.norm();
@@ -309,7 +349,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                         energy_before,
                         iter,
                         kkt_res,
-                        lmin,
+                        (lmin, lmax),
                         mu,
                         std::mem::take(log),
                     ));
@@ -364,7 +404,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                         energy_before,
                         iter,
                         kkt_res,
-                        lmin,
+                        (lmin, lmax),
                         mu,
                         std::mem::take(log),
                     ));
@@ -403,21 +443,29 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         energy_before: f64,
         iterations: usize,
         kkt_residual: f64,
-        lmin: f64,
+        (lmin, lmax): (f64, f64),
         mu: DVector<f64>,
         log: Vec<SqpIteration>,
     ) -> SqpResult {
-        let pd = lmin > 0.0;
+        // Second-order test relative to the size of the reduced Hessian: an
+        // eigenvalue within PD_TOL of zero is rounding, not curvature.
+        let zero = PD_TOL * lmax.max(2.0);
+        let pd = lmin > zero;
         let message = if pd {
             format!(
                 "SQP: strict local minimum (KKT residual {kkt_residual:.1e}, reduced Hessian \
                  positive definite, smallest eigenvalue {lmin:.3e})"
             )
+        } else if lmin >= -zero {
+            format!(
+                "SQP: KKT point (residual {kkt_residual:.1e}) with a singular reduced Hessian \
+                 (smallest eigenvalue {lmin:.1e}): the second-order test is inconclusive, e.g. a \
+                 minimum that is not isolated (a family of optimal controls)"
+            )
         } else {
             format!(
-                "SQP: stationary point (KKT residual {kkt_residual:.1e}) whose reduced Hessian \
-                 is not positive definite (smallest eigenvalue {lmin:.3e}): not certified as a \
-                 local minimum"
+                "SQP: KKT point (residual {kkt_residual:.1e}) whose reduced Hessian has a \
+                 negative eigenvalue ({lmin:.3e}): a saddle point, not a local minimum"
             )
         };
         let it = Iterate {

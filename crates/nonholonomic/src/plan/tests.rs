@@ -178,3 +178,147 @@ fn failures_keep_their_status_and_message() {
         "the initial control is singular (sigma_min/sigma_max = 0.000e0) and 8 perturbations of size 0.5 did not"
     ));
 }
+
+/// Brockett's integrator x' = u1, y' = u2, z' = x u2 − y u1.
+struct Brockett;
+impl ControlAffine for Brockett {
+    fn nx(&self) -> usize {
+        3
+    }
+    fn nu(&self) -> usize {
+        2
+    }
+    fn fields<S: Scalar>(&self, q: &[S], f: &mut [S], g: &mut [S]) {
+        let (zero, one) = (S::from(0.0), S::from(1.0));
+        f.iter_mut().for_each(|v| *v = zero);
+        g.copy_from_slice(&[one, zero, zero, one, -q[1], q[0]]);
+    }
+    fn is_driftless(&self) -> bool {
+        true
+    }
+}
+
+/// Reach z = 1 anywhere on the circle x² + y² = r²: a curved output goal
+/// (k = 2 < n = 3), with or without its exact Hessian.
+struct LiftOntoCircle {
+    r: f64,
+    exact: bool,
+}
+impl Goal for LiftOntoCircle {
+    fn dim(&self) -> usize {
+        2
+    }
+    fn error(&self, q: &[f64]) -> Vec<f64> {
+        vec![q[2] - 1.0, q[0] * q[0] + q[1] * q[1] - self.r * self.r]
+    }
+    fn jacobian(&self, q: &[f64]) -> Option<nalgebra::DMatrix<f64>> {
+        Some(nalgebra::DMatrix::from_row_slice(
+            2,
+            3,
+            &[0.0, 0.0, 1.0, 2.0 * q[0], 2.0 * q[1], 0.0],
+        ))
+    }
+    fn weighted_hessian(&self, q: &[f64], w: &[f64]) -> Option<nalgebra::DMatrix<f64>> {
+        if !self.exact {
+            // The trait's default: central differences of the Jacobian.
+            struct Plain<'a>(&'a LiftOntoCircle);
+            impl Goal for Plain<'_> {
+                fn dim(&self) -> usize {
+                    2
+                }
+                fn error(&self, q: &[f64]) -> Vec<f64> {
+                    self.0.error(q)
+                }
+                fn jacobian(&self, q: &[f64]) -> Option<nalgebra::DMatrix<f64>> {
+                    self.0.jacobian(q)
+                }
+            }
+            return Plain(self).weighted_hessian(q, w);
+        }
+        let mut h = nalgebra::DMatrix::zeros(3, 3);
+        h[(0, 0)] = 2.0 * w[1];
+        h[(1, 1)] = 2.0 * w[1];
+        Some(h)
+    }
+}
+
+#[test]
+fn sqp_minimises_the_energy_to_a_curved_output_goal() {
+    let p = Parametrization::new(
+        BasisSpec::Fourier { harmonics: 2 }
+            .build(1.0)
+            .expect("basis"),
+        2,
+    );
+    let opts = PlannerOptions {
+        refine_energy: true,
+        ..PlannerOptions::default()
+    };
+    let mut energies = Vec::new();
+    for exact in [true, false] {
+        let goal = LiftOntoCircle { r: 0.5, exact };
+        let r = plan_to_goal(&Brockett, &[0.0; 3], 1.0, &goal, &p, &opts).expect("valid");
+        assert_eq!(r.status, PlanStatus::Converged, "{}", r.message);
+        assert!(r.endpoint_error <= 1e-10);
+        let f = r.refinement.as_ref().expect("refined");
+        assert_eq!(f.method, RefinementMethod::Sqp, "{}", f.message);
+        assert!(f.kkt_residual <= 1e-9, "KKT {:e}", f.kkt_residual);
+        assert!(r.control_energy < f.energy_before);
+        assert_eq!(f.multipliers.len(), 2);
+        let q = &r.final_state;
+        assert!((q[0] * q[0] + q[1] * q[1] - 0.25).abs() <= 1e-10 && (q[2] - 1.0).abs() <= 1e-10);
+        energies.push(r.control_energy);
+    }
+    assert!((energies[0] - energies[1]).abs() <= 1e-9 * energies[0]);
+    // The default (finite-difference) curvature matches the exact one.
+    let q = [0.3, -0.7, 0.2];
+    let w = [0.4, -1.3];
+    let exact = LiftOntoCircle {
+        r: 0.5,
+        exact: true,
+    }
+    .weighted_hessian(&q, &w)
+    .expect("curved");
+    let fd = LiftOntoCircle {
+        r: 0.5,
+        exact: false,
+    }
+    .weighted_hessian(&q, &w)
+    .expect("curved");
+    assert!((exact - fd).amax() < 1e-8);
+}
+
+#[test]
+fn refinement_reports_round_trip_and_old_ones_still_parse() {
+    let p = Parametrization::new(
+        BasisSpec::Fourier { harmonics: 2 }
+            .build(1.0)
+            .expect("basis"),
+        2,
+    );
+    let opts = PlannerOptions {
+        refine_energy: true,
+        ..PlannerOptions::default()
+    };
+    let r = plan(&Brockett, &task(&[0.0; 3], &[0.0, 0.0, 1.0]), &p, &opts).expect("valid");
+    let f = r.refinement.clone().expect("refined");
+    assert!(!f.log.is_empty());
+    let json = serde_json::to_string(&f).expect("serializable");
+    for key in [
+        "\"method\":\"sqp\"",
+        "kkt_residual",
+        "reduced_hessian_pd",
+        "\"log\"",
+    ] {
+        assert!(json.contains(key), "{key} missing in {json}");
+    }
+    let back: EnergyRefinement = serde_json::from_str(&json).expect("parses");
+    assert_eq!(back.method, RefinementMethod::Sqp);
+    assert_eq!(back.log.len(), f.log.len());
+    // A report written before the SQP fields existed.
+    let old = r#"{"energy_before":2.0,"energy_after":1.0,"iterations":3,
+        "null_space_residual":1e-9,"kept_original":false}"#;
+    let old: EnergyRefinement = serde_json::from_str(old).expect("old report parses");
+    assert_eq!(old.method, RefinementMethod::FeasiblePath);
+    assert!(old.kkt_residual.is_nan() && old.reduced_hessian_pd.is_none());
+}

@@ -491,6 +491,44 @@ mod tests {
     }
 
     #[test]
+    fn difference_hessian_matches_finite_differences_of_the_jacobian() {
+        let c = chaplygin_like();
+        let q0 = unit([0.9, 0.1, -0.3, 0.2]);
+        let q1 = unit([0.7, -0.4, 0.5, 0.1]);
+        let mut x: Vec<f64> = q1.to_vec();
+        x.extend([0.3, -1.2, 0.4, 2.0]);
+        let mut r: Vec<f64> = q0.to_vec();
+        r.extend([0.0, 0.5, 0.1, 1.0]);
+        let w: Vec<f64> = (0..c.tangent_dim()).map(|i| 0.3 * i as f64 - 0.7).collect();
+        let h = c.difference_hessian(&x, &r, &w).expect("hessian");
+        let n = x.len();
+        let step = 1e-6;
+        for k in 0..n {
+            let mut xp = x.clone();
+            let mut xm = x.clone();
+            xp[k] += step;
+            xm[k] -= step;
+            let dp = c.difference_jacobian(&xp, &r).expect("jacobian");
+            let dm = c.difference_jacobian(&xm, &r).expect("jacobian");
+            for l in 0..n {
+                let fd: f64 = (0..w.len())
+                    .map(|i| w[i] * (dp[(i, l)] - dm[(i, l)]) / (2.0 * step))
+                    .sum();
+                assert!(
+                    (h[(l, k)] - fd).abs() < 1e-7,
+                    "({l}, {k}): {} vs {fd}",
+                    h[(l, k)]
+                );
+            }
+        }
+        assert!(h.amax() > 0.1, "the quaternion block is curved");
+        assert!(matches!(
+            c.difference_hessian(&x, &r, &[0.0; 2]),
+            Err(Error::Dimension { .. })
+        ));
+    }
+
+    #[test]
     fn angles_wrap_and_quaternions_take_the_short_way() {
         let s = StateSpace::new([Block::Angle]);
         let d = s.difference(&[PI - 0.1], &[-PI + 0.1]).expect("diff");
