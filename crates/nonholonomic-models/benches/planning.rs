@@ -1,7 +1,9 @@
 //! One planning run per SRC task T01–T12 (Fourier, nh = 2, default options),
-//! plus the end-point map with and without its Jacobian.
+//! the minimum-energy plans (`refine/T01..T12`: pseudoinverse plan, then the
+//! SQP refinement of issue 12), plus the end-point map with and without its
+//! Jacobian and with its second-order sensitivities.
 //!
-//! `cargo bench -p nonholonomic-models --bench planning`
+//! `cargo bench -p nonholonomic-models --bench planning [-- refine/]`
 
 use criterion::{Criterion, black_box, criterion_group, criterion_main};
 use nonholonomic::param::{BasisSpec, Parametrization};
@@ -20,6 +22,28 @@ fn planning(c: &mut Criterion) {
             2,
         );
         let opts = PlannerOptions::default();
+        group.bench_function(bt.task.name.as_str(), |b| {
+            b.iter(|| plan(black_box(&m), black_box(&bt.task), &p, &opts).expect("plans"));
+        });
+    }
+    group.finish();
+}
+
+/// Full minimum-energy plans: `plan` with `refine_energy` (SQP, issue 12).
+fn refined(c: &mut Criterion) {
+    let mut group = c.benchmark_group("refine");
+    for bt in src_tasks() {
+        let m = build(&bt.model, &bt.params).expect("model");
+        let p = Parametrization::new(
+            BasisSpec::Fourier { harmonics: 2 }
+                .build(1.0)
+                .expect("basis"),
+            2,
+        );
+        let opts = PlannerOptions {
+            refine_energy: true,
+            ..PlannerOptions::default()
+        };
         group.bench_function(bt.task.name.as_str(), |b| {
             b.iter(|| plan(black_box(&m), black_box(&bt.task), &p, &opts).expect("plans"));
         });
@@ -71,7 +95,13 @@ fn endpoint_map(c: &mut Criterion) {
     c.bench_function("endpoint/jacobian", |b| {
         b.iter(|| map.eval_jacobian(black_box(&lambda)).expect("integrates"))
     });
+    c.bench_function("endpoint/second-order", |b| {
+        b.iter(|| {
+            map.eval_second_order(black_box(&lambda))
+                .expect("integrates")
+        })
+    });
 }
 
-criterion_group!(benches, planning, endpoint_map, file_model);
+criterion_group!(benches, planning, refined, endpoint_map, file_model);
 criterion_main!(benches);

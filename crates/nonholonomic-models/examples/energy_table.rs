@@ -27,8 +27,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .unwrap_or(5)
         .max(1);
     println!(
-        "{:<18} {:>10} {:>11} {:>11} {:>4} {:>9} {:>5} {:>9} {:>13} {:>9}",
-        "task", "status", "E pinv", "E refined", "it", "KKT", "PD", "error", "method", "ms"
+        "{:<18} {:>10} {:>11} {:>11} {:>4} {:>9} {:>5} {:>9} {:>13} {:>9} {:>9}",
+        "task",
+        "status",
+        "E pinv",
+        "E refined",
+        "it",
+        "KKT",
+        "PD",
+        "error",
+        "method",
+        "ms",
+        "ms pinv"
     );
     let reference = if src_only {
         Vec::new()
@@ -61,6 +71,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         times.sort_by(f64::total_cmp);
         let ms = times[times.len() / 2];
+        let mut plain = Vec::new();
+        for _ in 0..repeats {
+            let start = Instant::now();
+            plan(&m, &bt.task, &p, &PlannerOptions::default())?;
+            plain.push(start.elapsed().as_secs_f64() * 1e3);
+        }
+        plain.sort_by(f64::total_cmp);
+        let ms_plain = plain[plain.len() / 2];
         let (e0, e1, it, kkt, pd, method) = match &r.refinement {
             Some(f) => (
                 f.energy_before,
@@ -74,7 +92,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             None => (f64::NAN, f64::NAN, 0, f64::NAN, "-".into(), "-".into()),
         };
         println!(
-            "{:<18} {:>10} {:>11.6} {:>11.6} {:>4} {:>9.1e} {:>5} {:>9.1e} {:>13} {:>9.3}",
+            "{:<18} {:>10} {:>11.6} {:>11.6} {:>4} {:>9.1e} {:>5} {:>9.1e} {:>13} {:>9.3} {:>9.3}",
             bt.task.name,
             r.status.as_str(),
             e0,
@@ -84,7 +102,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             pd,
             r.endpoint_error,
             method,
-            ms
+            ms,
+            ms_plain
         );
         if std::env::var("NH_VERBOSE").is_ok()
             && let Some(f) = &r.refinement
