@@ -57,8 +57,11 @@ const MAX_HALVINGS: usize = 30;
 /// Relative size |λ_min| ≤ PD_TOL·max(2, ‖ZᵀWZ‖) of an eigenvalue of the
 /// reduced Hessian treated as zero by the second-order test.
 const PD_TOL: f64 = 1e-7;
-/// Integrator tolerance of the second-order sensitivities (the Hessian).
+/// Tightest integrator tolerance of the second-order sensitivities (the
+/// Hessian), used near the solution.
 const HESSIAN_RTOL: f64 = 1e-8;
+/// Loosest one, used far from it.
+const HESSIAN_RTOL_FAR: f64 = 1e-5;
 /// Relative stationarity tolerance ‖g + Jᵀμ‖∞ ≤ KKT_TOL·max(1, ‖g‖∞).
 const KKT_TOL: f64 = 1e-10;
 
@@ -144,14 +147,14 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
     ///
     /// K and J come from the first-order integration at the full accuracy
     /// (they decide feasibility and the KKT residual); the Hessians from
-    /// the second-order one at [`HESSIAN_RTOL`] (they only steer the step:
-    /// a relative error ε in W makes the local rate ε instead of quadratic).
-    fn sqp_point(&mut self, lambda: Vec<f64>) -> Result<Point, String> {
+    /// the second-order one at `hessian_rtol` (they only steer the step: a
+    /// relative error ε in W makes the local rate ε instead of quadratic).
+    fn sqp_point(&mut self, lambda: Vec<f64>, hessian_rtol: f64) -> Result<Point, String> {
         let full = self.base_integrator();
         let (endpoint, jk) = self.map.eval_jacobian(&lambda).map_err(|e| e.to_string())?;
         let loose = crate::sim::IntegratorOptions {
-            rtol: full.rtol.max(HESSIAN_RTOL),
-            atol: full.atol.max(HESSIAN_RTOL),
+            rtol: full.rtol.max(hessian_rtol),
+            atol: full.atol.max(hessian_rtol),
             ..full
         };
         self.map.set_options(loose);
@@ -232,7 +235,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         let tol = self.opts.tol;
         let energy_before = energy(&start.lambda);
         self.map.set_options(self.base_integrator());
-        let mut pt = self.sqp_point(start.lambda.clone())?;
+        let mut pt = self.sqp_point(start.lambda.clone(), HESSIAN_RTOL_FAR)?;
         for iter in 0..=MAX_SQP {
             let ns = NullSpace::new(&pt.j).ok_or_else(|| {
                 "the goal Jacobian lost rank (no constraint qualification)".to_string()
@@ -431,7 +434,11 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 step_length: alpha,
                 second_order_correction: soc,
             });
-            pt = self.sqp_point(lambda)?;
+            // Inexact Hessians far from the solution: the tolerance follows
+            // the relative KKT residual, 1e-3·r clamped to [1e-8, 1e-5].
+            let relative = kkt_res / inf_norm(g.as_slice()).max(1.0);
+            let hessian_rtol = (1e-3 * relative).clamp(HESSIAN_RTOL, HESSIAN_RTOL_FAR);
+            pt = self.sqp_point(lambda, hessian_rtol)?;
         }
         Err(format!("no KKT point within {MAX_SQP} iterations"))
     }
