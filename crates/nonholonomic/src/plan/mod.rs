@@ -7,7 +7,9 @@
 //! pseudoinverse (14)), with a singularity-robust damped variant, a guard
 //! against starting at a singular control, verification of the end point by an
 //! independent tighter integration, and an optional refinement toward minimum
-//! control energy in the null space of J.
+//! control energy on the goal manifold: SQP with the exact Lagrangian Hessian
+//! (issue 12; [`EnergyRefinement`] reports its KKT residual and second-order
+//! test), with a first-order feasible-path method as the fallback.
 //!
 //! Modules, each importing only those below it (and this one's types):
 //!
@@ -108,7 +110,11 @@ pub struct PlannerOptions {
     /// Size δ of the perturbation applied to a singular start (default 0.5, in
     /// the L² norm of the control).
     pub perturbation: f64,
-    /// Refine the solution toward minimum control energy while keeping the goal.
+    /// Refine the solution toward minimum control energy while keeping the
+    /// goal: a local solution of min |λ|² s.t. e(K(λ)) = 0 by SQP with the
+    /// exact Lagrangian Hessian, started from the pseudoinverse plan (the
+    /// first-order feasible-path method where SQP cannot be used or stops);
+    /// see [`EnergyRefinement`].
     pub refine_energy: bool,
     /// Re-integrate the result with 100× tighter tolerances and report that end
     /// point (default true).
