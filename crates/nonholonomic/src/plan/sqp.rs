@@ -62,6 +62,10 @@ const PD_TOL: f64 = 1e-7;
 const HESSIAN_RTOL: f64 = 1e-8;
 /// Loosest one, used far from it.
 const HESSIAN_RTOL_FAR: f64 = 1e-5;
+/// Step length below which an accepted step counts as short.
+const SHORT_STEP: f64 = 1.0 / 64.0;
+/// Consecutive short steps after which SQP hands over to the fallback.
+const MAX_SHORT_STEPS: usize = 12;
 /// Relative stationarity tolerance ‖g + Jᵀμ‖∞ ≤ KKT_TOL·max(1, ‖g‖∞).
 const KKT_TOL: f64 = 1e-10;
 
@@ -236,6 +240,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         let energy_before = energy(&start.lambda);
         self.map.set_options(self.base_integrator());
         let mut pt = self.sqp_point(start.lambda.clone(), HESSIAN_RTOL_FAR)?;
+        let mut short_steps = 0usize;
         for iter in 0..=MAX_SQP {
             let ns = NullSpace::new(&pt.j).ok_or_else(|| {
                 "the goal Jacobian lost rank (no constraint qualification)".to_string()
@@ -249,6 +254,9 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             let cnorm = norm(&pt.c);
             let w = DMatrix::identity(p, p) * 2.0 + self.constraint_curvature(&pt, mu.as_slice());
             let w = (&w + w.transpose()) * 0.5;
+            if w.iter().any(|v| !v.is_finite()) {
+                return Err("the Lagrangian Hessian is not finite".into());
+            }
             let hr = ns.z.transpose() * &w * &ns.z;
             let hr = (&hr + hr.transpose()) * 0.5;
             let eig = hr.clone().symmetric_eigen();
@@ -416,6 +424,19 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                     "the merit line search failed at KKT residual {kkt_res:.1e}"
                 ));
             };
+            // A line search that keeps cutting the step makes no progress
+            // the fallback could not make faster (a strongly curved or nearly
+            // degenerate goal manifold, e.g. the parallel-parking car).
+            short_steps = if alpha < SHORT_STEP {
+                short_steps + 1
+            } else {
+                0
+            };
+            if short_steps >= MAX_SHORT_STEPS {
+                return Err(format!(
+                    "{MAX_SHORT_STEPS} consecutive steps shorter than {SHORT_STEP} at KKT residual {kkt_res:.1e}"
+                ));
+            }
             let step_norm = norm(
                 &lambda
                     .iter()
