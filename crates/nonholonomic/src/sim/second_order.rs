@@ -145,6 +145,8 @@ struct Scratch {
     ts: Vec<f64>,
     /// Σₖ ∂Gᵢⱼ/∂qₖ Sₖ, m × p, for one i.
     r: Vec<f64>,
+    /// The rows of ts that are not zero.
+    active: Vec<bool>,
 }
 
 impl<'a, M: ControlAffine + ?Sized> SecondOrderRhs<'a, M> {
@@ -172,6 +174,7 @@ impl<'a, M: ControlAffine + ?Sized> SecondOrderRhs<'a, M> {
                 t2: vec![0.0; n * n * n],
                 ts: vec![0.0; n * p],
                 r: vec![0.0; m * p],
+                active: vec![false; n],
             }),
         }
     }
@@ -259,6 +262,7 @@ impl<'a, M: ControlAffine + ?Sized> SecondOrderRhs<'a, M> {
             t2,
             ts,
             r,
+            active,
             ..
         } = s;
         let pb = phi.len();
@@ -293,11 +297,13 @@ impl<'a, M: ControlAffine + ?Sized> SecondOrderRhs<'a, M> {
             // ts = ∇²vᵢ S (n × p), r = Σₖ ∂Gᵢⱼ/∂qₖ Sₖ (m × p).
             let mut curved = false;
             ts.iter_mut().for_each(|v| *v = 0.0);
+            active.iter_mut().for_each(|v| *v = false);
             for k in 0..n {
                 for l in 0..n {
                     let c = t2[(i * n + k) * n + l];
                     if c != 0.0 {
                         curved = true;
+                        active[k] = true;
                         let (row, src) = (&mut ts[k * p..(k + 1) * p], &sens[l * p..(l + 1) * p]);
                         row.iter_mut().zip(src).for_each(|(r, x)| *r += c * x);
                     }
@@ -327,22 +333,35 @@ impl<'a, M: ControlAffine + ?Sized> SecondOrderRhs<'a, M> {
             if !curved && !crossed {
                 continue;
             }
-            let mut idx = 0;
-            for aa in 0..p {
-                let (ja, fa) = (aa / pb, phi[aa % pb]);
-                for cc in aa..p {
-                    let mut v = 0.0;
-                    if curved {
-                        for k in 0..n {
-                            v += sens[k * p + aa] * ts[k * p + cc];
+            if curved {
+                // Sᵀ(∇²vᵢ S), row k of S against row k of ts, over the rows
+                // of ts that are not zero.
+                for k in (0..n).filter(|&k| active[k]) {
+                    let (srow, trow) = (&sens[k * p..(k + 1) * p], &ts[k * p..(k + 1) * p]);
+                    let mut idx = 0;
+                    for aa in 0..p {
+                        let len = p - aa;
+                        let sa = srow[aa];
+                        if sa != 0.0 {
+                            out[idx..idx + len]
+                                .iter_mut()
+                                .zip(&trow[aa..])
+                                .for_each(|(o, t)| *o += sa * t);
                         }
+                        idx += len;
                     }
-                    if crossed {
+                }
+            }
+            if crossed {
+                let mut idx = 0;
+                for aa in 0..p {
+                    let (ja, fa) = (aa / pb, phi[aa % pb]);
+                    let ra = &r[ja * p..(ja + 1) * p];
+                    for cc in aa..p {
                         let (jc, fc) = (cc / pb, phi[cc % pb]);
-                        v += fa * r[ja * p + cc] + fc * r[jc * p + aa];
+                        out[idx] += fa * ra[cc] + fc * r[jc * p + aa];
+                        idx += 1;
                     }
-                    out[idx] += v;
-                    idx += 1;
                 }
             }
         }
