@@ -3,7 +3,8 @@
 //! `Auto` start): energies before and after, the method (SQP or the
 //! feasible-path fallback), its iterations and KKT residual, and the time.
 //!
-//! `cargo run --release -p nonholonomic-models --example chaplygin_refine [harmonics]`
+//! `cargo run --release -p nonholonomic-models --example chaplygin_refine [harmonics] [top]`
+//! (`top`: also the paper's top rotation)
 
 use std::time::Instant;
 
@@ -40,15 +41,38 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             Some(&warm),
         ),
     ];
-    for (name, zf, xf, horizon, warm) in cases {
-        let mut opts = ExactOptions::new(&sphere, zf, xf, horizon);
+    let mut tp = ChaplyginParams::paper_top();
+    tp.gravity = 0.5; // m_T g = 1 (design note §7.3)
+    let top = ChaplyginRobot::new(tp)?;
+    let top_rotation = PerturbationOptions {
+        zf: [0.0, 0.0, 0.1],
+        omega_tilde: 20.0 * std::f64::consts::PI,
+        ..Default::default()
+    };
+    let top_warm = plan_perturbative(&top, &top_rotation)?;
+    let with_top = std::env::args().any(|a| a == "top");
+    let top_case = (
+        "top rotation (paper)",
+        top_rotation.zf,
+        top_rotation.xf,
+        top_warm.horizon,
+        Some(&top_warm),
+    );
+    let robots = [&sphere, &sphere, &top];
+    let all = [cases[0], cases[1], top_case];
+    for (i, (name, zf, xf, horizon, warm)) in all.into_iter().enumerate() {
+        if i == 2 && !with_top {
+            continue;
+        }
+        let sphere = robots[i];
+        let mut opts = ExactOptions::new(sphere, zf, xf, horizon);
         opts.harmonics = harmonics;
         let start = Instant::now();
-        let plain = plan_exact(&sphere, &opts, warm)?;
+        let plain = plan_exact(sphere, &opts, warm)?;
         let t_plain = start.elapsed().as_secs_f64();
         opts.planner.refine_energy = true;
         let start = Instant::now();
-        let refined = plan_exact(&sphere, &opts, warm)?;
+        let refined = plan_exact(sphere, &opts, warm)?;
         let t_refined = start.elapsed().as_secs_f64();
         println!(
             "{name}, {harmonics} harmonics: plan {:?} {:.3} s, energy {:.6e}",
