@@ -298,6 +298,42 @@ impl StateSpace {
         Ok(d)
     }
 
+    /// Σᵢ wᵢ ∂²(q₁ ⊖ q₀)ᵢ/∂q₁² (n × n), exact by nested forward-mode AD
+    /// (hyper-dual numbers): the curvature of a goal error e(q) = q ⊖ q_d
+    /// weighted by the multipliers of a constrained problem.
+    pub fn difference_hessian(&self, q1: &[f64], q0: &[f64], w: &[f64]) -> Result<DMatrix<f64>> {
+        self.check_point("state", q1)?;
+        self.check_point("reference state", q0)?;
+        crate::error::check_vector("weights", w, self.tangent_dim())?;
+        let n = self.config_dim();
+        let mut h = DMatrix::zeros(n, n);
+        for k in 0..n {
+            for l in k..n {
+                let qh: Vec<num_dual::HyperDual64> = q1
+                    .iter()
+                    .enumerate()
+                    .map(|(i, x)| {
+                        num_dual::HyperDual64::new(
+                            *x,
+                            if i == k { 1.0 } else { 0.0 },
+                            if i == l { 1.0 } else { 0.0 },
+                            0.0,
+                        )
+                    })
+                    .collect();
+                let v: f64 = self
+                    .difference_generic(&qh, q0)
+                    .iter()
+                    .zip(w)
+                    .map(|(e, wi)| e.eps1eps2 * wi)
+                    .sum();
+                h[(k, l)] = v;
+                h[(l, k)] = v;
+            }
+        }
+        Ok(h)
+    }
+
     /// E(q) (n × k) with q̇ = E(q) v: identity on Euclidean and angle blocks;
     /// on a quaternion block the columns ½ q ⊗ (0, eⱼ), j = 1, 2, 3
     /// (q̇ = ½ q ⊗ (0, ω)).
@@ -451,6 +487,44 @@ mod tests {
         assert!(matches!(
             c.difference(&nan, &nan),
             Err(Error::NonFinite { .. })
+        ));
+    }
+
+    #[test]
+    fn difference_hessian_matches_finite_differences_of_the_jacobian() {
+        let c = chaplygin_like();
+        let q0 = unit([0.9, 0.1, -0.3, 0.2]);
+        let q1 = unit([0.7, -0.4, 0.5, 0.1]);
+        let mut x: Vec<f64> = q1.to_vec();
+        x.extend([0.3, -1.2, 0.4, 2.0]);
+        let mut r: Vec<f64> = q0.to_vec();
+        r.extend([0.0, 0.5, 0.1, 1.0]);
+        let w: Vec<f64> = (0..c.tangent_dim()).map(|i| 0.3 * i as f64 - 0.7).collect();
+        let h = c.difference_hessian(&x, &r, &w).expect("hessian");
+        let n = x.len();
+        let step = 1e-6;
+        for k in 0..n {
+            let mut xp = x.clone();
+            let mut xm = x.clone();
+            xp[k] += step;
+            xm[k] -= step;
+            let dp = c.difference_jacobian(&xp, &r).expect("jacobian");
+            let dm = c.difference_jacobian(&xm, &r).expect("jacobian");
+            for l in 0..n {
+                let fd: f64 = (0..w.len())
+                    .map(|i| w[i] * (dp[(i, l)] - dm[(i, l)]) / (2.0 * step))
+                    .sum();
+                assert!(
+                    (h[(l, k)] - fd).abs() < 1e-7,
+                    "({l}, {k}): {} vs {fd}",
+                    h[(l, k)]
+                );
+            }
+        }
+        assert!(h.amax() > 0.1, "the quaternion block is curved");
+        assert!(matches!(
+            c.difference_hessian(&x, &r, &[0.0; 2]),
+            Err(Error::Dimension { .. })
         ));
     }
 
