@@ -38,7 +38,7 @@ pub enum Error {
     /// a result to report, with where and what.
     #[error("{what} is not defined at q = {at:?}: {detail}")]
     Undefined {
-        /// What (e.g. "the field [g1,g2]").
+        /// What (e.g. "the field \[g1,g2\]").
         what: String,
         /// The point.
         at: Vec<f64>,
