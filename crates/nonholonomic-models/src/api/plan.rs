@@ -530,8 +530,8 @@ impl fmt::Display for TaskPlan {
         if let Some(r) = &self.refinement {
             writeln!(
                 f,
-                "  energy refinement: {:.6} -> {:.6} in {} iterations (null-space residual {:.1e})",
-                r.energy_before, r.energy_after, r.iterations, r.null_space_residual
+                "  energy refinement: {:.6} -> {:.6} in {} iterations ({:?}, KKT residual {:.1e}; {})",
+                r.energy_before, r.energy_after, r.iterations, r.method, r.kkt_residual, r.message
             )?;
         }
         write!(
