@@ -612,8 +612,8 @@ class Model:
         frame per sample; ``.svg``: one stroboscopic picture): ``control`` (a
         :class:`Control` or :class:`PlanResult`) from ``start`` (default: the
         default task's start), or else the default task as the command line
-        plans it. Returns the number of frames. (Chaplygin maneuvers: use the
-        command line for now.)"""
+        plans it (a Chaplygin model: its default maneuver's perturbative
+        plan). Returns the number of frames."""
         if isinstance(control, PlanResult):
             if start is None and control.kind == "task":
                 start = control.to_dict()["start"]

@@ -507,69 +507,36 @@ impl PyModel {
             let out = Path::new(&path);
             format_of(out, &[Format::Gif, Format::Svg])
                 .map_err(|e| Failure::Other(e.to_string()))?;
-            if frames < 2 {
-                return Err(Failure::Other("frames must be at least 2".into()));
-            }
-            let sys = model.system();
-            if model.capabilities().maneuvers {
-                return Err(Failure::Other(format!(
-                    "animate of Chaplygin maneuvers is not in the Python package yet; use `nonholonomic animate --model {}`",
-                    model.name()
-                )));
-            }
-            let opts = IntegratorOptions::default();
-            let (param, lambda, q0, label) = match control_json {
-                Some(text) => {
-                    let c: Control = serde_json::from_str(&text).map_err(|e| {
-                        Failure::Other(format!("control is not a control object: {e}"))
-                    })?;
-                    let param = c.validate(model.nu()).map_err(|e| Failure::Api(e.into()))?;
-                    let q0 = match start.or_else(|| task.as_ref().map(|t| t.start.clone())) {
-                        Some(q) => q,
-                        None => {
-                            return Err(Failure::Api(ApiError::Field {
-                                field: "start",
-                                reason: format!(
-                                    "is needed: model '{}' has no default start",
-                                    model.name()
-                                ),
-                            }));
-                        }
-                    };
-                    model.check_state("start", &q0)?;
-                    (param, c.lambda(), q0, "given control".to_string())
-                }
-                None => {
-                    let t = task.ok_or_else(|| {
-                        Failure::Other(format!(
-                            "model '{}' has no default task; give a control",
-                            model.name()
-                        ))
-                    })?;
-                    let spec = nonholonomic::param::BasisSpec::Fourier { harmonics: 2 };
-                    let basis = spec.build(t.horizon).map_err(|e| Failure::Api(e.into()))?;
-                    let param = nonholonomic::param::Parametrization::new(basis, model.nu());
-                    let r = nonholonomic::plan::plan(
-                        sys,
-                        &t,
-                        &param,
-                        &nonholonomic::plan::PlannerOptions::default(),
-                    )
-                    .map_err(|e| Failure::Api(e.into()))?;
-                    let label = format!("task {} ({:?})", t.name, r.status);
-                    (param, r.lambda, t.start.clone(), label)
-                }
+            let control = match control_json {
+                Some(text) => Some(serde_json::from_str::<Control>(&text).map_err(|e| {
+                    Failure::Other(format!("control is not a control object: {e}"))
+                })?),
+                None => None,
             };
-            let traj = sim::simulate(sys, &param, &lambda, &q0, frames - 1, &opts)
-                .map_err(|e| Failure::Other(format!("cannot simulate the control: {e}")))?;
-            let title = format!("{} — {label}", model.name());
-            let scene = match sys {
-                registry::Model::Src(m) => nonholonomic_models::scene::src_frames(m, &traj),
-                _ => nonholonomic_models::scene::planar_frames(&traj),
-            }
-            .map_err(|e| Failure::Other(e.to_string()))?;
-            nonholonomic_viz::write_scene(out, &scene.titled(&title))
-                .map_err(|e| Failure::Other(e.to_string()))
+            // As `nonholonomic animate`: the default task (its start, unless
+            // given), or a Chaplygin model's default maneuver.
+            let plan = match &task {
+                Some(t) if model.capabilities().tasks => PlanRequest {
+                    start: start.clone().or_else(|| Some(t.start.clone())),
+                    ..PlanRequest::for_task(t)
+                },
+                _ => PlanRequest {
+                    start,
+                    ..PlanRequest::default()
+                },
+            };
+            let anim = model.animate(&api::AnimateRequest {
+                plan,
+                control,
+                method: None,
+                frames,
+            })?;
+            nonholonomic_viz::write_animation(out, &anim)
+                .map_err(|e| Failure::Other(e.to_string()))?;
+            Ok(match &anim.picture {
+                api::Picture::Scene(s) => s.frames.len(),
+                api::Picture::Maneuver(v) => v.frames.len(),
+            })
         })
     }
 

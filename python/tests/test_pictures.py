@@ -131,3 +131,10 @@ def test_report_is_the_clis(cli, tmp_path, task, params):
     assert norm(mine) == norm(tmp_path / "cli" / "index.html")
     for f in ("plan0.png", "animation.gif"):
         assert (tmp_path / "mine" / f).read_bytes() == (tmp_path / "cli" / f).read_bytes()
+
+
+def test_a_chaplygin_maneuver_animates_through_the_facade(tmp_path):
+    # The default maneuver's perturbative plan, as `nonholonomic animate --model chaplygin-sphere`.
+    n = nh.Model("chaplygin-sphere").animate(tmp_path / "sphere.svg", frames=5)
+    assert n == 5
+    assert "<svg" in (tmp_path / "sphere.svg").read_text(encoding="utf-8")
