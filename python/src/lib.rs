@@ -449,34 +449,8 @@ impl PyModel {
         compute(py, move || {
             let map: api::GridOutcome = serde_json::from_str(&grid_json)
                 .map_err(|e| Failure::Other(format!("not a grid outcome: {e}")))?;
-            let cells: Vec<(f64, f64, f64)> = map
-                .cells
-                .iter()
-                .map(|c| (c.coordinate, c.param, c.ratio))
-                .collect();
-            nonholonomic_viz::write_heat_map(
-                Path::new(&path),
-                &nonholonomic_viz::HeatMap {
-                    title: format!(
-                        "log10 λmin/λmax of the Gramian (7) — {}, family {}",
-                        map.model, map.family
-                    ),
-                    x_label: map.coordinate_label.clone(),
-                    y_label: map.param_label.clone(),
-                    value_label: "log10 λmin/λmax".into(),
-                    cells: &cells,
-                    grid: map.shape,
-                    log10: true,
-                    lines: map
-                        .singular_set
-                        .as_ref()
-                        .map(|label| nonholonomic_viz::VerticalLines {
-                            period: std::f64::consts::PI,
-                            label: label.clone(),
-                        }),
-                },
-            )
-            .map_err(|e| Failure::Other(e.to_string()))
+            nonholonomic_viz::write_sigma_map(Path::new(&path), &map)
+                .map_err(|e| Failure::Other(e.to_string()))
         })
     }
 
@@ -828,53 +802,7 @@ fn write_sampled(s: &Sampled, csv: Option<&str>, plot: Option<&str>) -> Result<(
     let Some(path) = plot else {
         return Ok(());
     };
-    let path = Path::new(path);
-    let viz = |e: nonholonomic_viz::VizError| Failure::Other(e.to_string());
-    if s.panels.is_empty() {
-        let goal: Option<Vec<f64>> = s.goals.iter().copied().collect();
-        let spec = nonholonomic_viz::PlotSpec {
-            title: s.title.clone(),
-            states: s.names.clone(),
-            state_units: s.units.clone(),
-            inputs: s.inputs.clone(),
-            input_units: s.input_units.clone(),
-            goal,
-        };
-        return nonholonomic_viz::write_plot(path, tr, &spec).map_err(viz);
-    }
-    let column = |k: usize| tr.q.iter().map(|q| q[k]).collect::<Vec<f64>>();
-    let mut panels: Vec<nonholonomic_viz::Panel> = s
-        .panels
-        .iter()
-        .map(|p| nonholonomic_viz::Panel {
-            caption: p.caption.clone(),
-            unit: p.unit.clone(),
-            series: p
-                .columns
-                .iter()
-                .map(|&k| nonholonomic_viz::PanelSeries {
-                    name: s.names[k].clone(),
-                    values: column(k),
-                    goal: s.goals[k],
-                })
-                .collect(),
-        })
-        .collect();
-    panels.push(nonholonomic_viz::Panel {
-        caption: s.input_caption.clone(),
-        unit: s.input_unit.clone(),
-        series: s
-            .inputs
-            .iter()
-            .enumerate()
-            .map(|(j, name)| nonholonomic_viz::PanelSeries {
-                name: name.clone(),
-                values: tr.u.iter().map(|u| u[j]).collect(),
-                goal: None,
-            })
-            .collect(),
-    });
-    nonholonomic_viz::write_panels(path, &s.title, &tr.t, &panels).map_err(viz)
+    nonholonomic_viz::write_sampled(Path::new(path), s).map_err(|e| Failure::Other(e.to_string()))
 }
 
 /// The HTML report of a built-in task (`nonholonomic report --task`): one

@@ -27,7 +27,9 @@ pub use animate::{MANEUVER_SIZE, SCENE_SIZE, render_scene_frame, write_maneuver,
 pub use heat::{HeatMap, VerticalLines, write_heat_map};
 pub use html::{Page, escape};
 pub use nonholonomic_models::scene;
-pub use outcome::{Report, ReportError, write_animation, write_report, write_sampled};
+pub use outcome::{
+    Report, ReportError, write_animation, write_report, write_sampled, write_sigma_map,
+};
 pub use plot::{Panel, PanelSeries, PlotSpec, SIZE, write_panels, write_plot};
 
 /// Errors in drawing or writing pictures.

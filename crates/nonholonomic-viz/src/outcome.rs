@@ -5,8 +5,8 @@
 use std::path::{Path, PathBuf};
 
 use nonholonomic_models::api::{
-    self, AnimateRequest, Animation, ApiError, Picture, PlanMethod, PlanOutcome, PlanRequest,
-    Sampled,
+    self, AnimateRequest, Animation, ApiError, GridOutcome, Picture, PlanMethod, PlanOutcome,
+    PlanRequest, Sampled,
 };
 
 use crate::{Format, Page, Panel, PanelSeries, PlotSpec, VizError, format_of};
@@ -61,6 +61,36 @@ pub fn write_sampled(path: &Path, s: &Sampled) -> Result<(), VizError> {
             .collect(),
     });
     crate::write_panels(path, &s.title, &tr.t, &panels)
+}
+
+/// Draw a σ-map (`singularity --grid --plot`) into `path` (.svg or .png):
+/// log10 λ_min/λ_max of the Gramian (7) on viridis with a colour bar, and the
+/// model's singular set drawn over it where the outcome names one.
+pub fn write_sigma_map(path: &Path, map: &GridOutcome) -> Result<(), VizError> {
+    let cells: Vec<(f64, f64, f64)> = map
+        .cells
+        .iter()
+        .map(|c| (c.coordinate, c.param, c.ratio))
+        .collect();
+    crate::write_heat_map(
+        path,
+        &crate::HeatMap {
+            title: format!(
+                "log10 λmin/λmax of the Gramian (7) — {}, family {}",
+                map.model, map.family
+            ),
+            x_label: map.coordinate_label.clone(),
+            y_label: map.param_label.clone(),
+            value_label: "log10 λmin/λmax".into(),
+            cells: &cells,
+            grid: map.shape,
+            log10: true,
+            lines: map.singular_set.as_ref().map(|label| crate::VerticalLines {
+                period: std::f64::consts::PI,
+                label: label.clone(),
+            }),
+        },
+    )
 }
 
 /// Render an animation into `path` (.gif: one frame per sample; .svg: one

@@ -95,32 +95,8 @@ pub fn run(a: &SingularityArgs) -> Result<Outcome> {
             .with_context(|| format!("cannot write '{}'", a.output.display()))
     })?;
     if let Some(plot) = &a.plot {
-        let cells: Vec<(f64, f64, f64)> = map
-            .cells
-            .iter()
-            .map(|c| (c.coordinate, c.param, c.ratio))
-            .collect();
-        let heat = nonholonomic_viz::HeatMap {
-            title: format!(
-                "log10 λmin/λmax of the Gramian (7) — {}, family {}",
-                map.model, map.family
-            ),
-            x_label: map.coordinate_label.clone(),
-            y_label: map.param_label.clone(),
-            value_label: "log10 λmin/λmax".into(),
-            cells: &cells,
-            grid: map.shape,
-            log10: true,
-            lines: map
-                .singular_set
-                .as_ref()
-                .map(|label| nonholonomic_viz::VerticalLines {
-                    period: std::f64::consts::PI,
-                    label: label.clone(),
-                }),
-        };
         output::write_atomically(plot, |tmp| {
-            Ok(nonholonomic_viz::write_heat_map(tmp, &heat)?)
+            Ok(nonholonomic_viz::write_sigma_map(tmp, &map)?)
         })?;
     }
     if a.json {

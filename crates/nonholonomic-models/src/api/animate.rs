@@ -173,20 +173,7 @@ impl Model {
             Some(c) => {
                 let start = match &req.plan.start {
                     Some(s) => s.clone(),
-                    None => {
-                        registry::default_task(&self.name)
-                            .ok_or_else(|| {
-                                ApiError::field(
-                                    "start",
-                                    format!(
-                                        "is needed: model '{}' has no default start",
-                                        self.name
-                                    ),
-                                )
-                            })?
-                            .task
-                            .start
-                    }
+                    None => self.default_start("start")?,
                 };
                 self.check_state("start", &start)?;
                 let param = c.validate(self.nu())?;

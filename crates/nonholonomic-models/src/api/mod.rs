@@ -360,6 +360,19 @@ impl Model {
         }
     }
 
+    /// The start of the model's default task, for requests that give none
+    /// (`field` names the request field in the error).
+    fn default_start(&self, field: &'static str) -> Result<Vec<f64>> {
+        registry::default_task(&self.name)
+            .map(|t| t.task.start)
+            .ok_or_else(|| {
+                ApiError::field(
+                    field,
+                    format!("is needed: model '{}' has no default start", self.name),
+                )
+            })
+    }
+
     /// Check a state vector has the model's dimension (`field` names it in the error).
     pub fn check_state(&self, field: &'static str, v: &[f64]) -> Result<()> {
         if v.len() != self.nx() {

@@ -11,7 +11,6 @@ use super::maneuver::{self, ManeuverSimulation, ManeuverSpec};
 use super::plan::fmt_vec;
 use super::series::Sampled;
 use super::{ApiError, Model, Params, Result};
-use crate::registry;
 
 /// What to simulate.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -132,17 +131,7 @@ impl Model {
         req.maneuver.reject()?;
         let start = match &req.start {
             Some(s) => s.clone(),
-            None => {
-                registry::default_task(&self.name)
-                    .ok_or_else(|| {
-                        ApiError::field(
-                            "start",
-                            format!("is needed: model '{}' has no default start", self.name),
-                        )
-                    })?
-                    .task
-                    .start
-            }
+            None => self.default_start("start")?,
         };
         self.check_state("start", &start)?;
         super::rtol_ok(req.rtol)?;

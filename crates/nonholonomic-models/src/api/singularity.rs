@@ -212,17 +212,7 @@ impl Model {
     fn singularity_inputs(&self, req: &SingularityRequest) -> Result<(Vec<f64>, Parametrization)> {
         let start = match &req.start {
             Some(s) => s.clone(),
-            None => {
-                registry::default_task(&self.name)
-                    .ok_or_else(|| {
-                        ApiError::field(
-                            "start",
-                            format!("is needed: model '{}' has no default start", self.name),
-                        )
-                    })?
-                    .task
-                    .start
-            }
+            None => self.default_start("start")?,
         };
         self.check_state("start", &start)?;
         if !(req.horizon.is_finite() && req.horizon > 0.0) {
