@@ -75,4 +75,4 @@ def cli_message(stderr: str) -> str:
 
     line = stderr.strip().splitlines()[-1]
     line = line.removeprefix("error: ")
-    return re.sub(r"^--([a-z0-9-]+)", lambda m: m.group(1).replace("-", "_"), line)
+    return re.sub(r"(^|(?<=[\s(]))--([a-z][a-z0-9-]*)", lambda m: m.group(2).replace("-", "_"), line)

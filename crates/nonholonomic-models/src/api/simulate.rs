@@ -139,7 +139,7 @@ impl Model {
         let control = req.control.as_ref().ok_or_else(|| {
             ApiError::field(
                 "control",
-                "is needed: give the control (a control object; on the command line --control FILE.json or --coefficients \"a,b,...;c,d,...\")",
+                "is needed: give the control (a control object, like the \"control\" object of a plan's JSON output)",
             )
         })?;
         if !(control.horizon.is_finite() && control.horizon > 0.0) {
