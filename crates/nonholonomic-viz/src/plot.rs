@@ -43,17 +43,7 @@ impl PlotSpec {
     pub fn for_system<S: ControlAffine + ?Sized>(title: impl Into<String>, system: &S) -> Self {
         let states = system.state_names();
         let inputs = system.input_names();
-        let state_units = (0..states.len())
-            .map(|i| system.is_angle(i).then(|| "rad".to_string()))
-            .collect();
-        let input_units = (0..inputs.len())
-            .map(|j| {
-                system
-                    .direct_input(j)
-                    .filter(|&i| i < states.len() && system.is_angle(i))
-                    .map(|_| "rad/s".to_string())
-            })
-            .collect();
+        let (state_units, input_units) = nonholonomic_models::api::implied_units(system);
         Self {
             title: title.into(),
             states,

@@ -63,7 +63,7 @@ pub use maneuver::{
 pub use normal_form::{NormalFormOutcome, NormalFormRequest};
 pub use params::Params;
 pub use plan::{Guess, PlanMethod, PlanOutcome, PlanRequest, TaskPlan};
-pub use series::{Panel, Sampled};
+pub use series::{Panel, Sampled, implied_units};
 pub use simulate::{SimulateOutcome, SimulateRequest, Simulation};
 pub use singularity::{
     ControlFamily, GridCell, GridOutcome, GridRequest, SingularityOutcome, SingularityRequest,

@@ -47,6 +47,26 @@ pub struct Sampled {
     pub input_unit: Option<String>,
 }
 
+/// The units a system implies for its states and inputs: angles in rad, an
+/// input that drives an angle directly in rad/s, others unknown (`None`).
+pub fn implied_units<S: ControlAffine + ?Sized>(
+    system: &S,
+) -> (Vec<Option<String>>, Vec<Option<String>>) {
+    let n = system.nx();
+    let states = (0..n)
+        .map(|i| system.is_angle(i).then(|| "rad".to_string()))
+        .collect();
+    let inputs = (0..system.nu())
+        .map(|j| {
+            system
+                .direct_input(j)
+                .filter(|&i| i < n && system.is_angle(i))
+                .map(|_| "rad/s".to_string())
+        })
+        .collect();
+    (states, inputs)
+}
+
 impl Sampled {
     /// A trajectory of `system` in its own coordinates, with `goal` marked
     /// and the units the system implies: angles in rad, an input that is the
@@ -62,17 +82,7 @@ impl Sampled {
         let goals = (0..names.len())
             .map(|i| goal.and_then(|g| g.get(i).copied()))
             .collect();
-        let units = (0..names.len())
-            .map(|i| system.is_angle(i).then(|| "rad".to_string()))
-            .collect();
-        let input_units = (0..inputs.len())
-            .map(|j| {
-                system
-                    .direct_input(j)
-                    .filter(|&i| i < names.len() && system.is_angle(i))
-                    .map(|_| "rad/s".to_string())
-            })
-            .collect();
+        let (units, input_units) = implied_units(system);
         Self {
             title,
             names,
