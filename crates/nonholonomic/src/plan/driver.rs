@@ -3,6 +3,8 @@
 //! eqs. (11)–(14) to K(λ) = q_d, optionally refine toward minimum energy on
 //! the goal manifold, and report (the verification happens in the loop).
 
+use super::constrained::enforce;
+use super::constraints::Constraints;
 use super::failure::IterationFailure;
 use super::goal::{Goal, StateGoal};
 use super::guess::initial_guess;
@@ -60,12 +62,56 @@ pub fn plan_to_goal<M: ControlAffine + ?Sized>(
     run_plan(sys, &task, goal, param, opts)
 }
 
+/// [`plan`] with limits: state bounds, input bounds and path constraints
+/// h(q(t)) ≥ 0 on all of [0, T] (issue 13; the method and its guarantees
+/// are in the docs of `plan/constrained.rs`, summarized here).
+///
+/// The unconstrained plan (pseudoinverse, refined to minimum energy when
+/// `opts.refine_energy`) is computed first and kept if it satisfies every
+/// constraint on the dense check grid ([`super::constraints::check`]);
+/// otherwise the constraints are sampled in time and the plan is corrected
+/// by minimum-norm Newton steps under the linearized constraints (the
+/// pseudoinverse step with inequalities) and, for minimum energy, by SQP
+/// with inequality QPs; the dense check then adds the local minima of
+/// violated constraints to the samples until it passes. The status is
+/// `Converged` only if the goal is reached (verified) and every constraint
+/// holds within [`super::constraints::VIOLATION_TOL`] on the dense grid,
+/// else `Infeasible` with the worst violation in the message and in
+/// [`PlanReport::constraints`].
+///
+/// Bad constraints (an index out of range, lo > hi, a start — or a goal,
+/// on coordinates that are not angles — violating a state constraint) are
+/// `Err`. With no constraints this is [`plan`].
+pub fn plan_with_constraints<M: ControlAffine + ?Sized>(
+    sys: &M,
+    task: &Task,
+    param: &Parametrization,
+    opts: &PlannerOptions,
+    constraints: &Constraints,
+) -> Result<PlanReport> {
+    validate(sys, task, param, opts)?;
+    constraints.validate(sys, &task.start, Some(&task.goal))?;
+    let goal = StateGoal::new(sys, &task.goal, opts.lift_angles)?;
+    run_constrained(sys, task, &goal, param, opts, constraints)
+}
+
 fn run_plan<M: ControlAffine + ?Sized>(
     sys: &M,
     task: &Task,
     goal: &dyn Goal,
     param: &Parametrization,
     opts: &PlannerOptions,
+) -> Result<PlanReport> {
+    run_constrained(sys, task, goal, param, opts, &Constraints::default())
+}
+
+fn run_constrained<M: ControlAffine + ?Sized>(
+    sys: &M,
+    task: &Task,
+    goal: &dyn Goal,
+    param: &Parametrization,
+    opts: &PlannerOptions,
+    constraints: &Constraints,
 ) -> Result<PlanReport> {
     let lambda = initial_guess(sys, task, param, &opts.guess)?;
     let mut solver = Solver {
@@ -77,7 +123,11 @@ fn run_plan<M: ControlAffine + ?Sized>(
         base: opts.integrator,
         verification: None,
     };
-    run(&mut solver, lambda)
+    let report = run(&mut solver, lambda)?;
+    if constraints.is_empty() {
+        return Ok(report);
+    }
+    Ok(enforce(&mut solver, report, constraints))
 }
 
 /// The report of a run that stopped with `failure` at `it`: its status and

@@ -27,6 +27,8 @@
 //! endpoint, goal  the map K(λ) with J, and the goal's error e(q)
 //! ```
 
+mod constrained;
+pub mod constraints;
 mod driver;
 mod endpoint;
 mod failure;
@@ -34,12 +36,17 @@ mod goal;
 mod guess;
 mod linalg;
 mod newton;
+mod qp;
 mod refine;
 mod solver;
 mod sqp;
 mod validate;
 
-pub use driver::{plan, plan_to_goal};
+pub use constraints::{
+    Bound, ConstraintKind, ConstraintMargin, ConstraintReport, Constraints, PathConstraint,
+    PathLimit,
+};
+pub use driver::{plan, plan_to_goal, plan_with_constraints};
 pub use endpoint::{EndpointMap, singular_values};
 pub use goal::{Goal, StateGoal};
 
@@ -167,6 +174,10 @@ pub enum PlanStatus {
     /// A non-iterative plan whose error exceeds what its method promises
     /// (the perturbative planner on a maneuver too large for it).
     Inaccurate,
+    /// No plan satisfying every constraint (state and input bounds, path
+    /// constraints) on the dense check grid was found; the message names
+    /// the worst violation, its constraint and its time.
+    Infeasible,
 }
 
 impl PlanStatus {
@@ -195,6 +206,7 @@ impl PlanStatus {
             PlanStatus::Diverged => "diverged",
             PlanStatus::Approximate => "approximate",
             PlanStatus::Inaccurate => "inaccurate",
+            PlanStatus::Infeasible => "infeasible",
         }
     }
 }
@@ -238,6 +250,10 @@ pub enum RefinementMethod {
     /// phase (the fallback where SQP cannot be used or stops).
     #[default]
     FeasiblePath,
+    /// SQP on the sampled state, input and path constraints (issue 13):
+    /// the Lagrangian Hessian of the goal part, inequality QPs solved
+    /// exactly, an ℓ1 merit line search.
+    ConstrainedSqp,
 }
 
 /// One iteration of the SQP minimum-energy refinement.
@@ -361,6 +377,9 @@ pub struct PlanReport {
     pub verification: Option<Verification>,
     /// Per-iteration history.
     pub history: Vec<IterationRecord>,
+    /// The constraints checked on the dense grid, when the plan had any.
+    #[serde(default)]
+    pub constraints: Option<ConstraintReport>,
 }
 
 /// Deserialize an `f64` that may be `null` as NaN: serde_json writes NaN

@@ -270,6 +270,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             refinement,
             verification,
             history: self.history.clone(),
+            constraints: None,
         }
     }
 }

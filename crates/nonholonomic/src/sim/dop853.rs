@@ -116,7 +116,7 @@ impl Dop853 {
     /// `f(t, y, dy)` writes y' into `dy`.
     pub fn integrate<F>(
         &mut self,
-        mut f: F,
+        f: F,
         t0: f64,
         t1: f64,
         y: &mut [f64],
@@ -124,6 +124,25 @@ impl Dop853 {
     ) -> Result<Stats, StepFailure>
     where
         F: FnMut(f64, &[f64], &mut [f64]),
+    {
+        self.integrate_observed(f, t0, t1, y, opts, |_, _| {})
+    }
+
+    /// [`Dop853::integrate`], calling `observe(t, y)` after every accepted
+    /// step (the last one at `t1`): the integrator's own grid, at which
+    /// path constraints are checked.
+    pub fn integrate_observed<F, O>(
+        &mut self,
+        mut f: F,
+        t0: f64,
+        t1: f64,
+        y: &mut [f64],
+        opts: &IntegratorOptions,
+        mut observe: O,
+    ) -> Result<Stats, StepFailure>
+    where
+        F: FnMut(f64, &[f64], &mut [f64]),
+        O: FnMut(f64, &[f64]),
     {
         let IntegratorOptions {
             rtol,
@@ -248,6 +267,7 @@ impl Dop853 {
                 stats.evaluations += 1;
                 y.copy_from_slice(&self.ynew);
                 t += h;
+                observe(if last { t1 } else { t }, y);
                 if last {
                     return Ok(stats);
                 }

@@ -322,6 +322,92 @@ pub fn hamiltonian<M: ControlAffine + ?Sized>(
         .collect())
 }
 
+/// The states q(tₖ) and their sensitivities Sₖ = ∂q(tₖ)/∂λ (n × m·p) at
+/// the given times (non-decreasing, within [0, T]; each an exact stop of the
+/// integrator): the linearization of a path constraint sampled at tₖ.
+pub fn sensitivities_at<M: ControlAffine + ?Sized>(
+    sys: &M,
+    param: &Parametrization,
+    lambda: &[f64],
+    q0: &[f64],
+    times: &[f64],
+    opts: &IntegratorOptions,
+) -> Result<Vec<(Vec<f64>, DMatrix<f64>)>> {
+    let n = sys.nx();
+    let p = param.n_params();
+    let states = sample(sys, param, lambda, q0, Mode::Sensitivity, times, opts)?;
+    Ok(states
+        .into_iter()
+        .map(|y| {
+            (
+                y[..n].to_vec(),
+                DMatrix::from_row_slice(n, p, &y[n..n + n * p]),
+            )
+        })
+        .collect())
+}
+
+/// The states q(tₖ) at the given times (non-decreasing, within [0, T]; each
+/// an exact stop of the integrator).
+pub fn states_at<M: ControlAffine + ?Sized>(
+    sys: &M,
+    param: &Parametrization,
+    lambda: &[f64],
+    q0: &[f64],
+    times: &[f64],
+    opts: &IntegratorOptions,
+) -> Result<Vec<Vec<f64>>> {
+    sample(sys, param, lambda, q0, Mode::State, times, opts)
+}
+
+/// The trajectory at the given times (non-decreasing, within [0, T]) and at
+/// every step the integrator takes between them, sorted by time: the dense
+/// grid on which a plan's path constraints are checked. Returns (tᵢ, q(tᵢ)).
+pub fn sample_with_steps<M: ControlAffine + ?Sized>(
+    sys: &M,
+    param: &Parametrization,
+    lambda: &[f64],
+    q0: &[f64],
+    times: &[f64],
+    opts: &IntegratorOptions,
+) -> Result<(Vec<f64>, Vec<Vec<f64>>)> {
+    validate(sys, param, lambda, q0)?;
+    let t_end = param.horizon();
+    check_finite("sample times", times)?;
+    if times.windows(2).any(|w| w[1] < w[0]) || times.iter().any(|t| !(0.0..=t_end).contains(t)) {
+        return Err(Error::InvalidOption {
+            what: "sample times".into(),
+            reason: format!("they must be non-decreasing and within [0, {t_end}]"),
+        });
+    }
+    let grid = segment_grid(param, times);
+    let aug = Augmented::new(sys, param, lambda, Mode::State);
+    let mut y = aug.initial(q0);
+    let mut ig = Dop853::new(y.len());
+    let mut ts = vec![0.0];
+    let mut qs = vec![y.clone()];
+    for w in grid.windows(2) {
+        aug.set_window(w[0], w[1]);
+        ig.integrate_observed(
+            |t, y, dy| aug.rhs(t, y, dy),
+            w[0],
+            w[1],
+            &mut y,
+            opts,
+            |t, y| {
+                ts.push(t);
+                qs.push(y.to_vec());
+            },
+        )
+        .map_err(|e| step_error(e, opts))?;
+    }
+    check_finite("integrated state", &y).map_err(|_| Error::Integration {
+        t: t_end,
+        reason: "the state became non-finite".into(),
+    })?;
+    Ok((ts, qs))
+}
+
 /// The augmented state at each of `times` (non-decreasing, within [0, T]).
 fn sample<M: ControlAffine + ?Sized>(
     sys: &M,

@@ -1,0 +1,724 @@
+//! Plans that respect limits (issue 13): state bounds, input bounds and path
+//! constraints γ(t, λ) ≥ 0 ([`super::constraints`]) on top of the
+//! pseudoinverse and minimum-energy planners.
+//!
+//! # Method
+//!
+//! The unconstrained plan is computed first; if it satisfies every
+//! constraint on the dense check grid, it is the answer (a local minimum of
+//! the energy stays one when constraints are inactive). Otherwise the
+//! constraints are *sampled* at times t₁ < … < t_N (N = [`PLAN_SAMPLES`] + 1
+//! equally spaced times plus the local minima of violated constraints found
+//! by the check) and the planner works on the finite problem
+//!
+//! ```text
+//! c(λ) = e(K(λ)) = 0,    γᵣ(tₖ, λ) ≥ 0 (all rows r, samples k),
+//! ```
+//!
+//! with exact first derivatives: ∂K/∂λ and ∂q(tₖ)/∂λ from one integration
+//! of the forward sensitivities stopped at the samples, ∇h by AD, ∂u/∂λ = φ.
+//!
+//! - **Feasibility (the pseudoinverse planner)**: the Newton method for
+//!   systems of equations and inequalities (Robinson 1972, Daniel 1973) —
+//!   the minimum-norm step
+//!   d = argmin |d|² s.t. c + J d = 0, γ + G d ≥ 0 (for no inequality this
+//!   is exactly the pseudoinverse step −J⁺c of eq. (14)), with a
+//!   backtracking line search on the ℓ1 infeasibility
+//!   θ(λ) = ‖c‖₁ + Σ max(0, −γ). Near a regular feasible point it converges
+//!   quadratically.
+//! - **Minimum energy**: SQP from that feasible plan on
+//!   min |λ|² s.t. the same constraints, the QP
+//!   min ½dᵀHd + 2λᵀd s.t. c + Jd = 0, γ + Gd ≥ 0 with H the Lagrangian
+//!   Hessian of the goal part, W = 2I + Σ μᵢ∇²cᵢ (exact second-order
+//!   sensitivities, as in [`super::sqp`]), made positive definite by adding
+//!   ρJᵀJ (which leaves the QP's solution unchanged, J d being fixed) or,
+//!   failing that, by mirroring negative eigenvalues; the path-constraint
+//!   curvature is left out (quadratic convergence when no state constraint
+//!   is active, linear otherwise). Steps are accepted by an Armijo line
+//!   search on the exact ℓ1 merit |λ|² + ρθ(λ) (ρ > the largest multiplier);
+//!   the result is polished by the feasibility iteration.
+//! - Each QP is solved exactly by [`super::qp`] (Lawson–Hanson LDP/NNLS).
+//! - **Semi-infinite check (exchange)**: the result is checked on the dense
+//!   grid ([`super::constraints::check`]: ≥ 1000 points and every integrator
+//!   step, at 100× the working tolerance); the local minima of violated
+//!   constraints are added to the samples and the iteration resumes, up to
+//!   [`MAX_ROUNDS`] times.
+//!
+//! # Guarantees
+//!
+//! A plan is `Converged` only if its end point meets `tol` in the 100×
+//! tighter verification integration and the worst violation on the dense
+//! grid is at most [`super::constraints::VIOLATION_TOL`]; anything else is
+//! `Infeasible`, with the worst violation, its constraint and its time. The
+//! method is local: an `Infeasible` status says that no plan was found from
+//! the unconstrained one, not that none exists (a different horizon, basis
+//! or guess may succeed). The minimum-energy plan is a KKT point of the
+//! sampled problem (its KKT residual is reported), not certified globally.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::constraints::{Constraints, ConstraintReport, Row, check_grid};
+use super::linalg::{Svd, norm};
+use super::qp;
+use super::solver::{Iterate, Solver};
+use super::sqp::MAX_SECOND_ORDER_DIM;
+use super::{
+    EnergyRefinement, IterationRecord, PlanReport, PlanStatus, RefinementMethod, SqpIteration,
+    Verification,
+};
+use crate::sim::{self, second_order_dim};
+use crate::system::ControlAffine;
+
+/// Equally spaced intervals of the planner's initial sample grid.
+pub const PLAN_SAMPLES: usize = 50;
+/// Largest number of check-and-resample rounds.
+pub const MAX_ROUNDS: usize = 8;
+/// Largest number of feasibility (Newton) iterations per round.
+const MAX_FEASIBILITY_ITER: usize = 80;
+/// Largest number of SQP iterations per round.
+const MAX_SQP_ITER: usize = 60;
+/// Sampled constraints count as satisfied at γ ≥ −SAMPLE_TOL.
+const SAMPLE_TOL: f64 = 1e-11;
+/// Armijo constant.
+const ARMIJO: f64 = 1e-4;
+/// Step halvings per line search.
+const MAX_HALVINGS: usize = 30;
+
+/// The sampled problem at one λ: the goal error with J, the sampled
+/// constraints γ with G = ∂γ/∂λ.
+#[derive(Clone)]
+struct Lin {
+    lambda: Vec<f64>,
+    endpoint: Vec<f64>,
+    c: Vec<f64>,
+    jk: DMatrix<f64>,
+    j: DMatrix<f64>,
+    g: Vec<f64>,
+    gj: DMatrix<f64>,
+}
+
+fn theta(c: &[f64], g: &[f64]) -> f64 {
+    c.iter().map(|v| v.abs()).sum::<f64>() + g.iter().map(|v| (-v).max(0.0)).sum::<f64>()
+}
+
+fn worst(g: &[f64]) -> f64 {
+    g.iter().fold(f64::INFINITY, |a, v| a.min(*v))
+}
+
+fn energy(l: &[f64]) -> f64 {
+    l.iter().map(|v| v * v).sum()
+}
+
+/// The sample grid and the rows of the constraints.
+struct Sampler<'c> {
+    constraints: &'c Constraints,
+    rows: Vec<(Row, usize)>,
+    /// Sample times, sorted, the last one T.
+    times: Vec<f64>,
+    horizon: f64,
+}
+
+impl<'c> Sampler<'c> {
+    fn new(constraints: &'c Constraints, horizon: f64) -> Self {
+        let times = (0..=PLAN_SAMPLES)
+            .map(|k| (horizon * k as f64 / PLAN_SAMPLES as f64).min(horizon))
+            .collect();
+        Self {
+            constraints,
+            rows: constraints.rows(),
+            times,
+            horizon,
+        }
+    }
+
+    /// Add sample times (those within 1e-9·T of one present are skipped);
+    /// returns how many were added.
+    fn add(&mut self, ts: &[f64]) -> usize {
+        let before = self.times.len();
+        for &t in ts {
+            let t = t.clamp(0.0, self.horizon);
+            if self
+                .times
+                .iter()
+                .all(|s| (s - t).abs() > 1e-9 * self.horizon)
+            {
+                self.times.push(t);
+            }
+        }
+        self.times.sort_by(f64::total_cmp);
+        self.times.len() - before
+    }
+
+    fn m(&self) -> usize {
+        self.rows.len() * self.times.len()
+    }
+
+    /// (e, γ) at λ from a state-only integration; `None` on failure.
+    fn values<M: ControlAffine + ?Sized>(
+        &self,
+        solver: &Solver<'_, M>,
+        lambda: &[f64],
+    ) -> Option<(Vec<f64>, Vec<f64>)> {
+        let map = &solver.map;
+        let qs = sim::states_at(
+            map.system(),
+            map.param(),
+            lambda,
+            map.start(),
+            &self.times,
+            &solver.base_integrator(),
+        )
+        .ok()?;
+        let c = solver.goal.error(qs.last()?);
+        let param = map.param();
+        let mut phi = vec![0.0; param.basis().len()];
+        let mut u = vec![0.0; param.nu()];
+        let mut g = Vec::with_capacity(self.m());
+        for (t, q) in self.times.iter().zip(&qs) {
+            param.eval(*t, lambda, &mut phi, &mut u);
+            for (row, _) in &self.rows {
+                g.push(self.constraints.value(*row, q, &u));
+            }
+        }
+        (c.iter().chain(&g).all(|v| v.is_finite())).then_some((c, g))
+    }
+
+    /// The linearization at λ (one sensitivity integration).
+    fn linearize<M: ControlAffine + ?Sized>(
+        &self,
+        solver: &Solver<'_, M>,
+        lambda: Vec<f64>,
+    ) -> Result<Lin, String> {
+        let map = &solver.map;
+        let param = map.param();
+        let sens = sim::sensitivities_at(
+            map.system(),
+            param,
+            &lambda,
+            map.start(),
+            &self.times,
+            &solver.base_integrator(),
+        )
+        .map_err(|e| e.to_string())?;
+        let (endpoint, jk) = sens.last().cloned().ok_or("no samples")?;
+        let c = solver.goal.error(&endpoint);
+        let j = match solver.goal.jacobian(&endpoint) {
+            Some(d) => d * &jk,
+            None => jk.clone(),
+        };
+        let p = lambda.len();
+        let n = endpoint.len();
+        let mut phi = vec![0.0; param.basis().len()];
+        let mut u = vec![0.0; param.nu()];
+        let mut grad = vec![0.0; p];
+        let mut scratch = vec![0.0; n];
+        let mut g = Vec::with_capacity(self.m());
+        let mut gj = DMatrix::zeros(self.m(), p);
+        let mut r = 0;
+        for (t, (q, s)) in self.times.iter().zip(&sens) {
+            param.eval(*t, &lambda, &mut phi, &mut u);
+            for (row, _) in &self.rows {
+                let v = self
+                    .constraints
+                    .linearize(*row, q, s, &u, &phi, &mut grad, &mut scratch);
+                g.push(v);
+                for (k, gv) in grad.iter().enumerate() {
+                    gj[(r, k)] = *gv;
+                }
+                r += 1;
+            }
+        }
+        if c.iter().chain(&g).any(|v| !v.is_finite()) || j.iter().any(|v| !v.is_finite()) {
+            return Err("the trajectory or a constraint is not finite".into());
+        }
+        Ok(Lin {
+            lambda,
+            endpoint,
+            c,
+            jk,
+            j,
+            g,
+            gj,
+        })
+    }
+}
+
+/// A step when the linearized constraints are inconsistent: damped
+/// Gauss–Newton on the violated rows and the goal,
+/// d = −Bᵀ(BBᵀ + ν²I)⁻¹r, B = [J; G_violated], r = [c; γ_violated].
+fn least_squares_step(lin: &Lin) -> DVector<f64> {
+    let p = lin.lambda.len();
+    let viol: Vec<usize> = (0..lin.g.len()).filter(|&i| lin.g[i] < 0.0).collect();
+    let k = lin.c.len();
+    let mut b = DMatrix::zeros(k + viol.len(), p);
+    let mut r = DVector::zeros(k + viol.len());
+    b.view_mut((0, 0), (k, p)).copy_from(&lin.j);
+    for i in 0..k {
+        r[i] = lin.c[i];
+    }
+    for (a, &i) in viol.iter().enumerate() {
+        b.set_row(k + a, &lin.gj.row(i));
+        r[k + a] = lin.g[i];
+    }
+    let svd = Svd::new(&b);
+    let nu = 1e-3 * svd.max();
+    let d = svd.solve(r.as_slice(), nu, 1e-12);
+    DVector::from_iterator(p, d.iter().map(|v| -v))
+}
+
+/// H = W made positive definite without changing the QP's solution where
+/// possible: W + ρJᵀJ for the smallest ρ of a few that works, else W with
+/// its negative eigenvalues mirrored (and small ones raised).
+fn convexify(w: &DMatrix<f64>, j: &DMatrix<f64>) -> DMatrix<f64> {
+    if w.clone().cholesky().is_some() {
+        return w.clone();
+    }
+    let jtj = j.transpose() * j;
+    let scale = w.amax().max(2.0) / jtj.amax().max(1e-300);
+    for f in [1e-2, 1e-1, 1.0, 10.0, 100.0] {
+        let h = w + &jtj * (f * scale);
+        if h.clone().cholesky().is_some() {
+            return h;
+        }
+    }
+    let eig = w.clone().symmetric_eigen();
+    let lmax = eig.eigenvalues.amax().max(2.0);
+    let d = eig.eigenvalues.map(|v| v.abs().max(1e-4 * lmax));
+    &eig.eigenvectors * DMatrix::from_diagonal(&d) * eig.eigenvectors.transpose()
+}
+
+/// Minimum-energy data of a run.
+struct SqpOutcome {
+    lin: Lin,
+    iterations: usize,
+    kkt_residual: f64,
+    mu: Vec<f64>,
+    message: String,
+    log: Vec<SqpIteration>,
+}
+
+impl<M: ControlAffine + ?Sized> Solver<'_, M> {
+    /// The feasibility iteration from λ (module docs): a point of the
+    /// sampled problem with ‖c‖ ≤ tol and γ ≥ −SAMPLE_TOL.
+    fn restore(&mut self, s: &Sampler<'_>, lambda: Vec<f64>) -> Result<Lin, (String, Vec<f64>)> {
+        let tol = self.opts.tol;
+        let mut lin = s.linearize(self, lambda.clone()).map_err(|e| (e, lambda))?;
+        for _ in 0..MAX_FEASIBILITY_ITER {
+            let cn = norm(&lin.c);
+            let th = theta(&lin.c, &lin.g);
+            if cn <= tol && worst(&lin.g) >= -SAMPLE_TOL {
+                return Ok(lin);
+            }
+            let p = lin.lambda.len();
+            let neg_c = DVector::from_iterator(lin.c.len(), lin.c.iter().map(|v| -v));
+            let neg_g = DVector::from_iterator(lin.g.len(), lin.g.iter().map(|v| -v));
+            let (d, damping) = match qp::solve(
+                &DMatrix::identity(p, p),
+                &DVector::zeros(p),
+                &lin.j,
+                &neg_c,
+                &lin.gj,
+                &neg_g,
+            ) {
+                Ok(sol) => (sol.d, 0.0),
+                // Inconsistent linearized constraints (or, by rounding, a
+                // rank-deficient J): a least-squares step on the violations.
+                Err(_) => (least_squares_step(&lin), 1.0),
+            };
+            let mut alpha = 1.0;
+            let mut accepted = None;
+            for _ in 0..MAX_HALVINGS {
+                let trial: Vec<f64> = lin
+                    .lambda
+                    .iter()
+                    .zip(d.iter())
+                    .map(|(l, dv)| l + alpha * dv)
+                    .collect();
+                if let Some((c, g)) = s.values(self, &trial)
+                    && theta(&c, &g) <= (1.0 - ARMIJO * alpha) * th
+                {
+                    accepted = Some(trial);
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            let Some(trial) = accepted else {
+                return Err((
+                    format!(
+                        "the feasibility iteration stalled (error {cn:.2e}, worst sampled margin {:.2e})",
+                        worst(&lin.g)
+                    ),
+                    lin.lambda,
+                ));
+            };
+            self.iterations += 1;
+            self.history.push(IterationRecord {
+                error: cn,
+                sigma_ratio: Svd::new(&lin.j).ratio(),
+                step_norm: alpha * d.norm(),
+                damping,
+            });
+            let keep = lin.lambda.clone();
+            lin = s.linearize(self, trial).map_err(|e| (e, keep))?;
+        }
+        Err((
+            format!(
+                "no plan meeting the goal and the sampled constraints within {MAX_FEASIBILITY_ITER} iterations (error {:.2e}, worst sampled margin {:.2e})",
+                norm(&lin.c),
+                worst(&lin.g)
+            ),
+            lin.lambda,
+        ))
+    }
+
+    /// W = 2I + Σ μᵢ∇²cᵢ at `lin` (2I when the second-order sensitivities
+    /// would be too large or fail).
+    fn lagrangian_hessian(&mut self, lin: &Lin, mu: &[f64], hessian_rtol: f64) -> DMatrix<f64> {
+        let p = lin.lambda.len();
+        let n = lin.endpoint.len();
+        let mut w = DMatrix::identity(p, p) * 2.0;
+        if second_order_dim(n, p) > MAX_SECOND_ORDER_DIM || mu.iter().all(|v| *v == 0.0) {
+            return w;
+        }
+        let full = self.base_integrator();
+        let loose = crate::sim::IntegratorOptions {
+            rtol: full.rtol.max(hessian_rtol),
+            atol: full.atol.max(hessian_rtol),
+            ..full
+        };
+        self.map.set_options(loose);
+        let so = self.map.eval_second_order(&lin.lambda);
+        self.map.set_options(full);
+        let Ok(so) = so else { return w };
+        let de = self.goal.jacobian(&lin.endpoint);
+        let wk: Vec<f64> = match &de {
+            Some(d) => (d.transpose() * DVector::from_column_slice(mu))
+                .as_slice()
+                .to_vec(),
+            None => mu.to_vec(),
+        };
+        w += so.contract(&wk);
+        if let Some(he) = self.goal.weighted_hessian(&lin.endpoint, mu) {
+            w += lin.jk.transpose() * he * &lin.jk;
+        }
+        let w = (&w + w.transpose()) * 0.5;
+        if w.iter().all(|v| v.is_finite()) {
+            w
+        } else {
+            DMatrix::identity(p, p) * 2.0
+        }
+    }
+
+    /// SQP on min |λ|² over the sampled problem from the feasible `lin`.
+    fn minimize(&mut self, s: &Sampler<'_>, start: Lin) -> SqpOutcome {
+        let p = start.lambda.len();
+        let mut lin = start;
+        // Least-squares goal multipliers to start with.
+        let g0 = DVector::from_iterator(p, lin.lambda.iter().map(|l| 2.0 * l));
+        let mut mu: Vec<f64> = Svd::new(&lin.j.transpose())
+            .solve(g0.as_slice(), 0.0, 1e-10)
+            .iter()
+            .map(|v| -v)
+            .collect();
+        let mut rho = 0.0_f64;
+        let mut log = Vec::new();
+        let mut kkt_res = f64::NAN;
+        let mut hessian_rtol = 1e-5;
+        for iter in 0..=MAX_SQP_ITER {
+            let w = self.lagrangian_hessian(&lin, &mu, hessian_rtol);
+            let h = convexify(&w, &lin.j);
+            let g = DVector::from_iterator(p, lin.lambda.iter().map(|l| 2.0 * l));
+            let neg_c = DVector::from_iterator(lin.c.len(), lin.c.iter().map(|v| -v));
+            let neg_g = DVector::from_iterator(lin.g.len(), lin.g.iter().map(|v| -v));
+            let sol = match qp::solve(&h, &g, &lin.j, &neg_c, &lin.gj, &neg_g) {
+                Ok(sol) => sol,
+                Err(e) => {
+                    return SqpOutcome {
+                        lin,
+                        iterations: iter,
+                        kkt_residual: kkt_res,
+                        mu,
+                        message: format!("constrained SQP stopped: the QP failed ({e:?})"),
+                        log,
+                    };
+                }
+            };
+            let stationarity = &g + lin.j.transpose() * &sol.mu - lin.gj.transpose() * &sol.pi;
+            kkt_res = stationarity.amax();
+            mu = sol.mu.as_slice().to_vec();
+            let gnorm = g.amax().max(1.0);
+            let th = theta(&lin.c, &lin.g);
+            let dnorm = sol.d.amax();
+            if dnorm <= 1e-12 * gnorm || (kkt_res <= 1e-9 * gnorm && dnorm <= 1e-8 * gnorm) {
+                return SqpOutcome {
+                    lin,
+                    iterations: iter,
+                    kkt_residual: kkt_res,
+                    mu,
+                    message: format!(
+                        "constrained SQP: KKT point of the sampled problem (residual {kkt_res:.1e}, {} sampled constraints active)",
+                        sol.pi.iter().filter(|v| **v > 0.0).count()
+                    ),
+                    log,
+                };
+            }
+            if iter == MAX_SQP_ITER {
+                break;
+            }
+            rho = rho.max(1.1 * sol.mu.amax().max(sol.pi.amax()) + 1e-8);
+            let e0 = energy(&lin.lambda);
+            let merit0 = e0 + rho * th;
+            let slope = g.dot(&sol.d) - rho * th;
+            let mut alpha = 1.0;
+            let mut accepted = None;
+            if slope < 0.0 {
+                for _ in 0..MAX_HALVINGS {
+                    let trial: Vec<f64> = lin
+                        .lambda
+                        .iter()
+                        .zip(sol.d.iter())
+                        .map(|(l, dv)| l + alpha * dv)
+                        .collect();
+                    if let Some((c, gv)) = s.values(self, &trial)
+                        && energy(&trial) + rho * theta(&c, &gv)
+                            <= merit0 + ARMIJO * alpha * slope
+                    {
+                        accepted = Some(trial);
+                        break;
+                    }
+                    alpha *= 0.5;
+                }
+            }
+            let Some(trial) = accepted else {
+                return SqpOutcome {
+                    lin,
+                    iterations: iter,
+                    kkt_residual: kkt_res,
+                    mu,
+                    message: format!(
+                        "constrained SQP: no further descent at KKT residual {kkt_res:.1e} (the limit of the integration accuracy)"
+                    ),
+                    log,
+                };
+            };
+            log.push(SqpIteration {
+                energy: e0,
+                constraint_violation: norm(&lin.c),
+                kkt_residual: kkt_res,
+                reduced_hessian_min_eigenvalue: f64::NAN,
+                hessian_shift: 0.0,
+                penalty: rho,
+                step_norm: alpha * sol.d.norm(),
+                step_length: alpha,
+                second_order_correction: false,
+            });
+            hessian_rtol = (1e-3 * kkt_res / gnorm).clamp(1e-8, 1e-5);
+            match s.linearize(self, trial) {
+                Ok(l) => lin = l,
+                Err(e) => {
+                    return SqpOutcome {
+                        lin,
+                        iterations: iter,
+                        kkt_residual: kkt_res,
+                        mu,
+                        message: format!("constrained SQP stopped: {e}"),
+                        log,
+                    };
+                }
+            }
+        }
+        SqpOutcome {
+            lin,
+            iterations: MAX_SQP_ITER,
+            kkt_residual: kkt_res,
+            mu,
+            message: format!(
+                "constrained SQP: stopped after {MAX_SQP_ITER} iterations at KKT residual {kkt_res:.1e}"
+            ),
+            log,
+        }
+    }
+
+    fn iterate_of(&self, lin: &Lin) -> Iterate {
+        Iterate {
+            lambda: lin.lambda.clone(),
+            endpoint: lin.endpoint.clone(),
+            svd: Svd::new(&lin.j),
+            jacobian: lin.j.clone(),
+            error: lin.c.clone(),
+            rtol: self.map.options().rtol,
+            verified: false,
+        }
+    }
+
+    /// The dense check at 100× the working tolerance.
+    fn dense_check(
+        &self,
+        constraints: &Constraints,
+        lambda: &[f64],
+    ) -> crate::error::Result<super::constraints::Checked> {
+        let map = &self.map;
+        check_grid(
+            map.system(),
+            map.param(),
+            lambda,
+            map.start(),
+            constraints,
+            &self.base_integrator().tightened(1e-2),
+            0.0,
+        )
+    }
+}
+
+/// Enforce `constraints` on the result of the unconstrained run `report`
+/// (see the module docs); the returned report carries the dense check.
+pub(super) fn enforce<M: ControlAffine + ?Sized>(
+    solver: &mut Solver<'_, M>,
+    report: PlanReport,
+    constraints: &Constraints,
+) -> PlanReport {
+    let initial = report.lambda.clone();
+    let with_check = |mut r: PlanReport, c: ConstraintReport| {
+        r.constraints = Some(c);
+        r
+    };
+    let first = match solver.dense_check(constraints, &report.lambda) {
+        Ok(c) => c,
+        Err(_) => {
+            // The unconstrained plan cannot even be integrated densely; its
+            // own status stands.
+            return report;
+        }
+    };
+    if report.status == PlanStatus::Converged && first.report.satisfied() {
+        return with_check(report, first.report);
+    }
+    let mut s = Sampler::new(constraints, solver.map.param().horizon());
+    s.add(&first.low_times);
+    s.add(&[solver.map.param().horizon()]);
+    let mut lambda = report.lambda.clone();
+    let mut last_check = first;
+    let mut refinement: Option<EnergyRefinement> = None;
+    let mut failure: Option<String> = None;
+    let mut energy_before = None;
+    for _round in 0..MAX_ROUNDS {
+        let lin = match solver.restore(&s, lambda.clone()) {
+            Ok(l) => l,
+            Err((why, best)) => {
+                lambda = best;
+                failure = Some(why);
+                break;
+            }
+        };
+        let feasible_energy = energy(&lin.lambda);
+        energy_before.get_or_insert(feasible_energy);
+        let lin = if solver.opts.refine_energy {
+            let out = solver.minimize(&s, lin);
+            let polished = match solver.restore(&s, out.lin.lambda.clone()) {
+                Ok(l) => l,
+                Err((why, best)) => {
+                    lambda = best;
+                    failure = Some(why);
+                    break;
+                }
+            };
+            refinement = Some(EnergyRefinement {
+                energy_before: energy_before.unwrap_or(feasible_energy),
+                energy_after: energy(&polished.lambda),
+                iterations: refinement.as_ref().map_or(0, |r| r.iterations) + out.iterations,
+                null_space_residual: f64::NAN,
+                kept_original: false,
+                method: RefinementMethod::ConstrainedSqp,
+                kkt_residual: out.kkt_residual,
+                reduced_hessian_pd: None,
+                reduced_hessian_min_eigenvalue: None,
+                multipliers: out.mu,
+                message: out.message,
+                log: out.log,
+            });
+            polished
+        } else {
+            lin
+        };
+        lambda = lin.lambda.clone();
+        let mut it = solver.iterate_of(&lin);
+        match solver.verify(&mut it) {
+            Ok(true) => {}
+            Ok(false) => continue,
+            Err(f) => {
+                failure = Some(f.to_string());
+                break;
+            }
+        }
+        let checked = match solver.dense_check(constraints, &lambda) {
+            Ok(c) => c,
+            Err(e) => {
+                failure = Some(e.to_string());
+                break;
+            }
+        };
+        if checked.report.satisfied() {
+            let mut c = checked.report;
+            c.planner_samples = s.times.len();
+            let verification = Verification {
+                rtol: 0.0,
+                discrepancy: None,
+            };
+            let r = solver.report(
+                PlanStatus::Converged,
+                format!(
+                    "reached the goal within {:e}, every constraint within {:.0e} on {} points",
+                    solver.opts.tol, c.tolerance, c.checked_points
+                ),
+                Some(&it),
+                &initial,
+                report.singular_start.clone(),
+                refinement,
+                solver.opts.verify.then_some(verification),
+            );
+            return with_check(r, c);
+        }
+        let added = s.add(&checked.low_times);
+        last_check = checked;
+        if added == 0 {
+            failure = Some("resampling the constraints added no new times".into());
+            break;
+        }
+    }
+    // Infeasible: report the last λ with its dense check.
+    let checked = solver
+        .dense_check(constraints, &lambda)
+        .map(|c| c.report)
+        .unwrap_or_else(|_| last_check.report.clone());
+    let mut c = checked;
+    c.planner_samples = s.times.len();
+    let why = failure.unwrap_or_else(|| {
+        format!("the constraints still failed the dense check after {MAX_ROUNDS} resampling rounds")
+    });
+    let status = PlanStatus::Infeasible;
+    let message = if report.status == PlanStatus::Converged {
+        format!(
+            "no plan satisfying every constraint was found: {}; {why}",
+            c.violation_sentence()
+        )
+    } else {
+        format!(
+            "no plan satisfying every constraint was found (the unconstrained planner: {}, {}): {}; {why}",
+            report.status.as_str(),
+            report.message,
+            c.violation_sentence()
+        )
+    };
+    let it = s.linearize(solver, lambda.clone()).ok();
+    let it = it.as_ref().map(|l| solver.iterate_of(l));
+    let r = solver.report(
+        status,
+        message,
+        it.as_ref(),
+        &initial,
+        report.singular_start.clone(),
+        refinement,
+        None,
+    );
+    with_check(r, c)
+}

@@ -1,0 +1,493 @@
+//! Limits a plan must respect on the whole horizon t ∈ [0, T] (issue 13):
+//!
+//! ```text
+//! state bounds   lo ≤ qᵢ(t) ≤ hi,
+//! input bounds   lo ≤ uⱼ(t) ≤ hi,       u(t) = Φ(t)λ (linear in λ),
+//! path limits    h(q(t)) ≥ 0            (obstacles, workspaces, ...),
+//! ```
+//!
+//! as data ([`Constraints`]), each split into scalar functions
+//! γ(t, λ) ≥ 0 (qᵢ − lo, hi − qᵢ, uⱼ − lo, hi − uⱼ, h(q)) whose λ-gradients are
+//! exact: ∇λ qᵢ(t) is row i of the sensitivity S(t) = ∂q(t)/∂λ
+//! ([`crate::sim::sensitivities_at`]), ∇λ uⱼ(t) = φ(t) on input j's block
+//! of λ, and ∇λ h(q(t)) = ∇h(q)ᵀ S(t) with ∇h from the
+//! [`PathConstraint`] (exact AD in the model crate's expression language).
+//!
+//! [`check`] evaluates every constraint on a dense grid (at least
+//! [`CHECK_POINTS`] + 1 equally spaced times and every step the integrator
+//! takes) and reports the smallest margin of each with its time: a plan is
+//! converged only if the worst violation there is at most
+//! [`VIOLATION_TOL`].
+
+use std::fmt;
+use std::sync::Arc;
+
+use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::param::Parametrization;
+use crate::sim::{self, IntegratorOptions};
+use crate::system::ControlAffine;
+
+/// Largest violation max(0, −γ) on the dense check grid of a plan reported
+/// converged.
+pub const VIOLATION_TOL: f64 = 1e-6;
+/// Equally spaced intervals of the dense check grid (the integrator's steps
+/// are added to it).
+pub const CHECK_POINTS: usize = 1000;
+
+/// A path constraint h(q) ≥ 0 on the state, with its exact gradient.
+///
+/// The model crate implements it for expressions of the model-file
+/// language; any closed form works:
+///
+/// ```
+/// use nonholonomic::plan::PathConstraint;
+/// /// Stay outside the unit disc: x² + y² − 1 ≥ 0.
+/// struct OutsideDisc;
+/// impl PathConstraint for OutsideDisc {
+///     fn value(&self, q: &[f64]) -> f64 { q[0] * q[0] + q[1] * q[1] - 1.0 }
+///     fn value_gradient(&self, q: &[f64], grad: &mut [f64]) -> f64 {
+///         grad.fill(0.0);
+///         grad[0] = 2.0 * q[0];
+///         grad[1] = 2.0 * q[1];
+///         self.value(q)
+///     }
+/// }
+/// assert_eq!(OutsideDisc.value(&[2.0, 0.0, 0.0]), 3.0);
+/// ```
+pub trait PathConstraint: Send + Sync {
+    /// h(q).
+    fn value(&self, q: &[f64]) -> f64;
+    /// h(q), writing ∇h(q) (n entries) into `grad`.
+    fn value_gradient(&self, q: &[f64], grad: &mut [f64]) -> f64;
+}
+
+/// A bound lo ≤ v ≤ hi on one state or input coordinate (either side may be
+/// absent).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Bound {
+    /// The coordinate's name (for reports).
+    pub name: String,
+    /// Its index among the states (or inputs).
+    pub index: usize,
+    /// Lower bound.
+    pub lower: Option<f64>,
+    /// Upper bound.
+    pub upper: Option<f64>,
+}
+
+impl Bound {
+    fn describe(&self) -> String {
+        match (self.lower, self.upper) {
+            (Some(lo), Some(hi)) => format!("{lo} <= {} <= {hi}", self.name),
+            (Some(lo), None) => format!("{} >= {lo}", self.name),
+            (None, Some(hi)) => format!("{} <= {hi}", self.name),
+            (None, None) => format!("{} free", self.name),
+        }
+    }
+}
+
+/// A named path constraint h(q) ≥ 0.
+#[derive(Clone)]
+pub struct PathLimit {
+    /// Its name (for reports).
+    pub name: String,
+    /// The text of h (for reports), e.g. the expression.
+    pub text: String,
+    /// h with its gradient.
+    pub h: Arc<dyn PathConstraint>,
+}
+
+impl fmt::Debug for PathLimit {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "PathLimit({}: {} >= 0)", self.name, self.text)
+    }
+}
+
+/// Every limit of a plan. Empty (the default): an unconstrained plan.
+#[derive(Debug, Clone, Default)]
+pub struct Constraints {
+    /// lo ≤ qᵢ(t) ≤ hi.
+    pub state_bounds: Vec<Bound>,
+    /// lo ≤ uⱼ(t) ≤ hi.
+    pub input_bounds: Vec<Bound>,
+    /// h(q(t)) ≥ 0.
+    pub path: Vec<PathLimit>,
+}
+
+/// What a constraint limits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ConstraintKind {
+    /// A state bound.
+    StateBound,
+    /// An input bound.
+    InputBound,
+    /// A path constraint h(q) ≥ 0.
+    Path,
+}
+
+impl ConstraintKind {
+    /// The serialized name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ConstraintKind::StateBound => "state_bound",
+            ConstraintKind::InputBound => "input_bound",
+            ConstraintKind::Path => "path",
+        }
+    }
+}
+
+/// The smallest margin of one constraint on the check grid.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ConstraintMargin {
+    /// The constraint's name (the coordinate of a bound).
+    pub name: String,
+    /// What it limits.
+    pub kind: ConstraintKind,
+    /// The constraint written out, e.g. `0.3 <= theta2 <= 2.8`.
+    pub description: String,
+    /// min over the grid of the margin (qᵢ − lo, hi − qᵢ, h(q), ...):
+    /// negative where violated.
+    pub margin: f64,
+    /// Where it is attained (s).
+    pub t: f64,
+}
+
+/// The constraints of a plan checked on the dense grid (`plan --json`'s
+/// `constraints` and `max_constraint_violation`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ConstraintReport {
+    /// Per constraint, in the order state bounds, input bounds, path limits.
+    pub constraints: Vec<ConstraintMargin>,
+    /// max(0, −min margin) over all constraints.
+    pub max_constraint_violation: f64,
+    /// Time points checked (grid + integrator steps).
+    pub checked_points: usize,
+    /// The largest violation a converged plan may have.
+    pub tolerance: f64,
+    /// Sample times the planner enforced the constraints at (0 when the
+    /// unconstrained plan satisfied them already).
+    pub planner_samples: usize,
+}
+
+impl ConstraintReport {
+    /// The constraint with the smallest margin.
+    pub fn worst(&self) -> Option<&ConstraintMargin> {
+        self.constraints
+            .iter()
+            .min_by(|a, b| a.margin.total_cmp(&b.margin))
+    }
+    /// Whether every constraint holds within the tolerance.
+    pub fn satisfied(&self) -> bool {
+        self.max_constraint_violation <= self.tolerance
+    }
+    /// "worst violation 3.1e-2 of 'theta2' (state_bound 0.3 <= theta2 <= 2.8) at t = 0.41 s".
+    pub fn violation_sentence(&self) -> String {
+        match self.worst() {
+            Some(w) => format!(
+                "worst violation {:.2e} of '{}' ({} {}) at t = {:.4} s",
+                -w.margin,
+                w.name,
+                w.kind.as_str(),
+                w.description,
+                w.t
+            ),
+            None => "no constraints".into(),
+        }
+    }
+}
+
+/// One scalar function γ ≥ 0 of a constraint.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Row {
+    StateLower(usize, f64),
+    StateUpper(usize, f64),
+    InputLower(usize, f64),
+    InputUpper(usize, f64),
+    Path(usize),
+}
+
+impl Constraints {
+    /// Whether there is no constraint.
+    pub fn is_empty(&self) -> bool {
+        self.state_bounds.is_empty() && self.input_bounds.is_empty() && self.path.is_empty()
+    }
+
+    /// Number of constraints (a two-sided bound counts once).
+    pub fn len(&self) -> usize {
+        self.state_bounds.len() + self.input_bounds.len() + self.path.len()
+    }
+
+    /// Check the constraints against the system and the task: indices in
+    /// range, finite bounds with lo ≤ hi, and a start (and, on coordinates
+    /// that are not angles, a goal) that satisfies every state constraint.
+    pub fn validate<M: ControlAffine + ?Sized>(
+        &self,
+        sys: &M,
+        start: &[f64],
+        goal: Option<&[f64]>,
+    ) -> Result<()> {
+        let bad = |what: String, reason: String| Error::InvalidOption { what, reason };
+        for (bounds, size, kind) in [
+            (&self.state_bounds, sys.nx(), "state"),
+            (&self.input_bounds, sys.nu(), "input"),
+        ] {
+            for b in bounds {
+                let what = format!("bound on {kind} '{}'", b.name);
+                if b.index >= size {
+                    return Err(bad(what, format!("index {} is out of range", b.index)));
+                }
+                if b.lower.is_none() && b.upper.is_none() {
+                    return Err(bad(what, "gives neither a lower nor an upper limit".into()));
+                }
+                for v in [b.lower, b.upper].into_iter().flatten() {
+                    if !v.is_finite() {
+                        return Err(bad(what, format!("{v} is not a finite number")));
+                    }
+                }
+                if let (Some(lo), Some(hi)) = (b.lower, b.upper)
+                    && lo > hi
+                {
+                    return Err(bad(what, format!("the lower limit {lo} exceeds the upper {hi}")));
+                }
+            }
+        }
+        let mut points = vec![("start", start)];
+        if let Some(g) = goal {
+            points.push(("goal", g));
+        }
+        for (which, q) in points {
+            for b in &self.state_bounds {
+                if which == "goal" && sys.is_angle(b.index) {
+                    continue;
+                }
+                let v = q[b.index];
+                if b.lower.is_some_and(|lo| v < lo) || b.upper.is_some_and(|hi| v > hi) {
+                    return Err(bad(
+                        format!("bound on state '{}'", b.name),
+                        format!("the {which} has {} = {v}, outside {}", b.name, b.describe()),
+                    ));
+                }
+            }
+            for c in &self.path {
+                let v = c.h.value(q);
+                if !(v >= 0.0) {
+                    return Err(bad(
+                        format!("constraint '{}'", c.name),
+                        format!(
+                            "the {which} violates {} >= 0 (value {v:.6e})",
+                            c.text
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The scalar rows γ ≥ 0, with the constraint each belongs to.
+    pub(crate) fn rows(&self) -> Vec<(Row, usize)> {
+        let mut out = Vec::new();
+        let mut k = 0;
+        for b in &self.state_bounds {
+            if let Some(lo) = b.lower {
+                out.push((Row::StateLower(b.index, lo), k));
+            }
+            if let Some(hi) = b.upper {
+                out.push((Row::StateUpper(b.index, hi), k));
+            }
+            k += 1;
+        }
+        for b in &self.input_bounds {
+            if let Some(lo) = b.lower {
+                out.push((Row::InputLower(b.index, lo), k));
+            }
+            if let Some(hi) = b.upper {
+                out.push((Row::InputUpper(b.index, hi), k));
+            }
+            k += 1;
+        }
+        for i in 0..self.path.len() {
+            out.push((Row::Path(i), k));
+            k += 1;
+        }
+        out
+    }
+
+    /// γ of `row` at (q, u).
+    pub(crate) fn value(&self, row: Row, q: &[f64], u: &[f64]) -> f64 {
+        match row {
+            Row::StateLower(i, lo) => q[i] - lo,
+            Row::StateUpper(i, hi) => hi - q[i],
+            Row::InputLower(j, lo) => u[j] - lo,
+            Row::InputUpper(j, hi) => hi - u[j],
+            Row::Path(c) => self.path[c].h.value(q),
+        }
+    }
+
+    /// γ of `row` at time t and its λ-gradient, from q(t), S(t) = ∂q/∂λ,
+    /// u(t) and the basis values φ(t) (p per input).
+    pub(crate) fn linearize(
+        &self,
+        row: Row,
+        q: &[f64],
+        s: &DMatrix<f64>,
+        u: &[f64],
+        phi: &[f64],
+        grad: &mut [f64],
+        scratch: &mut [f64],
+    ) -> f64 {
+        grad.fill(0.0);
+        let nb = phi.len();
+        match row {
+            Row::StateLower(i, _) | Row::StateUpper(i, _) => {
+                let sign = if matches!(row, Row::StateLower(..)) {
+                    1.0
+                } else {
+                    -1.0
+                };
+                for (g, v) in grad.iter_mut().zip(s.row(i).iter()) {
+                    *g = sign * v;
+                }
+            }
+            Row::InputLower(j, _) | Row::InputUpper(j, _) => {
+                let sign = if matches!(row, Row::InputLower(..)) {
+                    1.0
+                } else {
+                    -1.0
+                };
+                for (g, f) in grad[j * nb..(j + 1) * nb].iter_mut().zip(phi) {
+                    *g = sign * f;
+                }
+            }
+            Row::Path(c) => {
+                let v = self.path[c].h.value_gradient(q, scratch);
+                for (k, g) in grad.iter_mut().enumerate() {
+                    *g = (0..q.len()).map(|i| scratch[i] * s[(i, k)]).sum();
+                }
+                return v;
+            }
+        }
+        self.value(row, q, u)
+    }
+
+    fn margins_template(&self) -> Vec<ConstraintMargin> {
+        let mut out = Vec::new();
+        for (bounds, kind) in [
+            (&self.state_bounds, ConstraintKind::StateBound),
+            (&self.input_bounds, ConstraintKind::InputBound),
+        ] {
+            for b in bounds {
+                out.push(ConstraintMargin {
+                    name: b.name.clone(),
+                    kind,
+                    description: b.describe(),
+                    margin: f64::INFINITY,
+                    t: 0.0,
+                });
+            }
+        }
+        for c in &self.path {
+            out.push(ConstraintMargin {
+                name: c.name.clone(),
+                kind: ConstraintKind::Path,
+                description: format!("{} >= 0", c.text),
+                margin: f64::INFINITY,
+                t: 0.0,
+            });
+        }
+        out
+    }
+}
+
+/// The outcome of [`check`]: the report and, per scalar row, the times of
+/// the local minima of γ below `threshold` (where the planner's grid needs
+/// more samples).
+pub(crate) struct Checked {
+    pub report: ConstraintReport,
+    pub low_times: Vec<f64>,
+}
+
+/// Check every constraint along u = Φλ on the dense grid: [`CHECK_POINTS`]
+/// + 1 equally spaced times, the basis breakpoints and every step the
+/// integrator takes (at `opts`).
+pub fn check<M: ControlAffine + ?Sized>(
+    sys: &M,
+    param: &Parametrization,
+    lambda: &[f64],
+    q0: &[f64],
+    constraints: &Constraints,
+    opts: &IntegratorOptions,
+) -> Result<ConstraintReport> {
+    check_grid(sys, param, lambda, q0, constraints, opts, 0.0).map(|c| c.report)
+}
+
+pub(crate) fn check_grid<M: ControlAffine + ?Sized>(
+    sys: &M,
+    param: &Parametrization,
+    lambda: &[f64],
+    q0: &[f64],
+    constraints: &Constraints,
+    opts: &IntegratorOptions,
+    threshold: f64,
+) -> Result<Checked> {
+    let t_end = param.horizon();
+    let times: Vec<f64> = (0..=CHECK_POINTS)
+        .map(|k| (t_end * k as f64 / CHECK_POINTS as f64).min(t_end))
+        .collect();
+    let (ts, qs) = sim::sample_with_steps(sys, param, lambda, q0, &times, opts)?;
+    let rows = constraints.rows();
+    let mut margins = constraints.margins_template();
+    let mut phi = vec![0.0; param.basis().len()];
+    let mut u = vec![0.0; sys.nu()];
+    let mut values = vec![vec![0.0; ts.len()]; rows.len()];
+    for (i, (t, q)) in ts.iter().zip(&qs).enumerate() {
+        param.eval(*t, lambda, &mut phi, &mut u);
+        for (r, (row, k)) in rows.iter().enumerate() {
+            let v = constraints.value(*row, q, &u);
+            let v = if v.is_nan() { f64::NEG_INFINITY } else { v };
+            values[r][i] = v;
+            if v < margins[*k].margin {
+                margins[*k].margin = v;
+                margins[*k].t = *t;
+            }
+        }
+    }
+    let mut low_times = Vec::new();
+    for vals in &values {
+        for i in 0..vals.len() {
+            let left = if i > 0 { vals[i - 1] } else { f64::INFINITY };
+            let right = if i + 1 < vals.len() {
+                vals[i + 1]
+            } else {
+                f64::INFINITY
+            };
+            if vals[i] < threshold && vals[i] <= left && vals[i] <= right {
+                low_times.push(ts[i]);
+            }
+        }
+    }
+    let worst = margins
+        .iter()
+        .map(|m| m.margin)
+        .fold(f64::INFINITY, f64::min);
+    Ok(Checked {
+        report: ConstraintReport {
+            constraints: margins,
+            max_constraint_violation: if worst.is_finite() {
+                (-worst).max(0.0)
+            } else if worst == f64::NEG_INFINITY {
+                f64::INFINITY
+            } else {
+                0.0
+            },
+            checked_points: ts.len(),
+            tolerance: VIOLATION_TOL,
+            planner_samples: 0,
+        },
+        low_times,
+    })
+}
