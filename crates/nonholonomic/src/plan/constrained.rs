@@ -57,7 +57,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::constraints::{Constraints, ConstraintReport, Row, check_grid};
+use super::constraints::{ConstraintReport, Constraints, Row, check_grid};
 use super::linalg::{Svd, norm};
 use super::qp;
 use super::solver::{Iterate, Solver};
@@ -79,6 +79,8 @@ const MAX_FEASIBILITY_ITER: usize = 80;
 const MAX_SQP_ITER: usize = 60;
 /// Sampled constraints count as satisfied at γ ≥ −SAMPLE_TOL.
 const SAMPLE_TOL: f64 = 1e-11;
+/// Iterations over which the feasibility iteration must make 1% progress.
+const STALL_WINDOW: usize = 6;
 /// Armijo constant.
 const ARMIJO: f64 = 1e-4;
 /// Step halvings per line search.
@@ -303,11 +305,24 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
     fn restore(&mut self, s: &Sampler<'_>, lambda: Vec<f64>) -> Result<Lin, (String, Vec<f64>)> {
         let tol = self.opts.tol;
         let mut lin = s.linearize(self, lambda.clone()).map_err(|e| (e, lambda))?;
+        let mut thetas: Vec<f64> = Vec::new();
         for _ in 0..MAX_FEASIBILITY_ITER {
             let cn = norm(&lin.c);
             let th = theta(&lin.c, &lin.g);
             if cn <= tol && worst(&lin.g) >= -SAMPLE_TOL {
                 return Ok(lin);
+            }
+            // Stagnation: less than 1% progress in the infeasibility over
+            // STALL_WINDOW iterations (a locally infeasible problem).
+            thetas.push(th);
+            if thetas.len() > STALL_WINDOW && th > 0.99 * thetas[thetas.len() - 1 - STALL_WINDOW] {
+                return Err((
+                    format!(
+                        "the feasibility iteration stagnated (error {cn:.2e}, worst sampled margin {:.2e}): the limits may be incompatible with the goal in this horizon and basis",
+                        worst(&lin.g)
+                    ),
+                    lin.lambda,
+                ));
             }
             let p = lin.lambda.len();
             let neg_c = DVector::from_iterator(lin.c.len(), lin.c.iter().map(|v| -v));
@@ -480,8 +495,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                         .map(|(l, dv)| l + alpha * dv)
                         .collect();
                     if let Some((c, gv)) = s.values(self, &trial)
-                        && energy(&trial) + rho * theta(&c, &gv)
-                            <= merit0 + ARMIJO * alpha * slope
+                        && energy(&trial) + rho * theta(&c, &gv) <= merit0 + ARMIJO * alpha * slope
                     {
                         accepted = Some(trial);
                         break;
@@ -696,21 +710,25 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
         format!("the constraints still failed the dense check after {MAX_ROUNDS} resampling rounds")
     });
     let status = PlanStatus::Infeasible;
-    let message = if report.status == PlanStatus::Converged {
-        format!(
-            "no plan satisfying every constraint was found: {}; {why}",
-            c.violation_sentence()
-        )
-    } else {
-        format!(
-            "no plan satisfying every constraint was found (the unconstrained planner: {}, {}): {}; {why}",
-            report.status.as_str(),
-            report.message,
-            c.violation_sentence()
-        )
-    };
     let it = s.linearize(solver, lambda.clone()).ok();
     let it = it.as_ref().map(|l| solver.iterate_of(l));
+    let violation = if c.satisfied() {
+        format!(
+            "the constraints hold but the goal is missed by {:.2e}",
+            it.as_ref().map_or(f64::NAN, Iterate::error_norm)
+        )
+    } else {
+        c.violation_sentence()
+    };
+    let message = if report.status == PlanStatus::Converged {
+        format!("no plan satisfying every constraint was found: {violation}; {why}")
+    } else {
+        format!(
+            "no plan satisfying every constraint was found (the unconstrained planner: {}, {}): {violation}; {why}",
+            report.status.as_str(),
+            report.message,
+        )
+    };
     let r = solver.report(
         status,
         message,

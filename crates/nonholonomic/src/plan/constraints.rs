@@ -251,7 +251,10 @@ impl Constraints {
                 if let (Some(lo), Some(hi)) = (b.lower, b.upper)
                     && lo > hi
                 {
-                    return Err(bad(what, format!("the lower limit {lo} exceeds the upper {hi}")));
+                    return Err(bad(
+                        what,
+                        format!("the lower limit {lo} exceeds the upper {hi}"),
+                    ));
                 }
             }
         }
@@ -277,10 +280,7 @@ impl Constraints {
                 if !(v >= 0.0) {
                     return Err(bad(
                         format!("constraint '{}'", c.name),
-                        format!(
-                            "the {which} violates {} >= 0 (value {v:.6e})",
-                            c.text
-                        ),
+                        format!("the {which} violates {} >= 0 (value {v:.6e})", c.text),
                     ));
                 }
             }

@@ -57,7 +57,8 @@ pub(crate) fn solve(
         if m.nrows() == 0 {
             return Some(DMatrix::zeros(0, p));
         }
-        l.solve_lower_triangular(&m.transpose()).map(|x| x.transpose())
+        l.solve_lower_triangular(&m.transpose())
+            .map(|x| x.transpose())
     };
     let hinv_f = chol.solve(f);
     let a_hat = right_inv(a).ok_or(QpFailure::NotConvex)?;
@@ -93,7 +94,11 @@ pub(crate) fn solve(
     let g = &h_hat - &c_hat * &ya;
     let (w, pi) = ldp(&e, &g)?;
     let y = ya + &z * w;
-    let d = l.transpose().solve_upper_triangular(&y).ok_or(QpFailure::NotConvex)? - &hinv_f;
+    let d = l
+        .transpose()
+        .solve_upper_triangular(&y)
+        .ok_or(QpFailure::NotConvex)?
+        - &hinv_f;
     // μ from the stationarity Aᵀμ = −(Hd + f − Cᵀπ) (least squares).
     let mu = if k == 0 {
         DVector::zeros(0)
