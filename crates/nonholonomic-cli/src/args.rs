@@ -383,6 +383,14 @@ pub struct PlanArgs {
     /// Plan this many times and report the median wall time (for benchmarks).
     #[arg(long, default_value_t = 1)]
     pub repeat: usize,
+    /// Bound on a state or input for all t: NAME=LO..HI (either side may be
+    /// omitted: theta2=0.3.., s1=..2); repeatable; extends the model file's [bounds].
+    #[arg(long = "bound", value_name = "NAME=LO..HI", allow_hyphen_values = true)]
+    pub bounds: Vec<String>,
+    /// Path constraint EXPR >= 0 for all t, in the model-file expression
+    /// language over the state names, e.g. "(x-1)^2 + (y-0.4)^2 - 0.3^2"; repeatable.
+    #[arg(long = "constraint", value_name = "EXPR", allow_hyphen_values = true)]
+    pub constraints: Vec<String>,
     #[command(flatten)]
     pub maneuver: ManeuverArgs,
 }

@@ -83,7 +83,7 @@ use std::sync::{Arc, LazyLock, OnceLock, RwLock};
 
 use exmex::prelude::*;
 use exmex::{BinOp, MakeOperators, MatchLiteral, Operator};
-use nonholonomic::plan::Task;
+use nonholonomic::plan::{PathConstraint, Task};
 use nonholonomic::system::{ControlAffine, Scalar};
 use num_dual::Dual64;
 use serde::Deserialize;
@@ -312,6 +312,12 @@ struct Spec {
     fields: Option<FieldsSpec>,
     constraints: Option<ConstraintsSpec>,
     task: Option<TaskSpec>,
+    /// Plan limits (issue 13): `name = [lo, hi]` on states and inputs.
+    #[serde(default)]
+    bounds: toml::Table,
+    /// Plan limits (issue 13): path constraints `expr >= 0`.
+    #[serde(default)]
+    constraint: Vec<PathConstraintSpec>,
 }
 
 /// Affine Pfaffian constraints A(q) q' = b(q) with named control velocities.
@@ -489,6 +495,8 @@ pub struct FileModel {
     /// The most variables any expression reads.
     max_slots: usize,
     task: Option<Task>,
+    /// The plan limits of `[bounds]` and `[[constraint]]` (issue 13).
+    limits: FileLimits,
     /// Lock-free slots for the two scalars planning uses most.
     parsed_f64: OnceLock<Arc<Parsed<f64>>>,
     parsed_dual: OnceLock<Arc<Parsed<Dual64>>>,
@@ -518,6 +526,7 @@ impl Clone for FileModel {
             consts: self.consts.clone(),
             max_slots: self.max_slots,
             task: self.task.clone(),
+            limits: self.limits.clone(),
             parsed_f64: self.parsed_f64.clone(),
             parsed_dual: self.parsed_dual.clone(),
             cache: RwLock::new(self.cache.read().map(|c| c.clone()).unwrap_or_default()),
@@ -829,6 +838,7 @@ impl FileModel {
                 *d |= *x;
             }
         }
+        let limits = FileLimits::parse(&spec, &param_names, origin)?;
         let task = match spec.task {
             None => None,
             Some(t) => {
@@ -878,6 +888,7 @@ impl FileModel {
             consts: Vec::new(),
             max_slots,
             task,
+            limits,
             parsed_f64: OnceLock::new(),
             parsed_dual: OnceLock::new(),
             cache: RwLock::new(HashMap::new()),
@@ -1197,5 +1208,220 @@ impl ControlAffine for FileModel {
     }
     fn direct_input(&self, j: usize) -> Option<usize> {
         self.direct.get(j).copied().flatten()
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Plan limits (issue 13): `[bounds]`, `[[constraint]]` and path-constraint
+// expressions h(q) ≥ 0 on the file model's expression machinery.
+// ---------------------------------------------------------------------------
+
+/// One `[[constraint]]` table: `expr >= 0` along the whole plan.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PathConstraintSpec {
+    /// Its name in reports (default `constraint <k>`).
+    name: Option<String>,
+    /// h(q), in the expression language, over states and params.
+    expr: String,
+}
+
+/// The limits a model file declares for its plans.
+#[derive(Debug, Clone, Default, PartialEq)]
+struct FileLimits {
+    /// (state or input name, lower, upper); an infinite side is absent.
+    bounds: Vec<(String, Option<f64>, Option<f64>)>,
+    /// (name, expression text).
+    constraints: Vec<(String, String)>,
+}
+
+impl FileLimits {
+    /// Read `[bounds]` (`name = [lo, hi]`, `-inf`/`inf` for an open side)
+    /// and `[[constraint]]` (`name`, `expr`), checking names, lo ≤ hi and
+    /// that each expression parses over the states and params.
+    fn parse(spec: &Spec, params: &[String], origin: &str) -> Result<Self, FileModelError> {
+        let invalid = |message: String| FileModelError::Invalid {
+            origin: origin.to_string(),
+            message,
+        };
+        let names: Vec<&str> = spec
+            .state
+            .iter()
+            .map(|s| s.name.as_str())
+            .chain(spec.input.iter().map(|s| s.name.as_str()))
+            .collect();
+        let mut bounds = Vec::new();
+        for (name, value) in &spec.bounds {
+            if !names.contains(&name.as_str()) {
+                return Err(invalid(format!(
+                    "[bounds] {name}: not a state or input; known: {}",
+                    names.join(", ")
+                )));
+            }
+            let pair = value
+                .as_array()
+                .filter(|a| a.len() == 2)
+                .and_then(|a| {
+                    let num = |v: &toml::Value| v.as_float().or(v.as_integer().map(|i| i as f64));
+                    Some((num(&a[0])?, num(&a[1])?))
+                })
+                .ok_or_else(|| {
+                    invalid(format!(
+                        "[bounds] {name} = {value}: give [lo, hi] (numbers; -inf or inf for an open side)"
+                    ))
+                })?;
+            let (lo, hi) = pair;
+            if lo.is_nan()
+                || hi.is_nan()
+                || lo > hi
+                || lo == f64::INFINITY
+                || hi == f64::NEG_INFINITY
+            {
+                return Err(invalid(format!(
+                    "[bounds] {name} = [{lo}, {hi}]: needs lo <= hi"
+                )));
+            }
+            bounds.push((
+                name.clone(),
+                lo.is_finite().then_some(lo),
+                hi.is_finite().then_some(hi),
+            ));
+        }
+        let mut known: Vec<String> = spec.state.iter().map(|s| s.name.clone()).collect();
+        known.extend(params.iter().cloned());
+        let mut constraints = Vec::new();
+        for (k, c) in spec.constraint.iter().enumerate() {
+            let name = c
+                .name
+                .clone()
+                .unwrap_or_else(|| format!("constraint {}", k + 1));
+            compile(
+                &c.expr,
+                &known,
+                &format!("[[constraint]] {name}: expr"),
+                origin,
+            )?;
+            constraints.push((name, c.expr.clone()));
+        }
+        Ok(Self {
+            bounds,
+            constraints,
+        })
+    }
+}
+
+impl FileModel {
+    /// The `[bounds]` of the file: (state or input name, lower, upper).
+    pub fn bounds(&self) -> &[(String, Option<f64>, Option<f64>)] {
+        &self.limits.bounds
+    }
+
+    /// The `[[constraint]]` tables of the file: (name, expression h with
+    /// h(q) ≥ 0).
+    pub fn path_constraints(&self) -> &[(String, String)] {
+        &self.limits.constraints
+    }
+
+    /// A path constraint over this model's states with its params at their
+    /// current values.
+    pub fn state_expression(&self, text: &str) -> Result<StateExpression, String> {
+        let consts: Vec<(String, f64)> = self
+            .param_names
+            .iter()
+            .cloned()
+            .zip(self.params.iter().copied())
+            .collect();
+        StateExpression::new(text, &self.states, &consts)
+    }
+}
+
+/// An expression h(q) over named states (and named constants) in the
+/// model-file language, as a [`PathConstraint`]: h(q) by `f64`, ∇h(q)
+/// exactly by forward-mode AD (one `Dual64` pass per state it reads).
+pub struct StateExpression {
+    text: String,
+    /// For each exmex variable, the slot of the environment [q; constants].
+    slots: Vec<usize>,
+    n: usize,
+    constants: Vec<f64>,
+    value: Expr<f64>,
+    dual: Expr<Dual64>,
+}
+
+impl fmt::Debug for StateExpression {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "StateExpression({})", self.text)
+    }
+}
+
+impl StateExpression {
+    /// Parse `text` over `states` and `constants`; the error is one line
+    /// (does not parse, or an unknown symbol with the known ones).
+    pub fn new(text: &str, states: &[String], constants: &[(String, f64)]) -> Result<Self, String> {
+        let mut known: Vec<String> = states.to_vec();
+        known.extend(constants.iter().map(|(n, _)| n.clone()));
+        let compiled = compile(text, &known, "constraint", "expression").map_err(|e| match e {
+            FileModelError::Invalid { message, .. } => message,
+            other => other.to_string(),
+        })?;
+        let value = Expr::<f64>::parse(text)
+            .map_err(|e| format!("constraint \"{text}\" does not parse: {e}"))?;
+        let dual = Expr::<Dual64>::parse(text)
+            .map_err(|e| format!("constraint \"{text}\" does not parse: {e}"))?;
+        Ok(Self {
+            text: text.to_string(),
+            slots: compiled.slots,
+            n: states.len(),
+            constants: constants.iter().map(|(_, v)| *v).collect(),
+            value,
+            dual,
+        })
+    }
+
+    /// The expression's text.
+    pub fn text(&self) -> &str {
+        &self.text
+    }
+
+    fn env<S: Scalar>(&self, q: &[S], slot: usize) -> S {
+        if slot < self.n {
+            q[slot]
+        } else {
+            S::from(self.constants[slot - self.n])
+        }
+    }
+}
+
+impl PathConstraint for StateExpression {
+    fn value(&self, q: &[f64]) -> f64 {
+        let vars: Vec<Ad<f64>> = self.slots.iter().map(|&s| Ad(self.env(q, s))).collect();
+        self.value.eval(&vars).map_or(f64::NAN, |a| a.0)
+    }
+
+    fn value_gradient(&self, q: &[f64], grad: &mut [f64]) -> f64 {
+        grad.fill(0.0);
+        let qd: Vec<Dual64> = q.iter().map(|&v| Dual64::from(v)).collect();
+        let mut value = f64::NAN;
+        let mut seen = vec![false; self.n];
+        for &slot in &self.slots {
+            if slot >= self.n || seen[slot] {
+                continue;
+            }
+            seen[slot] = true;
+            let mut qs = qd.clone();
+            qs[slot] = Dual64::new(q[slot], 1.0);
+            let vars: Vec<Ad<Dual64>> = self.slots.iter().map(|&s| Ad(self.env(&qs, s))).collect();
+            match self.dual.eval(&vars) {
+                Ok(a) => {
+                    value = a.0.re;
+                    grad[slot] = a.0.eps;
+                }
+                Err(_) => return f64::NAN,
+            }
+        }
+        if seen.iter().all(|s| !s) {
+            value = self.value(q);
+        }
+        value
     }
 }

@@ -56,6 +56,8 @@ fn flag(field: &str) -> String {
         "param_range" => "grid_param_range",
         "coordinate" => "grid_coordinate",
         "param" => "grid_param",
+        "bounds" => "bound",
+        "constraints" => "constraint",
         other => other,
     };
     format!("--{}", name.replace('_', "-"))

@@ -68,7 +68,43 @@ pub fn request(a: &PlanArgs, task: Option<&nonholonomic::plan::Task>) -> Result<
         samples: a.samples,
         trajectory: a.trajectory.is_some() || a.plot.is_some(),
         repeat: a.repeat,
+        bounds: bounds(&a.bounds)?,
+        constraints: a.constraints.clone(),
     })
+}
+
+/// `--bound NAME=LO..HI` (either side may be omitted) → name → [lo, hi].
+fn bounds(texts: &[String]) -> Result<api::BoundsSpec> {
+    let mut out = api::BoundsSpec::new();
+    for text in texts {
+        let bad = |why: &str| {
+            anyhow::anyhow!(
+                "--bound {text}: {why} (give NAME=LO..HI, e.g. theta2=0.3..2.8 or s1=..2)"
+            )
+        };
+        let (name, range) = text.split_once('=').ok_or_else(|| bad("no '='"))?;
+        let (lo, hi) = range
+            .split_once("..")
+            .ok_or_else(|| bad("no '..' between the limits"))?;
+        let side = |v: &str| -> Result<Option<f64>> {
+            let v = v.trim();
+            if v.is_empty() {
+                return Ok(None);
+            }
+            input::number("--bound", v).map(Some)
+        };
+        let name = name.trim();
+        if name.is_empty() {
+            return Err(bad("no name"));
+        }
+        if out
+            .insert(name.to_string(), [side(lo)?, side(hi)?])
+            .is_some()
+        {
+            return Err(bad("the name is bounded twice"));
+        }
+    }
+    Ok(out)
 }
 
 /// Check the output files before planning.

@@ -41,6 +41,7 @@ mod analyze;
 mod animate;
 mod check;
 mod error;
+mod limits;
 mod maneuver;
 mod normal_form;
 mod params;
@@ -56,6 +57,7 @@ pub use analyze::{
 pub use animate::{AnimateRequest, Animation, Picture};
 pub use check::{ChaplyginCheck, FileCheck, ModelCheck};
 pub use error::ApiError;
+pub use limits::BoundsSpec;
 pub use maneuver::{
     InitialKind, Maneuver, ManeuverPlan, ManeuverSimulation, ManeuverSpec, PerturbativeSummary,
     paper_sampled,

@@ -7,8 +7,8 @@ use std::time::Instant;
 
 use nonholonomic::param::{BasisSpec, Control};
 use nonholonomic::plan::{
-    self, EnergyRefinement, InitialGuess, IterationRecord, Method, PlanReport, PlanStatus,
-    PlannerOptions, SingularStart, Task, Verification,
+    self, ConstraintMargin, EnergyRefinement, InitialGuess, IterationRecord, Method, PlanReport,
+    PlanStatus, PlannerOptions, SingularStart, Task, Verification,
 };
 use nonholonomic::sim::{self, IntegratorOptions};
 use serde::{Deserialize, Serialize};
@@ -94,6 +94,14 @@ pub struct PlanRequest {
     pub trajectory: bool,
     /// Plan this many times and report the median wall time.
     pub repeat: usize,
+    /// State and input bounds (issue 13): name → [lo, hi], null for an
+    /// open side, on all of [0, T]; added to (and overriding) a model
+    /// file's `[bounds]`.
+    pub bounds: super::BoundsSpec,
+    /// Path constraints: expressions h over the states (model-file
+    /// language), meaning h(q(t)) ≥ 0 on all of [0, T]; added to a model
+    /// file's `[[constraint]]`.
+    pub constraints: Vec<String>,
 }
 
 impl Default for PlanRequest {
@@ -117,6 +125,8 @@ impl Default for PlanRequest {
             samples: 200,
             trajectory: false,
             repeat: 1,
+            bounds: super::BoundsSpec::new(),
+            constraints: Vec::new(),
         }
     }
 }
@@ -184,6 +194,16 @@ pub struct TaskPlan {
     pub control: Control,
     /// Per-iteration history.
     pub history: Vec<IterationRecord>,
+    /// Each constraint's smallest margin on the dense check grid and where
+    /// (absent for an unconstrained plan).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub constraints: Option<Vec<ConstraintMargin>>,
+    /// The worst violation max(0, −margin) over all constraints there.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_constraint_violation: Option<f64>,
+    /// Time points of that check (≥ 1001 plus the integrator's steps).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub constraint_check_points: Option<usize>,
     /// The sampled motion, when asked for (not serialized).
     #[serde(skip)]
     pub sampled: Option<Sampled>,
@@ -270,6 +290,20 @@ impl Model {
     /// maneuver from rest for a Chaplygin model. Non-convergence is a status
     /// of the outcome, not an error; bad requests are errors naming the field.
     pub fn plan(&self, req: &PlanRequest) -> Result<PlanOutcome> {
+        if self.robot().is_some() {
+            if let Some(field) = [
+                ("bounds", req.bounds.is_empty()),
+                ("constraints", req.constraints.is_empty()),
+            ]
+            .into_iter()
+            .find_map(|(f, empty)| (!empty).then_some(f))
+            {
+                return Err(ApiError::field(
+                    field,
+                    "is not available for the Chaplygin maneuvers yet (plan limits are for task models)",
+                ));
+            }
+        }
         match self.robot() {
             Some(robot) => Ok(PlanOutcome::Maneuver(maneuver::plan(self, robot, req)?)),
             None => Ok(PlanOutcome::Task(self.plan_task(req)?)),
@@ -338,6 +372,7 @@ impl Model {
             ));
         }
         let task = self.task_of(req)?;
+        let constraints = self.constraints(&req.bounds, &req.constraints)?;
         super::tol_ok(req.tol)?;
         super::rtol_ok(req.rtol)?;
         positive("perturbation", req.perturbation)?;
@@ -396,7 +431,13 @@ impl Model {
         let mut report: Option<PlanReport> = None;
         for _ in 0..req.repeat {
             let clock = Instant::now();
-            report = Some(plan::plan(&self.system, &task, &param, &opts)?);
+            report = Some(plan::plan_with_constraints(
+                &self.system,
+                &task,
+                &param,
+                &opts,
+                &constraints,
+            )?);
             times.push(clock.elapsed().as_secs_f64());
         }
         let report = report.ok_or_else(|| ApiError::field("repeat", "must be at least 1"))?;
@@ -444,6 +485,12 @@ impl Model {
             verification: report.verification,
             control,
             history: report.history,
+            max_constraint_violation: report
+                .constraints
+                .as_ref()
+                .map(|c| c.max_constraint_violation),
+            constraint_check_points: report.constraints.as_ref().map(|c| c.checked_points),
+            constraints: report.constraints.map(|c| c.constraints),
             sampled,
         })
     }
@@ -533,6 +580,26 @@ impl fmt::Display for TaskPlan {
                 "  energy refinement: {:.6} -> {:.6} in {} iterations ({:?}, KKT residual {:.1e}; {})",
                 r.energy_before, r.energy_after, r.iterations, r.method, r.kkt_residual, r.message
             )?;
+        }
+        if let Some(cs) = &self.constraints {
+            writeln!(
+                f,
+                "  constraints: worst violation {:.2e} on {} points (tolerance 1e-6)",
+                self.max_constraint_violation.unwrap_or(f64::NAN),
+                self.constraint_check_points.unwrap_or(0)
+            )?;
+            for c in cs {
+                writeln!(
+                    f,
+                    "    {:<12} {:<11} {}: smallest margin {} at t = {:.4} s{}",
+                    c.name,
+                    c.kind.as_str(),
+                    c.description,
+                    fmt_num(c.margin),
+                    c.t,
+                    if c.margin < -1e-6 { "  VIOLATED" } else { "" }
+                )?;
+            }
         }
         write!(
             f,

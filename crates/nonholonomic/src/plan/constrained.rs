@@ -57,7 +57,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::constraints::{ConstraintReport, Constraints, Row, check_grid};
+use super::constraints::{CHECK_POINTS, ConstraintReport, Constraints, Row, check_grid};
 use super::linalg::{Svd, norm};
 use super::qp;
 use super::solver::{Iterate, Solver};
@@ -80,7 +80,9 @@ const MAX_SQP_ITER: usize = 60;
 /// Sampled constraints count as satisfied at γ ≥ −SAMPLE_TOL.
 const SAMPLE_TOL: f64 = 1e-11;
 /// Iterations over which the feasibility iteration must make 1% progress.
-const STALL_WINDOW: usize = 6;
+const STALL_WINDOW: usize = 8;
+/// Half-width (in samples) of the cluster added around a violated minimum.
+const CLUSTER: i32 = 2;
 /// Armijo constant.
 const ARMIJO: f64 = 1e-4;
 /// Step halvings per line search.
@@ -131,6 +133,19 @@ impl<'c> Sampler<'c> {
             times,
             horizon,
         }
+    }
+
+    /// Add a cluster of samples around each time where the dense check found
+    /// a violated local minimum, t + kδ for k = −CLUSTER..=CLUSTER and
+    /// δ = T/(2·CHECK_POINTS), so that a touching point that moves a little
+    /// in the next solve stays resolved; returns how many were added.
+    fn add_clusters(&mut self, ts: &[f64]) -> usize {
+        let delta = self.horizon / (2.0 * CHECK_POINTS as f64);
+        let around: Vec<f64> = ts
+            .iter()
+            .flat_map(|t| (-CLUSTER..=CLUSTER).map(move |k| t + k as f64 * delta))
+            .collect();
+        self.add(&around)
     }
 
     /// Add sample times (those within 1e-9·T of one present are skipped);
@@ -326,19 +341,35 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             }
             let p = lin.lambda.len();
             let neg_c = DVector::from_iterator(lin.c.len(), lin.c.iter().map(|v| -v));
-            let neg_g = DVector::from_iterator(lin.g.len(), lin.g.iter().map(|v| -v));
-            let (d, damping) = match qp::solve(
-                &DMatrix::identity(p, p),
-                &DVector::zeros(p),
-                &lin.j,
-                &neg_c,
-                &lin.gj,
-                &neg_g,
-            ) {
-                Ok(sol) => (sol.d, 0.0),
-                // Inconsistent linearized constraints (or, by rounding, a
-                // rank-deficient J): a least-squares step on the violations.
-                Err(_) => (least_squares_step(&lin), 1.0),
+            // The minimum-norm step to the linearized constraints, or, when
+            // they are inconsistent, to a fraction τ of the way
+            // (c + Jd = (1 − τ)c, γ + Gd ≥ (1 − τ)min(γ, 0), feasible at
+            // τ = 0 with d = 0): the largest τ = 2⁻ᵏ that works; failing
+            // all, a least-squares step on the violations.
+            let mut step = None;
+            let mut tau = 1.0;
+            for _ in 0..8 {
+                let rc = &neg_c * tau;
+                let rg = DVector::from_iterator(
+                    lin.g.len(),
+                    lin.g.iter().map(|v| -v + (1.0 - tau) * v.min(0.0)),
+                );
+                if let Ok(sol) = qp::solve(
+                    &DMatrix::identity(p, p),
+                    &DVector::zeros(p),
+                    &lin.j,
+                    &rc,
+                    &lin.gj,
+                    &rg,
+                ) {
+                    step = Some(sol.d);
+                    break;
+                }
+                tau *= 0.5;
+            }
+            let (d, damping, tau) = match step {
+                Some(d) => (d, 1.0 - tau, tau),
+                None => (least_squares_step(&lin), 1.0, 1.0),
             };
             let mut alpha = 1.0;
             let mut accepted = None;
@@ -350,7 +381,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                     .map(|(l, dv)| l + alpha * dv)
                     .collect();
                 if let Some((c, g)) = s.values(self, &trial)
-                    && theta(&c, &g) <= (1.0 - ARMIJO * alpha) * th
+                    && theta(&c, &g) <= (1.0 - ARMIJO * alpha * tau) * th
                 {
                     accepted = Some(trial);
                     break;
@@ -386,25 +417,50 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         ))
     }
 
-    /// W = 2I + Σ μᵢ∇²cᵢ at `lin` (2I when the second-order sensitivities
-    /// would be too large or fail).
-    fn lagrangian_hessian(&mut self, lin: &Lin, mu: &[f64], hessian_rtol: f64) -> DMatrix<f64> {
+    /// W = 2I + Σ μᵢ∇²cᵢ − Σ πₖ∇²γₖ at `lin`, the curvature of the active
+    /// sampled constraints (πₖ > 0) from one second-order integration
+    /// stopped at their times; 2I when the second-order sensitivities would
+    /// be too large or fail.
+    fn lagrangian_hessian(
+        &mut self,
+        s: &Sampler<'_>,
+        lin: &Lin,
+        mu: &[f64],
+        pi: &[f64],
+        hessian_rtol: f64,
+    ) -> DMatrix<f64> {
         let p = lin.lambda.len();
         let n = lin.endpoint.len();
-        let mut w = DMatrix::identity(p, p) * 2.0;
-        if second_order_dim(n, p) > MAX_SECOND_ORDER_DIM || mu.iter().all(|v| *v == 0.0) {
-            return w;
+        let identity = DMatrix::identity(p, p) * 2.0;
+        let active: Vec<usize> = (0..pi.len()).filter(|&i| pi[i] > 0.0).collect();
+        if second_order_dim(n, p) > MAX_SECOND_ORDER_DIM
+            || (mu.iter().all(|v| *v == 0.0) && active.is_empty())
+        {
+            return identity;
         }
+        let r = s.rows.len().max(1);
+        let mut times: Vec<f64> = active.iter().map(|&i| s.times[i / r]).collect();
+        times.dedup();
         let full = self.base_integrator();
         let loose = crate::sim::IntegratorOptions {
             rtol: full.rtol.max(hessian_rtol),
             atol: full.atol.max(hessian_rtol),
             ..full
         };
-        self.map.set_options(loose);
-        let so = self.map.eval_second_order(&lin.lambda);
-        self.map.set_options(full);
-        let Ok(so) = so else { return w };
+        let map = &self.map;
+        let flows = sim::second_order_at(
+            map.system(),
+            map.param(),
+            &lin.lambda,
+            map.start(),
+            &times,
+            &loose,
+        );
+        let Ok(flows) = flows else { return identity };
+        let Some(end) = flows.last() else {
+            return identity;
+        };
+        let mut w = identity.clone();
         let de = self.goal.jacobian(&lin.endpoint);
         let wk: Vec<f64> = match &de {
             Some(d) => (d.transpose() * DVector::from_column_slice(mu))
@@ -412,15 +468,24 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 .to_vec(),
             None => mu.to_vec(),
         };
-        w += so.contract(&wk);
+        w += end.contract(&wk);
         if let Some(he) = self.goal.weighted_hessian(&lin.endpoint, mu) {
             w += lin.jk.transpose() * he * &lin.jk;
+        }
+        for &i in &active {
+            let t = s.times[i / r];
+            let Some(k) = times.iter().position(|x| *x == t) else {
+                continue;
+            };
+            if let Some(c) = s.constraints.curvature(s.rows[i % r].0, &flows[k]) {
+                w -= c * pi[i];
+            }
         }
         let w = (&w + w.transpose()) * 0.5;
         if w.iter().all(|v| v.is_finite()) {
             w
         } else {
-            DMatrix::identity(p, p) * 2.0
+            identity
         }
     }
 
@@ -439,8 +504,9 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         let mut log = Vec::new();
         let mut kkt_res = f64::NAN;
         let mut hessian_rtol = 1e-5;
+        let mut pi: Vec<f64> = Vec::new();
         for iter in 0..=MAX_SQP_ITER {
-            let w = self.lagrangian_hessian(&lin, &mu, hessian_rtol);
+            let w = self.lagrangian_hessian(s, &lin, &mu, &pi, hessian_rtol);
             let h = convexify(&w, &lin.j);
             let g = DVector::from_iterator(p, lin.lambda.iter().map(|l| 2.0 * l));
             let neg_c = DVector::from_iterator(lin.c.len(), lin.c.iter().map(|v| -v));
@@ -461,6 +527,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             let stationarity = &g + lin.j.transpose() * &sol.mu - lin.gj.transpose() * &sol.pi;
             kkt_res = stationarity.amax();
             mu = sol.mu.as_slice().to_vec();
+            pi = sol.pi.as_slice().to_vec();
             let gnorm = g.amax().max(1.0);
             let th = theta(&lin.c, &lin.g);
             let dnorm = sol.d.amax();
@@ -494,16 +561,45 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                         .zip(sol.d.iter())
                         .map(|(l, dv)| l + alpha * dv)
                         .collect();
-                    if let Some((c, gv)) = s.values(self, &trial)
-                        && energy(&trial) + rho * theta(&c, &gv) <= merit0 + ARMIJO * alpha * slope
-                    {
-                        accepted = Some(trial);
+                    let Some((c, gv)) = s.values(self, &trial) else {
+                        alpha *= 0.5;
+                        continue;
+                    };
+                    if energy(&trial) + rho * theta(&c, &gv) <= merit0 + ARMIJO * alpha * slope {
+                        accepted = Some((trial, false));
                         break;
+                    }
+                    // Second-order correction of a rejected full step (the
+                    // Maratos effect): the minimum-norm d̂ with
+                    // c(λ+d) + J d̂ = 0, γ(λ+d) + G d̂ ≥ 0.
+                    if alpha == 1.0 {
+                        let rc = DVector::from_iterator(c.len(), c.iter().map(|v| -v));
+                        let rg = DVector::from_iterator(gv.len(), gv.iter().map(|v| -v));
+                        if let Ok(corr) = qp::solve(
+                            &DMatrix::identity(p, p),
+                            &DVector::zeros(p),
+                            &lin.j,
+                            &rc,
+                            &lin.gj,
+                            &rg,
+                        ) {
+                            let soc: Vec<f64> = trial
+                                .iter()
+                                .zip(corr.d.iter())
+                                .map(|(l, v)| l + v)
+                                .collect();
+                            if let Some((c2, g2)) = s.values(self, &soc)
+                                && energy(&soc) + rho * theta(&c2, &g2) <= merit0 + ARMIJO * slope
+                            {
+                                accepted = Some((soc, true));
+                                break;
+                            }
+                        }
                     }
                     alpha *= 0.5;
                 }
             }
-            let Some(trial) = accepted else {
+            let Some((trial, soc)) = accepted else {
                 return SqpOutcome {
                     lin,
                     iterations: iter,
@@ -524,7 +620,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 penalty: rho,
                 step_norm: alpha * sol.d.norm(),
                 step_length: alpha,
-                second_order_correction: false,
+                second_order_correction: soc,
             });
             hessian_rtol = (1e-3 * kkt_res / gnorm).clamp(1e-8, 1e-5);
             match s.linearize(self, trial) {
@@ -608,7 +704,7 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
         return with_check(report, first.report);
     }
     let mut s = Sampler::new(constraints, solver.map.param().horizon());
-    s.add(&first.low_times);
+    s.add_clusters(&first.low_times);
     s.add(&[solver.map.param().horizon()]);
     let mut lambda = report.lambda.clone();
     let mut last_check = first;
@@ -616,6 +712,13 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
     let mut failure: Option<String> = None;
     let mut energy_before = None;
     for _round in 0..MAX_ROUNDS {
+        if std::env::var_os("NH_DEBUG").is_some() {
+            eprintln!(
+                "round {_round}: {} samples, {} iterations",
+                s.times.len(),
+                solver.iterations
+            );
+        }
         let lin = match solver.restore(&s, lambda.clone()) {
             Ok(l) => l,
             Err((why, best)) => {
@@ -692,7 +795,7 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
             );
             return with_check(r, c);
         }
-        let added = s.add(&checked.low_times);
+        let added = s.add_clusters(&checked.low_times);
         last_check = checked;
         if added == 0 {
             failure = Some("resampling the constraints added no new times".into());

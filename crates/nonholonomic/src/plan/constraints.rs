@@ -62,6 +62,29 @@ pub trait PathConstraint: Send + Sync {
     fn value(&self, q: &[f64]) -> f64;
     /// h(q), writing ∇h(q) (n entries) into `grad`.
     fn value_gradient(&self, q: &[f64], grad: &mut [f64]) -> f64;
+    /// ∇²h(q) (n × n), used only in the Lagrangian Hessian of the
+    /// minimum-energy SQP: it affects the convergence rate, never the
+    /// feasibility or the reported KKT residual. The default is central
+    /// differences of the exact gradient (step 1e-6·max(1, |qₖ|),
+    /// symmetrized).
+    fn hessian(&self, q: &[f64]) -> DMatrix<f64> {
+        let n = q.len();
+        let mut h = DMatrix::zeros(n, n);
+        let mut x = q.to_vec();
+        let (mut gp, mut gm) = (vec![0.0; n], vec![0.0; n]);
+        for k in 0..n {
+            let step = 1e-6 * q[k].abs().max(1.0);
+            x[k] = q[k] + step;
+            self.value_gradient(&x, &mut gp);
+            x[k] = q[k] - step;
+            self.value_gradient(&x, &mut gm);
+            x[k] = q[k];
+            for i in 0..n {
+                h[(i, k)] = (gp[i] - gm[i]) / (2.0 * step);
+            }
+        }
+        (&h + h.transpose()) * 0.5
+    }
 }
 
 /// A bound lo ≤ v ≤ hi on one state or input coordinate (either side may be
@@ -372,6 +395,27 @@ impl Constraints {
             }
         }
         self.value(row, q, u)
+    }
+
+    /// ∇²γ of `row` (p × p) at a sample with the second-order flow there
+    /// (q, S and ∇²qᵢ): ±∇²qᵢ for a state bound, 0 for an input bound,
+    /// Sᵀ∇²h S + Σᵢ ∂ᵢh ∇²qᵢ for a path constraint.
+    pub(crate) fn curvature(&self, row: Row, so: &sim::SecondOrderFlow) -> Option<DMatrix<f64>> {
+        match row {
+            Row::StateLower(i, _) => Some(so.hessians[i].clone()),
+            Row::StateUpper(i, _) => Some(-&so.hessians[i]),
+            Row::InputLower(..) | Row::InputUpper(..) => None,
+            Row::Path(c) => {
+                let h = &self.path[c].h;
+                let n = so.state.len();
+                let mut grad = vec![0.0; n];
+                h.value_gradient(&so.state, &mut grad);
+                let hq = h.hessian(&so.state);
+                let mut out = so.jacobian.transpose() * hq * &so.jacobian;
+                out += so.contract(&grad);
+                Some(out)
+            }
+        }
     }
 
     fn margins_template(&self) -> Vec<ConstraintMargin> {

@@ -16,7 +16,7 @@ mod second_order;
 
 pub use augmented::Mode;
 pub use dop853::{Dop853, Stats, StepFailure};
-pub use second_order::{SecondOrderFlow, second_order, second_order_dim};
+pub use second_order::{SecondOrderFlow, second_order, second_order_at, second_order_dim};
 
 use nalgebra::DMatrix;
 

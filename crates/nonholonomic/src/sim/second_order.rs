@@ -71,24 +71,66 @@ pub fn second_order<M: ControlAffine + ?Sized>(
     q0: &[f64],
     opts: &IntegratorOptions,
 ) -> Result<SecondOrderFlow> {
+    let mut flows = second_order_at(sys, param, lambda, q0, &[], opts)?;
+    flows.pop().ok_or_else(|| Error::Integration {
+        t: 0.0,
+        reason: "no end point".into(),
+    })
+}
+
+/// [`second_order`] sampled at `times` (non-decreasing, within [0, T]; exact
+/// integrator stops): one flow per time, then the one at T (last), so that
+/// the curvature ∇²q(tₖ) of state constraints sampled at tₖ comes from the
+/// same integration as the goal's.
+pub fn second_order_at<M: ControlAffine + ?Sized>(
+    sys: &M,
+    param: &Parametrization,
+    lambda: &[f64],
+    q0: &[f64],
+    times: &[f64],
+    opts: &IntegratorOptions,
+) -> Result<Vec<SecondOrderFlow>> {
     super::validate(sys, param, lambda, q0)?;
     let (n, p) = (sys.nx(), param.n_params());
+    let t_end = param.horizon();
+    if times.windows(2).any(|w| w[1] < w[0]) || times.iter().any(|t| !(0.0..=t_end).contains(t)) {
+        return Err(Error::InvalidOption {
+            what: "sample times".into(),
+            reason: format!("they must be non-decreasing and within [0, {t_end}]"),
+        });
+    }
     let rhs = SecondOrderRhs::new(sys, param, lambda);
     let mut y = vec![0.0; second_order_dim(n, p)];
     y[..n].copy_from_slice(q0);
     let mut ig = Dop853::new(y.len());
     let mut evaluations = 0u64;
-    for w in segment_grid(param, &[]).windows(2) {
+    let mut out = Vec::with_capacity(times.len() + 1);
+    let tol = 1e-12 * t_end;
+    let mut next = 0;
+    while next < times.len() && times[next] <= tol {
+        out.push(unpack(&y, n, p, 0));
+        next += 1;
+    }
+    for w in segment_grid(param, times).windows(2) {
         rhs.window.set((w[0], w[1]));
         let stats = ig
             .integrate(|t, y, dy| rhs.eval(t, y, dy), w[0], w[1], &mut y, opts)
             .map_err(|e| step_error(e, opts))?;
         evaluations += stats.evaluations;
+        while next < times.len() && (w[1] - times[next]).abs() <= tol {
+            out.push(unpack(&y, n, p, evaluations));
+            next += 1;
+        }
     }
     check_finite("integrated state", &y).map_err(|_| Error::Integration {
         t: param.horizon(),
         reason: "the state or its sensitivities became non-finite".into(),
     })?;
+    out.push(unpack(&y, n, p, evaluations));
+    Ok(out)
+}
+
+fn unpack(y: &[f64], n: usize, p: usize, evaluations: u64) -> SecondOrderFlow {
     let jacobian = DMatrix::from_row_slice(n, p, &y[n..n + n * p]);
     let packed = p * (p + 1) / 2;
     let base = n + n * p;
@@ -107,12 +149,12 @@ pub fn second_order<M: ControlAffine + ?Sized>(
             h
         })
         .collect();
-    Ok(SecondOrderFlow {
+    SecondOrderFlow {
         state: y[..n].to_vec(),
         jacobian,
         hessians,
         evaluations,
-    })
+    }
 }
 
 struct SecondOrderRhs<'a, M: ?Sized> {
