@@ -70,7 +70,7 @@ use crate::sim::{self, second_order_dim};
 use crate::system::ControlAffine;
 
 /// Equally spaced intervals of the planner's initial sample grid.
-pub const PLAN_SAMPLES: usize = 50;
+pub const PLAN_SAMPLES: usize = 20;
 /// Largest number of check-and-resample rounds.
 pub const MAX_ROUNDS: usize = 8;
 /// Largest number of feasibility (Newton) iterations per round.
@@ -78,9 +78,12 @@ const MAX_FEASIBILITY_ITER: usize = 80;
 /// Largest number of SQP iterations per round.
 const MAX_SQP_ITER: usize = 60;
 /// Sampled constraints count as satisfied at γ ≥ −SAMPLE_TOL.
-const SAMPLE_TOL: f64 = 1e-11;
+const SAMPLE_TOL: f64 = 1e-9;
 /// Iterations over which the feasibility iteration must make 1% progress.
 const STALL_WINDOW: usize = 8;
+/// Intervals of the coarse check that screens candidates before the full
+/// one.
+const COARSE_POINTS: usize = 250;
 /// Half-width (in samples) of the cluster added around a violated minimum.
 const CLUSTER: i32 = 2;
 /// Armijo constant.
@@ -306,6 +309,8 @@ fn convexify(w: &DMatrix<f64>, j: &DMatrix<f64>) -> DMatrix<f64> {
 
 /// Minimum-energy data of a run.
 struct SqpOutcome {
+    /// False when the first QP already failed (inconsistent linearization).
+    qp_ok: bool,
     lin: Lin,
     iterations: usize,
     kkt_residual: f64,
@@ -389,6 +394,11 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 alpha *= 0.5;
             }
             let Some(trial) = accepted else {
+                // At the limit of the arithmetic (nearly dependent rows of
+                // close samples): a point within 100·SAMPLE_TOL is kept.
+                if cn <= tol && worst(&lin.g) >= -100.0 * SAMPLE_TOL {
+                    return Ok(lin);
+                }
                 return Err((
                     format!(
                         "the feasibility iteration stalled (error {cn:.2e}, worst sampled margin {:.2e})",
@@ -515,6 +525,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 Ok(sol) => sol,
                 Err(e) => {
                     return SqpOutcome {
+                        qp_ok: iter > 0,
                         lin,
                         iterations: iter,
                         kkt_residual: kkt_res,
@@ -533,6 +544,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             let dnorm = sol.d.amax();
             if dnorm <= 1e-12 * gnorm || (kkt_res <= 1e-9 * gnorm && dnorm <= 1e-8 * gnorm) {
                 return SqpOutcome {
+                    qp_ok: true,
                     lin,
                     iterations: iter,
                     kkt_residual: kkt_res,
@@ -553,8 +565,14 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             let slope = g.dot(&sol.d) - rho * th;
             let mut alpha = 1.0;
             let mut accepted = None;
-            if slope < 0.0 {
+            // A predicted decrease below the rounding level of the merit
+            // (and of the integration) cannot be measured: stop there.
+            let measurable = -slope > 1e-13 * merit0.abs().max(1.0);
+            if slope < 0.0 && measurable {
                 for _ in 0..MAX_HALVINGS {
+                    if alpha * dnorm <= 1e-12 * gnorm {
+                        break;
+                    }
                     let trial: Vec<f64> = lin
                         .lambda
                         .iter()
@@ -601,6 +619,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             }
             let Some((trial, soc)) = accepted else {
                 return SqpOutcome {
+                    qp_ok: true,
                     lin,
                     iterations: iter,
                     kkt_residual: kkt_res,
@@ -623,10 +642,12 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 second_order_correction: soc,
             });
             hessian_rtol = (1e-3 * kkt_res / gnorm).clamp(1e-8, 1e-5);
-            match s.linearize(self, trial) {
+            let lz = s.linearize(self, trial);
+            match lz {
                 Ok(l) => lin = l,
                 Err(e) => {
                     return SqpOutcome {
+                        qp_ok: iter > 0,
                         lin,
                         iterations: iter,
                         kkt_residual: kkt_res,
@@ -638,6 +659,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             }
         }
         SqpOutcome {
+            qp_ok: true,
             lin,
             iterations: MAX_SQP_ITER,
             kkt_residual: kkt_res,
@@ -661,11 +683,14 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         }
     }
 
-    /// The dense check at 100× the working tolerance.
+    /// The check on `points` + 1 equally spaced times and the integrator's
+    /// steps, at the working tolerance (its error, ~1e-12, is far below
+    /// the constraint tolerance 1e-6).
     fn dense_check(
         &self,
         constraints: &Constraints,
         lambda: &[f64],
+        points: usize,
     ) -> crate::error::Result<super::constraints::Checked> {
         let map = &self.map;
         check_grid(
@@ -674,9 +699,24 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             lambda,
             map.start(),
             constraints,
-            &self.base_integrator().tightened(1e-2),
+            &self.base_integrator(),
             0.0,
+            points,
         )
+    }
+
+    /// The coarse check ([`COARSE_POINTS`]) and, if it passes, the full one
+    /// ([`CHECK_POINTS`]): the full grid's cost is paid only by a candidate.
+    fn staged_check(
+        &self,
+        constraints: &Constraints,
+        lambda: &[f64],
+    ) -> crate::error::Result<super::constraints::Checked> {
+        let coarse = self.dense_check(constraints, lambda, COARSE_POINTS)?;
+        if !coarse.report.satisfied() {
+            return Ok(coarse);
+        }
+        self.dense_check(constraints, lambda, CHECK_POINTS)
     }
 }
 
@@ -692,7 +732,7 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
         r.constraints = Some(c);
         r
     };
-    let first = match solver.dense_check(constraints, &report.lambda) {
+    let first = match solver.staged_check(constraints, &report.lambda) {
         Ok(c) => c,
         Err(_) => {
             // The unconstrained plan cannot even be integrated densely; its
@@ -711,51 +751,68 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
     let mut refinement: Option<EnergyRefinement> = None;
     let mut failure: Option<String> = None;
     let mut energy_before = None;
-    for _round in 0..MAX_ROUNDS {
-        if std::env::var_os("NH_DEBUG").is_some() {
-            eprintln!(
-                "round {_round}: {} samples, {} iterations",
-                s.times.len(),
-                solver.iterations
-            );
-        }
-        let lin = match solver.restore(&s, lambda.clone()) {
-            Ok(l) => l,
-            Err((why, best)) => {
-                lambda = best;
-                failure = Some(why);
-                break;
+    for round in 0..MAX_ROUNDS {
+        // After the first round the minimum-energy SQP resumes from the
+        // previous plan directly (its merit function handles the small
+        // violations at the new samples); the feasibility iteration comes
+        // first where the QP is infeasible there, and always in round 0.
+        let resumed = if solver.opts.refine_energy && round > 0 {
+            s.linearize(solver, lambda.clone())
+                .ok()
+                .map(|l| solver.minimize(&s, l))
+                .filter(|out| out.qp_ok)
+        } else {
+            None
+        };
+        // Ok: a minimum-energy result; Err: a feasible plan (pseudoinverse).
+        let out: Result<SqpOutcome, Lin> = match resumed {
+            Some(out) => Ok(out),
+            None => {
+                let lin = match solver.restore(&s, lambda.clone()) {
+                    Ok(l) => l,
+                    Err((why, best)) => {
+                        lambda = best;
+                        failure = Some(why);
+                        break;
+                    }
+                };
+                let feasible_energy = energy(&lin.lambda);
+                energy_before.get_or_insert(feasible_energy);
+                if solver.opts.refine_energy {
+                    Ok(solver.minimize(&s, lin))
+                } else {
+                    Err(lin)
+                }
             }
         };
-        let feasible_energy = energy(&lin.lambda);
-        energy_before.get_or_insert(feasible_energy);
-        let lin = if solver.opts.refine_energy {
-            let out = solver.minimize(&s, lin);
-            let polished = match solver.restore(&s, out.lin.lambda.clone()) {
-                Ok(l) => l,
-                Err((why, best)) => {
-                    lambda = best;
-                    failure = Some(why);
-                    break;
-                }
-            };
-            refinement = Some(EnergyRefinement {
-                energy_before: energy_before.unwrap_or(feasible_energy),
-                energy_after: energy(&polished.lambda),
-                iterations: refinement.as_ref().map_or(0, |r| r.iterations) + out.iterations,
-                null_space_residual: f64::NAN,
-                kept_original: false,
-                method: RefinementMethod::ConstrainedSqp,
-                kkt_residual: out.kkt_residual,
-                reduced_hessian_pd: None,
-                reduced_hessian_min_eigenvalue: None,
-                multipliers: out.mu,
-                message: out.message,
-                log: out.log,
-            });
-            polished
-        } else {
-            lin
+        let lin = match out {
+            Ok(out) => {
+                let feasible_energy = energy_before.unwrap_or(f64::NAN);
+                let polished = match solver.restore(&s, out.lin.lambda.clone()) {
+                    Ok(l) => l,
+                    Err((why, best)) => {
+                        lambda = best;
+                        failure = Some(why);
+                        break;
+                    }
+                };
+                refinement = Some(EnergyRefinement {
+                    energy_before: energy_before.unwrap_or(feasible_energy),
+                    energy_after: energy(&polished.lambda),
+                    iterations: refinement.as_ref().map_or(0, |r| r.iterations) + out.iterations,
+                    null_space_residual: f64::NAN,
+                    kept_original: false,
+                    method: RefinementMethod::ConstrainedSqp,
+                    kkt_residual: out.kkt_residual,
+                    reduced_hessian_pd: None,
+                    reduced_hessian_min_eigenvalue: None,
+                    multipliers: out.mu,
+                    message: out.message,
+                    log: out.log,
+                });
+                polished
+            }
+            Err(lin) => lin,
         };
         lambda = lin.lambda.clone();
         let mut it = solver.iterate_of(&lin);
@@ -767,7 +824,7 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
                 break;
             }
         }
-        let checked = match solver.dense_check(constraints, &lambda) {
+        let checked = match solver.staged_check(constraints, &lambda) {
             Ok(c) => c,
             Err(e) => {
                 failure = Some(e.to_string());
@@ -804,7 +861,7 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
     }
     // Infeasible: report the last λ with its dense check.
     let checked = solver
-        .dense_check(constraints, &lambda)
+        .dense_check(constraints, &lambda, CHECK_POINTS)
         .map(|c| c.report)
         .unwrap_or_else(|_| last_check.report.clone());
     let mut c = checked;

@@ -466,9 +466,10 @@ pub fn check<M: ControlAffine + ?Sized>(
     constraints: &Constraints,
     opts: &IntegratorOptions,
 ) -> Result<ConstraintReport> {
-    check_grid(sys, param, lambda, q0, constraints, opts, 0.0).map(|c| c.report)
+    check_grid(sys, param, lambda, q0, constraints, opts, 0.0, CHECK_POINTS).map(|c| c.report)
 }
 
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn check_grid<M: ControlAffine + ?Sized>(
     sys: &M,
     param: &Parametrization,
@@ -477,10 +478,11 @@ pub(crate) fn check_grid<M: ControlAffine + ?Sized>(
     constraints: &Constraints,
     opts: &IntegratorOptions,
     threshold: f64,
+    points: usize,
 ) -> Result<Checked> {
     let t_end = param.horizon();
-    let times: Vec<f64> = (0..=CHECK_POINTS)
-        .map(|k| (t_end * k as f64 / CHECK_POINTS as f64).min(t_end))
+    let times: Vec<f64> = (0..=points)
+        .map(|k| (t_end * k as f64 / points as f64).min(t_end))
         .collect();
     let (ts, qs) = sim::sample_with_steps(sys, param, lambda, q0, &times, opts)?;
     let rows = constraints.rows();
