@@ -740,7 +740,10 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
             return report;
         }
     };
-    if report.status == PlanStatus::Converged && first.report.satisfied() {
+    if report.status == PlanStatus::Converged
+        && first.report.satisfied()
+        && !solver.opts.refine_energy
+    {
         return with_check(report, first.report);
     }
     let mut s = Sampler::new(constraints, solver.map.param().horizon());

@@ -123,10 +123,15 @@ fn run_constrained<M: ControlAffine + ?Sized>(
         base: opts.integrator,
         verification: None,
     };
-    let report = run(&mut solver, lambda)?;
     if constraints.is_empty() {
-        return Ok(report);
+        return run(&mut solver, lambda);
     }
+    // With limits, the minimum-energy SQP runs on the constrained problem
+    // from the constrained pseudoinverse plan (see `enforce`).
+    let refine = solver.opts.refine_energy;
+    solver.opts.refine_energy = false;
+    let report = run(&mut solver, lambda)?;
+    solver.opts.refine_energy = refine;
     Ok(enforce(&mut solver, report, constraints))
 }
 
