@@ -447,6 +447,59 @@ impl Constraints {
     }
 }
 
+/// Local minima of a constraint on the check grid below this value are
+/// located exactly between their neighbours.
+const REFINE_BELOW: f64 = 1e-2;
+
+/// Golden-section iterations of that search (the bracket shrinks by
+/// 0.618³⁰ ≈ 5e-7).
+const GOLDEN_ITER: usize = 30;
+
+/// The minimum of f on [a, b] by golden-section search, started from the
+/// known point `best` (the grid's minimum); returns the best point seen.
+fn golden_minimum(
+    mut f: impl FnMut(f64) -> Result<f64>,
+    a: f64,
+    b: f64,
+    best: (f64, f64),
+) -> Result<(f64, f64)> {
+    let mut best = best;
+    if !(b > a) {
+        return Ok(best);
+    }
+    let r = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut a, mut b) = (a, b);
+    let mut c = b - r * (b - a);
+    let mut d = a + r * (b - a);
+    let (mut fc, mut fd) = (f(c)?, f(d)?);
+    for _ in 0..GOLDEN_ITER {
+        for (t, v) in [(c, fc), (d, fd)] {
+            if v < best.1 {
+                best = (t, v);
+            }
+        }
+        if fc < fd {
+            b = d;
+            d = c;
+            fd = fc;
+            c = b - r * (b - a);
+            fc = f(c)?;
+        } else {
+            a = c;
+            c = d;
+            fc = fd;
+            d = a + r * (b - a);
+            fd = f(d)?;
+        }
+    }
+    for (t, v) in [(c, fc), (d, fd)] {
+        if v < best.1 {
+            best = (t, v);
+        }
+    }
+    Ok(best)
+}
+
 /// The outcome of [`check`]: the report and, per scalar row, the times of
 /// the local minima of γ below `threshold` (where the planner's grid needs
 /// more samples).
@@ -502,17 +555,39 @@ pub(crate) fn check_grid<M: ControlAffine + ?Sized>(
             }
         }
     }
+    // Each local minimum below REFINE_BELOW is located between its two
+    // neighbours by golden-section search on the exact γ(t) (u(t) from the
+    // basis, q(t) by integrating from the left neighbour), so that a dip
+    // between check points is measured, not missed.
     let mut low_times = Vec::new();
-    for vals in &values {
+    let last = ts.len().saturating_sub(1);
+    for (r, vals) in values.iter().enumerate() {
+        let (row, k) = rows[r];
         for i in 0..vals.len() {
             let left = if i > 0 { vals[i - 1] } else { f64::INFINITY };
-            let right = if i + 1 < vals.len() {
-                vals[i + 1]
-            } else {
-                f64::INFINITY
+            let right = if i < last { vals[i + 1] } else { f64::INFINITY };
+            if !(vals[i] <= left && vals[i] < right) || vals[i] >= REFINE_BELOW {
+                continue;
+            }
+            let (ia, ib) = (i.saturating_sub(1), (i + 1).min(last));
+            let gamma = |t: f64| -> Result<f64> {
+                let mut pu = vec![0.0; phi.len()];
+                let mut uu = vec![0.0; u.len()];
+                param.eval(t, lambda, &mut pu, &mut uu);
+                let q = match row {
+                    Row::InputLower(..) | Row::InputUpper(..) => qs[i].clone(),
+                    _ => sim::state_between(sys, param, lambda, (ts[ia], &qs[ia]), t, opts)?,
+                };
+                let v = constraints.value(row, &q, &uu);
+                Ok(if v.is_nan() { f64::NEG_INFINITY } else { v })
             };
-            if vals[i] < threshold && vals[i] <= left && vals[i] <= right {
-                low_times.push(ts[i]);
+            let (tm, vm) = golden_minimum(gamma, ts[ia], ts[ib], (ts[i], vals[i]))?;
+            if vm < margins[k].margin {
+                margins[k].margin = vm;
+                margins[k].t = tm;
+            }
+            if vm < threshold {
+                low_times.push(tm);
             }
         }
     }

@@ -360,6 +360,48 @@ pub fn states_at<M: ControlAffine + ?Sized>(
     sample(sys, param, lambda, q0, Mode::State, times, opts)
 }
 
+/// The state q(t₁) from q(t₀) = `q0` under u = Φλ, for 0 ≤ t₀ ≤ t₁ ≤ T
+/// (restarting at the basis breakpoints in between): a short exact
+/// integration, used to locate the minimum of a path constraint between
+/// two check points.
+pub fn state_between<M: ControlAffine + ?Sized>(
+    sys: &M,
+    param: &Parametrization,
+    lambda: &[f64],
+    (t0, q0): (f64, &[f64]),
+    t1: f64,
+    opts: &IntegratorOptions,
+) -> Result<Vec<f64>> {
+    validate(sys, param, lambda, q0)?;
+    let t_end = param.horizon();
+    if !(0.0 <= t0 && t0 <= t1 && t1 <= t_end) {
+        return Err(Error::InvalidOption {
+            what: "integration interval".into(),
+            reason: format!("[{t0}, {t1}] is not within [0, {t_end}]"),
+        });
+    }
+    let aug = Augmented::new(sys, param, lambda, Mode::State);
+    let mut y = q0.to_vec();
+    let mut ig = Dop853::new(y.len());
+    let mut grid: Vec<f64> = std::iter::once(t0)
+        .chain(
+            param
+                .basis()
+                .breakpoints()
+                .into_iter()
+                .filter(|b| *b > t0 && *b < t1),
+        )
+        .chain(std::iter::once(t1))
+        .collect();
+    grid.sort_by(f64::total_cmp);
+    for w in grid.windows(2) {
+        if w[1] > w[0] {
+            integrate_segment(&aug, &mut ig, w[0], w[1], &mut y, opts)?;
+        }
+    }
+    Ok(y)
+}
+
 /// The trajectory at the given times (non-decreasing, within [0, T]) and at
 /// every step the integrator takes between them, sorted by time: the dense
 /// grid on which a plan's path constraints are checked. Returns (tᵢ, q(tᵢ)).
