@@ -4,12 +4,14 @@
 //!
 //! # Method
 //!
-//! The unconstrained plan is computed first; if it satisfies every
-//! constraint on the dense check grid, it is the answer (a local minimum of
-//! the energy stays one when constraints are inactive). Otherwise the
-//! constraints are *sampled* at times t₁ < … < t_N (N = [`PLAN_SAMPLES`] + 1
-//! equally spaced times plus the local minima of violated constraints found
-//! by the check) and the planner works on the finite problem
+//! The unconstrained pseudoinverse plan is computed first; if it satisfies
+//! every constraint on the dense check grid, the pseudoinverse planner
+//! returns it. Otherwise (and always for the minimum-energy planner, which
+//! then minimises on the constrained problem from the constrained
+//! pseudoinverse plan) the constraints are *sampled* at times
+//! t₁ < … < t_N (N = [`PLAN_SAMPLES`] + 1 equally spaced times plus
+//! clusters of samples around the minima of violated constraints found by
+//! the check) and the planner works on the finite problem
 //!
 //! ```text
 //! c(λ) = e(K(λ)) = 0,    γᵣ(tₖ, λ) ≥ 0 (all rows r, samples k),
@@ -40,9 +42,11 @@
 //! - Each QP is solved exactly by [`super::qp`] (Lawson–Hanson LDP/NNLS).
 //! - **Semi-infinite check (exchange)**: the result is checked on the dense
 //!   grid ([`super::constraints::check`]: ≥ 1000 points and every integrator
-//!   step, at 100× the working tolerance); the local minima of violated
-//!   constraints are added to the samples and the iteration resumes, up to
-//!   [`MAX_ROUNDS`] times.
+//!   step, each near-active local minimum located exactly between its
+//!   neighbours by golden-section search on the integrated trajectory;
+//!   screened first on 250 points); clusters of samples around the minima
+//!   of violated constraints are added and the iteration resumes (the SQP
+//!   from where it stopped), up to [`MAX_ROUNDS`] times.
 //!
 //! # Guarantees
 //!

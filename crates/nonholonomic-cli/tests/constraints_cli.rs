@@ -1,0 +1,141 @@
+//! Issue 13 on the command line: `--bound NAME=LO..HI`, `--constraint
+//! EXPR`, model files with `[bounds]`/`[[constraint]]`; bad limits exit 2
+//! with one line, an infeasible plan exits 1, `--json` reports each
+//! constraint's smallest margin.
+
+use std::process::{Command, Output};
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_nonholonomic"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn example(name: &str) -> String {
+    format!(
+        "{}/../../examples/models/{name}",
+        env!("CARGO_MANIFEST_DIR")
+    )
+}
+
+fn one_line_error(out: &Output) -> String {
+    assert_eq!(out.status.code(), Some(2), "{out:?}");
+    let err = String::from_utf8_lossy(&out.stderr).trim().to_string();
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    err
+}
+
+#[test]
+fn a_bounded_plan_reports_its_constraints_in_json() {
+    let out = run(&[
+        "plan",
+        "--task",
+        "T02",
+        "--refine-energy",
+        "--bound",
+        "theta2=0.3..2.8",
+        "--bound",
+        "s1=-5.5..5.5",
+        "--bound",
+        "s2=..5.5",
+        "--json",
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{out:?}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    assert_eq!(v["status"], "converged");
+    let cs = v["constraints"].as_array().expect("constraints");
+    assert_eq!(cs.len(), 3);
+    assert_eq!(cs[0]["name"], "theta2");
+    assert_eq!(cs[0]["kind"], "state_bound");
+    assert_eq!(cs[2]["description"], "s2 <= 5.5");
+    for c in cs {
+        assert!(c["margin"].as_f64().expect("margin") >= -1e-6);
+        assert!(c["t"].as_f64().is_some());
+    }
+    assert!(v["max_constraint_violation"].as_f64().expect("number") <= 1e-6);
+}
+
+#[test]
+fn the_summary_lists_the_constraints() {
+    let out = run(&[
+        "plan",
+        "--model",
+        "unicycle",
+        "--start",
+        "0,0.6,0",
+        "--goal",
+        "2,0.6,0",
+        "--harmonics",
+        "3",
+        "--constraint",
+        "(x-1)^2 + (y-1.2)^2 - 1",
+        "--constraint",
+        "(x-1)^2 + (y+1.2)^2 - 1",
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{out:?}");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("constraints: worst violation"), "{text}");
+    assert!(
+        text.contains("(x-1)^2 + (y-1.2)^2 - 1 >= 0: smallest margin"),
+        "{text}"
+    );
+}
+
+#[test]
+fn model_file_limits_are_used_by_default() {
+    let out = run(&[
+        "plan",
+        "--model",
+        &example("unicycle-doorway.toml"),
+        "--harmonics",
+        "3",
+        "--json",
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{out:?}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    let names: Vec<&str> = v["constraints"]
+        .as_array()
+        .expect("constraints")
+        .iter()
+        .map(|c| c["name"].as_str().expect("name"))
+        .collect();
+    assert_eq!(names, ["v", "upper jamb", "lower jamb"]);
+}
+
+#[test]
+fn infeasible_limits_exit_1_with_the_worst_violation() {
+    let out = run(&[
+        "plan", "--task", "T02", "--bound", "s1=-1..1", "--bound", "s2=-1..1",
+    ]);
+    assert_eq!(out.status.code(), Some(1), "{out:?}");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("status: infeasible"), "{text}");
+}
+
+#[test]
+fn bad_limits_exit_2_with_one_line() {
+    for (args, needle) in [
+        (
+            vec!["--bound", "nope=0..1"],
+            "--bound nope: not a state or an input",
+        ),
+        (vec!["--bound", "theta2=2..1"], "exceeds the upper limit"),
+        (vec!["--bound", "theta2=0.5"], "no '..'"),
+        (vec!["--bound", "theta2=a..1"], "not a number"),
+        (
+            vec!["--bound", "theta2=.."],
+            "give a lower or an upper limit",
+        ),
+        (vec!["--bound", "theta2=1.6..2"], "the start has theta2"),
+        (vec!["--constraint", "theta2 +"], "does not parse"),
+        (vec!["--constraint", "x - 1"], "unknown symbol 'x'"),
+        (vec!["--constraint", "1 - theta2"], "the start violates"),
+    ] {
+        let mut all = vec!["plan", "--task", "T02"];
+        all.extend(args.iter().copied());
+        let err = one_line_error(&run(&all));
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}
