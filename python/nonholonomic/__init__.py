@@ -23,6 +23,7 @@ from ._model import Model
 from ._results import (
     AnalysisResult,
     BatchResult,
+    CheckResult,
     Control,
     GridResult,
     NormalFormResult,
@@ -43,7 +44,9 @@ __all__ = [
     "SingularityResult",
     "GridResult",
     "NormalFormResult",
+    "CheckResult",
     "catalog",
+    "check_model",
     "report",
     "models",
     "tasks",
@@ -72,6 +75,17 @@ def report(
         str(task), os.fspath(output), harmonics, [(str(k), float(v)) for k, v in (params or {}).items()]
     )
     return page
+
+
+def check_model(path: str | os.PathLike[str], params: dict[str, float] | None = None) -> CheckResult:
+    """Check a model file (``nonholonomic check-model FILE --json``): that it
+    loads, with its states, inputs, parameters, expressions, default task and
+    the growth vector at the task's start. Bad files raise ``ValueError``
+    with the loader's message (line and column)."""
+    name = os.fspath(path)
+    if not name.endswith(".toml"):
+        raise ValueError(f"'{name}' is not a model file; give a path ending in .toml")
+    return Model(name, params).check()
 
 
 def models() -> list[str]:

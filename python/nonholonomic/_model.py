@@ -10,10 +10,10 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from . import _native
-from ._files import materialize
 from ._results import (
     AnalysisResult,
     BatchResult,
+    CheckResult,
     Control,
     GridResult,
     NormalFormResult,
@@ -105,12 +105,30 @@ class Model:
     @classmethod
     def from_text(cls, text: str, params: Mapping[str, float] | None = None, *, name: str | None = None) -> "Model":
         """A model from the text of a model file (the format of
-        ``examples/models/README.md``); loaded by the same loader as files."""
-        _native.check_model_text(text, name or "<model text>")
-        path = materialize(text, name or "model")
+        ``examples/models/README.md``), loaded by the same loader as files and
+        called ``name`` (default ``"model"``) in outputs and errors; its
+        default task is the text's ``[task]``."""
+        nm = name or "model"
+        user = _params(params)
         m = cls.__new__(cls)
-        m._setup(_native.Model(path, _params(params)), path, text, _params(params), None)
+        m._setup(_native.Model.from_text(str(text), nm, user), nm, str(text), user, None)
         return m
+
+    def with_params(self, params: Mapping[str, float] | None) -> "Model":
+        """The same model with other parameter overrides ``params`` (in place
+        of this model's)."""
+        if self._task is not None:
+            return Model.for_task(self._task, params)
+        if self._text is not None and not _same_file(self._name, self._text):
+            return Model.from_text(self._text, params, name=self._name)
+        return Model(self._name, params)
+
+    def check(self) -> "CheckResult":
+        """Check a model file (``nonholonomic check-model FILE --json``): its
+        states, inputs, parameters, expressions, default task and growth
+        vector there (a ``[chaplygin]`` body: its connection at rest).
+        Raises ``ValueError`` for a built-in model."""
+        return CheckResult(json.loads(self._native.check()), self)
 
     @classmethod
     def from_sympy(
@@ -473,8 +491,11 @@ class Model:
     ) -> SimulationResult:
         """Simulate a control (``nonholonomic simulate``): a :class:`Control`,
         a :class:`PlanResult`, or a control dict, from ``start`` (default: the
-        default task's start). ``times``: the number of samples (default 200).
-        Chaplygin models without a control simulate the perturbative plan of
+        default task's start). ``times``: the number of samples (an int,
+        default 200: equally spaced) or an array of times in [0, T] (sorted;
+        exact integrator stops); the result's ``times``, ``states`` and
+        ``inputs`` hold the samples, ``final_state`` is q(T). Chaplygin
+        models without a control simulate the perturbative plan of
         the maneuver given by ``zf``, ``xf``, ...."""
         req: dict[str, Any] = {"rtol": float(rtol)}
         if isinstance(control, PlanResult):
@@ -487,10 +508,6 @@ class Model:
             raise TypeError("control must be a Control, a PlanResult or a control dict")
         if start is not None:
             req["start"] = _vector("start", start)
-        if times is not None:
-            if not isinstance(times, (int, np.integer)):
-                raise TypeError("times is the number of samples (an int)")
-            req["samples"] = int(times)
         maneuver = self._plan_request(
             None, None, None, "fourier", None, 4, 10, "pinv", False, 1e-10, None, 100, 1.0,
             False, 0.5, 1e-12, 200, 1,
@@ -499,7 +516,21 @@ class Model:
         ).get("maneuver")
         if maneuver:
             req["maneuver"] = maneuver
-        return SimulationResult(json.loads(self._native.simulate(req)), self, req)
+        return self._simulate(req, times)
+
+    def _simulate(self, req: dict[str, Any], times: Any) -> SimulationResult:
+        if times is None:
+            pass
+        elif isinstance(times, (bool, np.bool_)):
+            raise TypeError("times must be a number of samples (an int) or an array of times")
+        elif isinstance(times, (int, np.integer)):
+            if times < 1:
+                raise ValueError(f"times {times} must be at least 1 (or an array of times)")
+            req["samples"] = int(times)
+        else:
+            req["times"] = [float(x) for x in np.asarray(times, dtype=float).ravel()]
+        out, motion = self._native.simulate(req)
+        return SimulationResult(json.loads(out), self, req, motion)
 
     def analyze(
         self,
@@ -681,17 +712,20 @@ def _restore(name: str, text: str | None, user: list[tuple[str, float]], task: s
     """Rebuild a pickled model."""
     if task is not None:
         return Model.for_task(task, dict(user))
+    if text is not None and not _same_file(name, text):
+        # Made from text, or its file changed or is absent (another machine).
+        return Model.from_text(text, dict(user), name=name)
     m = Model.__new__(Model)
-    if text is None:
-        m._setup(_native.Model(name, user), name, None, user, None)
-        return m
-    path = name
+    m._setup(_native.Model(name, user), name, text, user, None)
+    return m
+
+
+def _same_file(name: str, text: str) -> bool:
+    """Whether ``name`` is a model file holding ``text``."""
+    if not _native_is_file(name):
+        return False
     try:
         with open(name, encoding="utf-8") as f:
-            same = f.read() == text
+            return f.read() == text
     except OSError:
-        same = False
-    if not same:
-        path = materialize(text, os.path.splitext(os.path.basename(name))[0])
-    m._setup(_native.Model(path, user), path, text, user, None)
-    return m
+        return False

@@ -20,6 +20,7 @@ __all__ = [
     "Control",
     "PlanResult",
     "BatchResult",
+    "CheckResult",
     "SimulationResult",
     "AnalysisResult",
     "SingularityResult",
@@ -284,26 +285,29 @@ class PlanResult:
         return None if c is None else Control.from_dict(c)
 
     def trajectory(self, times: Any = None) -> tuple[np.ndarray, np.ndarray]:
-        """States (k, n) and controls (k, m) at ``times`` (sorted, in [0, T]; an
-        int N: N + 1 equally spaced times; default 201), integrated from the
-        start with an exact integrator stop at every time."""
-        if self.kind != "task":
-            raise ValueError(
-                "trajectory(times) samples task plans; for a Chaplygin maneuver use "
-                "plot() or model.simulate(result.control)"
-            )
-        T = self.horizon
+        """States (k, n) in the model's coordinates and controls (k, m) at
+        ``times`` (sorted, in [0, T]; an int N: N + 1 equally spaced times;
+        default 201), integrated from the start with an exact integrator stop
+        at every time. Chaplygin maneuvers too: the exact planner's torques,
+        or the perturbative plan."""
+        sim = self.simulate(times)
+        return sim.states, sim.inputs
+
+    def simulate(self, times: Any = None) -> "SimulationResult":
+        """Re-simulate this plan's control from its start
+        (:meth:`Model.simulate`), sampled at ``times`` (as in
+        :meth:`trajectory`), at the plan's integrator tolerance."""
+        rtol = float(self._request.get("rtol", 1e-12))
         if times is None:
             times = 200
-        if isinstance(times, (int, np.integer)):
-            if times < 1:
-                raise ValueError(f"times {times} must be at least 1 (or an array of times)")
-            t = np.linspace(0.0, T, int(times) + 1)
-        else:
-            t = np.asarray(times, dtype=float).ravel()
-        q, u = self._ensure_native().trajectory([float(x) for x in t])
-        n, m = self._model.nx, self._model.nu
-        return np.array(q, dtype=float).reshape(len(t), n), np.array(u, dtype=float).reshape(len(t), m)
+        c = self.control
+        if c is not None:
+            start = self._d.get("start")
+            return self._model.simulate(c, start, times, rtol=rtol)
+        # A perturbative maneuver: its plan is simulated from the maneuver.
+        req: dict[str, Any] = {"rtol": rtol, "maneuver": dict(self._request.get("maneuver", {}))}
+        req["maneuver"].pop("initial", None)
+        return self._model._simulate(req, times)
 
     def plot(self, path: str | os.PathLike[str] | None = None, *, samples: int = 200) -> Any:
         """Draw the time response as the command line's ``plan --plot`` does
@@ -445,11 +449,23 @@ class BatchResult:
 
 
 class SimulationResult(_Result):
-    """The outcome of :meth:`Model.simulate` (``simulate --json``)."""
+    """The outcome of :meth:`Model.simulate` (``simulate --json``), with the
+    sampled motion: ``times`` (k,), ``states`` (k, n) in the model's
+    coordinates, ``inputs`` (k, m)."""
 
-    def __init__(self, d: dict[str, Any], model: "Model", request: dict[str, Any]) -> None:
+    def __init__(
+        self, d: dict[str, Any], model: "Model", request: dict[str, Any], motion: Any = None
+    ) -> None:
         super().__init__(d, model)
         self._request = request
+        t, q, u = motion if motion is not None else ([], [], [])
+        n, m = model.nx, model.nu
+        self.times: np.ndarray = np.array(t, dtype=float)
+        """Sample times (k,)."""
+        self.states: np.ndarray = np.array(q, dtype=float).reshape(len(t), n)
+        """States at the sample times (k, n), in the model's coordinates."""
+        self.inputs: np.ndarray = np.array(u, dtype=float).reshape(len(t), m)
+        """Inputs at the sample times (k, m)."""
 
     @property
     def final_state(self) -> np.ndarray:
@@ -654,3 +670,31 @@ class NormalFormResult(_Result):
     def z(self) -> np.ndarray:
         """The point in the normal form's coordinates."""
         return np.array(self._d["z"], dtype=float)
+
+
+class CheckResult(_Result):
+    """The outcome of :meth:`Model.check` (``check-model --json``)."""
+
+    @property
+    def states(self) -> list[str]:
+        """State names."""
+        return list(self._d["states"])
+
+    @property
+    def inputs(self) -> list[str]:
+        """Input names."""
+        return list(self._d["inputs"])
+
+    @property
+    def growth_vector(self) -> list[int] | None:
+        """The growth vector at the default task's start (None without a task
+        or for a Chaplygin body)."""
+        g = self._d.get("growth_vector")
+        return None if g is None else [int(x) for x in g]
+
+    @property
+    def bracket_generating(self) -> bool | None:
+        """Whether the fields are bracket generating at the default task's
+        start (None without a task or for a Chaplygin body)."""
+        b = self._d.get("bracket_generating")
+        return None if b is None else bool(b)

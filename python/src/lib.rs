@@ -15,7 +15,6 @@ use std::time::Instant;
 
 use nonholonomic::param::Control;
 use nonholonomic::plan::Task;
-use nonholonomic::sim::{self, IntegratorOptions};
 use nonholonomic::system::ControlAffine;
 use nonholonomic_models::api::{
     self, AnalyzeRequest, ApiError, GridRequest, NormalFormRequest, PlanOutcome, PlanRequest,
@@ -168,6 +167,33 @@ impl PyModel {
                 for_task: false,
             })
         })
+    }
+
+    /// A model from the text of a model file, called `name`, with
+    /// parameter overrides; its default task is the text's `[task]`.
+    #[staticmethod]
+    fn from_text(
+        py: Python<'_>,
+        text: String,
+        name: String,
+        params: Vec<(String, f64)>,
+    ) -> PyResult<Self> {
+        compute(py, move || {
+            let m = Arc::new(api::Model::from_text(&text, &name, &params)?);
+            Ok(Self {
+                plain: m.clone(),
+                task: m.own_default_task(),
+                defaults: m,
+                for_task: false,
+            })
+        })
+    }
+
+    /// Check a model file (`nonholonomic check-model --json`): its
+    /// declarations, default task and growth vector there.
+    fn check(&self, py: Python<'_>) -> PyResult<String> {
+        let model = self.plain.clone();
+        compute(py, move || json(&model.check()?))
     }
 
     /// The model a built-in task is posed on, with the task's parameters and
@@ -415,11 +441,23 @@ impl PyModel {
         Ok(d)
     }
 
-    /// Simulate (`nonholonomic simulate`); the outcome as JSON.
-    fn simulate(&self, py: Python<'_>, req: &Bound<'_, PyAny>) -> PyResult<String> {
-        let req: SimulateRequest = request("simulate", req)?;
+    /// Simulate (`nonholonomic simulate`): the outcome as JSON and the
+    /// sampled motion in the model's coordinates (times, states, inputs).
+    fn simulate(&self, py: Python<'_>, req: &Bound<'_, PyAny>) -> PyResult<(String, Motion)> {
+        let mut req: SimulateRequest = request("simulate", req)?;
+        req.trajectory = true;
         let model = self.defaults.clone();
-        compute(py, move || json(&model.simulate(&req)?))
+        compute(py, move || {
+            let out = model.simulate(&req)?;
+            let motion = match out.sampled() {
+                Some(s) => {
+                    let tr = s.model_trajectory.as_ref().unwrap_or(&s.trajectory);
+                    (tr.t.clone(), tr.q.clone(), tr.u.clone())
+                }
+                None => Default::default(),
+            };
+            Ok((json(&out)?, motion))
+        })
     }
 
     /// Analyze (`nonholonomic analyze`); the outcome as JSON.
@@ -662,22 +700,6 @@ impl PyPlan {
         self.outcome.to_string()
     }
 
-    /// States (k × n) and controls (k × m) at `times` (task plans), by
-    /// integration from the start with exact stops at each time.
-    fn trajectory(&self, py: Python<'_>, times: Vec<f64>) -> PyResult<Samples> {
-        let PlanOutcome::Task(p) = &self.outcome else {
-            return Err(PyValueError::new_err(
-                "trajectory(times) samples task plans; for a Chaplygin maneuver use plot() or model.simulate(result.control)",
-            ));
-        };
-        let (control, start) = (p.control.clone(), p.start.clone());
-        let model = self.model.clone();
-        let rtol = self.req.rtol;
-        compute(py, move || {
-            sample_at(&model, &control, &start, &times, rtol)
-        })
-    }
-
     /// Write the plot (`plan --plot`: .png or .svg) and/or the CSV
     /// (`plan --trajectory`) of this plan, re-planned with the samples.
     #[pyo3(signature = (path=None, csv=None, samples=None))]
@@ -706,75 +728,8 @@ impl PyPlan {
 }
 
 /// Sampled states and controls (one row per time).
-type Samples = (Vec<Vec<f64>>, Vec<Vec<f64>>);
-
-/// States and controls of `control` from `start` at sorted `times` in [0, T].
-fn sample_at(
-    model: &api::Model,
-    control: &Control,
-    start: &[f64],
-    times: &[f64],
-    rtol: f64,
-) -> Result<Samples, Failure> {
-    let t_end = control.horizon;
-    if let Some(t) = times
-        .iter()
-        .find(|t| !(t.is_finite() && (0.0..=t_end * (1.0 + 1e-12)).contains(*t)))
-    {
-        return Err(Failure::Other(format!(
-            "times contains {t}, outside [0, {t_end}] (the horizon); give times in [0, T]"
-        )));
-    }
-    if times.windows(2).any(|w| w[1] < w[0]) {
-        return Err(Failure::Other(
-            "times must be sorted (non-decreasing)".into(),
-        ));
-    }
-    let param = control
-        .validate(model.nu())
-        .map_err(|e| Failure::Api(e.into()))?;
-    let lambda = control.lambda();
-    let opts = IntegratorOptions {
-        rtol,
-        atol: rtol,
-        ..IntegratorOptions::default()
-    };
-    let sys = model.system();
-    let mut phi = vec![0.0; param.basis().len()];
-    let mut u_at = |t: f64| {
-        let mut u = vec![0.0; sys.nu()];
-        param.eval(t.min(t_end), &lambda, &mut phi, &mut u);
-        u
-    };
-    let breaks = param.basis().breakpoints();
-    let mut q = start.to_vec();
-    let mut t0 = 0.0;
-    let mut states = Vec::with_capacity(times.len());
-    let mut controls = Vec::with_capacity(times.len());
-    for &t in times {
-        let t = t.min(t_end);
-        if t > t0 {
-            let shifted: Vec<f64> = breaks
-                .iter()
-                .filter(|b| **b > t0 && **b < t)
-                .map(|b| b - t0)
-                .collect();
-            let (p2, l2) = (&param, &lambda);
-            let offset = t0;
-            let law = move |s: f64, _q: &[f64], u: &mut [f64]| {
-                let mut phi = vec![0.0; p2.basis().len()];
-                p2.eval((s + offset).min(t_end), l2, &mut phi, u);
-            };
-            let tr = sim::simulate_law(sys, &q, t - t0, law, &shifted, 1, &opts)
-                .map_err(|e| Failure::Api(e.into()))?;
-            q = tr.final_state().to_vec();
-            t0 = t;
-        }
-        states.push(q.clone());
-        controls.push(u_at(t));
-    }
-    Ok((states, controls))
-}
+/// Sampled times, states and inputs.
+type Motion = (Vec<f64>, Vec<Vec<f64>>, Vec<Vec<f64>>);
 
 /// Write a sampled motion as CSV and/or a plot, as the command line does.
 fn write_sampled(s: &Sampled, csv: Option<&str>, plot: Option<&str>) -> Result<(), Failure> {
@@ -850,16 +805,6 @@ fn catalog_json() -> PyResult<String> {
     json(&api::catalog()).map_err(to_py)
 }
 
-/// Check a model file's text loads (the loader's error as ValueError).
-#[pyfunction]
-fn check_model_text(py: Python<'_>, text: String, origin: String) -> PyResult<Vec<String>> {
-    compute(py, move || {
-        let m = nonholonomic_models::file_model::FileModel::from_str(&text, &origin)
-            .map_err(|e| Failure::Api(ApiError::Model(ModelError::File(e))))?;
-        Ok(m.state_names())
-    })
-}
-
 /// Panic on purpose (tests: a Rust panic surfaces as RuntimeError).
 #[pyfunction]
 fn _panic_for_test(py: Python<'_>) -> PyResult<()> {
@@ -890,7 +835,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyPlan>()?;
     m.add_function(wrap_pyfunction!(catalog_json, m)?)?;
     m.add_function(wrap_pyfunction!(report, m)?)?;
-    m.add_function(wrap_pyfunction!(check_model_text, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_for_test, m)?)?;
     m.add_function(wrap_pyfunction!(_rust_plan_seconds, m)?)?;
     Ok(())

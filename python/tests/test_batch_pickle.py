@@ -85,17 +85,26 @@ def test_model_pickles(make):
         assert a.to_dict()["control"] == b.to_dict()["control"]
 
 
-def test_model_from_text_pickles_without_its_file(tmp_path, monkeypatch):
+def test_model_from_text_pickles_without_its_file():
     m = nh.Model.from_text((MODELS / "unicycle.toml").read_text(), name="uni")
+    assert m.name == "uni" and m.plan().to_dict()["model"] == "uni"
     want = m.plan().to_dict()["control"]
-    data = pickle.dumps(m)
-    monkeypatch.setenv("NONHOLONOMIC_MODEL_DIR", str(tmp_path / "elsewhere"))
-    import os
-
-    os.unlink(m.name)  # as on another machine: the file is gone
-    m2 = pickle.loads(data)
-    assert m2.name.startswith(str(tmp_path / "elsewhere"))
+    m2 = pickle.loads(pickle.dumps(m))
+    assert m2.name == "uni"
     assert m2.plan().to_dict()["control"] == want
+
+
+def test_file_model_pickles_when_its_file_is_gone(tmp_path):
+    f = tmp_path / "uni.toml"
+    f.write_text((MODELS / "unicycle.toml").read_text())
+    m = nh.Model(str(f))
+    want = m.plan().to_dict()
+    data = pickle.dumps(m)
+    f.unlink()  # as on another machine: the file is not there
+    m2 = pickle.loads(data)
+    assert m2.name == str(f)
+    got = m2.plan().to_dict()
+    assert got["control"] == want["control"] and got["model"] == want["model"]
 
 
 def test_results_pickle():
@@ -182,3 +191,30 @@ def test_plan_many_on_a_task_model_equals_its_single_plans():
         r = m.plan(start, g[k])
         assert r.to_dict()["task"] == "T07" and r.to_dict()["params"] == {"p3": 0.2}
         assert b.coefficients[k].tobytes() == r.coefficients.tobytes()
+
+
+def test_simulate_at_times_and_maneuver_trajectories():
+    m = nh.Model("src-manipulator")
+    r = m.plan()
+    t = np.array([0.0, 0.25, 0.6])
+    s = m.simulate(r, times=t)
+    assert np.array_equal(s.times, t)
+    assert s.states.shape == (3, 3) and s.inputs.shape == (3, 2)
+    # final_state is q(T) even when the samples end earlier
+    assert np.allclose(s.final_state, r.final_state, atol=1e-9)
+    q, _ = r.trajectory(t)
+    assert np.allclose(q, s.states, atol=1e-12)
+    full = m.simulate(r, times=10)
+    assert full.times.shape == (11,) and np.allclose(full.states[-1], r.final_state, atol=1e-9)
+    with pytest.raises(ValueError, match="times must be sorted"):
+        m.simulate(r, times=[0.5, 0.1])
+
+    sphere = nh.Model("chaplygin-sphere")
+    for method in ("perturbation", "jacobian"):
+        p = sphere.plan(method=method, zf=[0.1, 0.0, 0.0], xf=[0.0, 0.0])
+        T = p.horizon
+        q, u = p.trajectory([0.0, 0.5 * T, T])
+        assert q.shape == (3, sphere.nx) and u.shape == (3, sphere.nu)
+        # the attitude quaternion stays unit along the motion
+        assert np.allclose(np.linalg.norm(q[:, :4], axis=1), 1.0, atol=1e-9)
+        assert np.allclose(q[-1], p.simulate(5).final_state, atol=1e-9)

@@ -145,3 +145,30 @@ def test_catalog(cli):
     _, out, _ = cli("models", "--json")
     assert nh.catalog() == out
     assert "src-manipulator" in nh.models() and "T01" in nh.tasks()
+
+
+@pytest.mark.parametrize("name", ["unicycle.toml", "kinematic-car.toml", "chaplygin-top.toml"])
+def test_check_model(cli, name):
+    path = str(MODELS / name)
+    c = nh.check_model(path)
+    _, out, _ = cli("check-model", path, "--json")
+    assert c.to_dict() == out
+    assert c.states == out["states"]
+    if "growth_vector" in out and out["growth_vector"] is not None:
+        assert c.growth_vector == out["growth_vector"]
+        assert c.bracket_generating is True
+    # the method on a model is the same check
+    assert nh.Model(path).check().to_dict() == out
+
+
+def test_check_model_refuses_what_the_cli_refuses(tmp_path):
+    with pytest.raises(ValueError, match="is not a model file"):
+        nh.check_model("src-manipulator")
+    with pytest.raises(ValueError, match="is a built-in model, not a model file"):
+        nh.Model("src-manipulator").check()
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[model\nname = 1\n")
+    with pytest.raises(ValueError, match="bad.toml"):
+        nh.check_model(bad)
+    with pytest.raises(FileNotFoundError):
+        nh.check_model(tmp_path / "missing.toml")

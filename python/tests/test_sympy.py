@@ -41,7 +41,7 @@ def test_car_with_params_and_names():
     assert a.status == b.status
     assert np.allclose(a.coefficients, b.coefficients, atol=1e-9)
     # parameter overrides reach the Rust model
-    m2 = nh.Model(m.name, {"L": 2.0})
+    m2 = m.with_params({"L": 2.0})
     assert m2.params == {"L": 2.0}
     assert not np.allclose(m2.plan(start, goal).coefficients, a.coefficients)
 

@@ -411,6 +411,21 @@ pub fn is_file(name: &str) -> bool {
     name.ends_with(".toml") || name.contains('/') || name.contains(std::path::MAIN_SEPARATOR)
 }
 
+/// A model from the text of a model file (`origin` names it in errors),
+/// with parameters `overrides`: the loader of [`build`] without the file.
+pub fn build_text(
+    text: &str,
+    origin: &str,
+    overrides: &[(String, f64)],
+) -> Result<Model, ModelError> {
+    if crate::chaplygin::file::is_chaplygin_text(text) {
+        let robot = crate::chaplygin::file::from_text(origin, text, overrides)?;
+        return Ok(Model::Chaplygin(Box::new(robot)));
+    }
+    let model = FileModel::from_str(text, origin)?.with_params(overrides)?;
+    Ok(Model::File(Box::new(model)))
+}
+
 /// The model `name` with parameters `overrides` (`name=value` pairs).
 ///
 /// ```

@@ -88,6 +88,37 @@ fn a_task_plan_serializes_with_the_cli_keys_and_round_trips() {
         .sum::<f64>()
         .sqrt();
     assert!(err < 1e-9, "re-simulated end point misses by {err}");
+    // Sampled at chosen times: exactly those samples, and still q(T).
+    let at = model
+        .simulate(&SimulateRequest {
+            start: Some(task.start.clone()),
+            control: outcome.control().cloned(),
+            times: Some(vec![0.0, 0.3, 0.3, 0.7]),
+            trajectory: true,
+            ..SimulateRequest::default()
+        })
+        .expect("simulates at times");
+    // (other integrator stops: the same q(T) to the integrator's accuracy)
+    let gap = at
+        .final_state()
+        .iter()
+        .zip(sim.final_state())
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(gap < 1e-10, "q(T) differs by {gap}");
+    let s = at.sampled().expect("sampled");
+    assert_eq!(s.trajectory.t, vec![0.0, 0.3, 0.3, 0.7]);
+    assert_eq!(s.trajectory.q[0], task.start);
+    assert_eq!(s.trajectory.q[1], s.trajectory.q[2]);
+    for bad in [vec![0.5, 0.1], vec![0.0, 2.0], vec![f64::NAN]] {
+        let e = model
+            .simulate(&SimulateRequest {
+                control: outcome.control().cloned(),
+                times: Some(bad.clone()),
+                ..SimulateRequest::default()
+            })
+            .expect_err("bad times");
+        assert!(e.to_string().contains("times"), "{bad:?}: {e}");
+    }
 }
 
 #[test]

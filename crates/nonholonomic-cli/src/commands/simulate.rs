@@ -104,6 +104,7 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome> {
         maneuver: maneuver_spec(&a.maneuver)?,
         rtol: a.rtol,
         samples: a.samples,
+        times: None,
         trajectory: a.trajectory.is_some() || a.plot.is_some(),
     };
     let outcome = model.simulate(&req).cli()?;

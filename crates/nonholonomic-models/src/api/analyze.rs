@@ -14,7 +14,6 @@ use crate::chaplygin::controllability::{
     self as ctrl, ControllabilityOptions, ControllabilityReport,
 };
 use crate::chaplygin::{ChaplyginRobot, ConservedQuantities};
-use crate::registry;
 
 /// Which actuators a Chaplygin analysis is about (Sec. 5's cases).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -179,14 +178,13 @@ impl Model {
         let q = match &req.at {
             Some(q) => q.clone(),
             None => {
-                registry::default_task(&self.name)
+                self.own_default_task()
                     .ok_or_else(|| {
                         ApiError::field(
                             "at",
                             format!("is needed: model '{}' has no default point", self.name),
                         )
                     })?
-                    .task
                     .start
             }
         };

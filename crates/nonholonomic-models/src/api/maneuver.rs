@@ -16,11 +16,12 @@ use serde::{Deserialize, Serialize};
 use super::params::nullable;
 use super::plan::{Guess, PlanMethod, PlanRequest};
 use super::series::{Panel, Sampled};
+use super::simulate::SampleTimes;
 use super::{ApiError, Model, Params, Result, positive};
 use crate::chaplygin::exact::{ExactOptions, InitialControl, plan_exact, torque_basis};
 use crate::chaplygin::perturbation::{
     Family, ManeuverResult, PerturbationOptions, PerturbativePlan, maneuver_result,
-    plan_perturbative, simulate_plan,
+    plan_perturbative, simulate_plan, simulate_plan_at,
 };
 use crate::chaplygin::{ChaplyginRobot, OMEGA, POS, SHAPE};
 
@@ -851,7 +852,6 @@ pub(crate) fn simulate(
     req: &super::SimulateRequest,
 ) -> Result<ManeuverSimulation> {
     let integ = integrator(req.rtol)?;
-    let samples = req.samples.max(1);
     let mut q0 = vec![0.0; robot.nx()];
     q0[0] = 1.0;
     if let Some(s) = &req.start {
@@ -868,7 +868,7 @@ pub(crate) fn simulate(
         q0.clone_from(s);
     }
     let start: [f64; 4] = [q0[0], q0[1], q0[2], q0[3]];
-    let (tr, label, energy) = match &req.control {
+    let (q, tr, t_end, label, energy) = match &req.control {
         None => {
             if req.start.is_some() {
                 return Err(ApiError::Request(
@@ -879,21 +879,42 @@ pub(crate) fn simulate(
             let m = Maneuver::resolve(robot, &req.maneuver)?;
             let mopts = m.perturbation_options();
             let p = plan_perturbative(robot, &mopts)?;
-            let tr = simulate_plan(robot, &p, &mopts.start, samples, &integ)?;
-            let r = maneuver_result(robot, &tr, &start, &mopts.zf, &mopts.xf, &tr.u);
-            (tr, "the perturbative plan".to_string(), r.control_energy)
+            let times = SampleTimes::new(req, p.horizon)?;
+            let tr = simulate_plan_at(robot, &p, &mopts.start, &times.times, &integ)?;
+            // The energy of the whole plan, from its own uniform samples
+            // when the requested ones do not cover [0, T].
+            let r = if req.times.is_some() {
+                let full = simulate_plan(robot, &p, &mopts.start, req.samples.max(200), &integ)?;
+                maneuver_result(robot, &full, &start, &mopts.zf, &mopts.xf, &full.u)
+            } else {
+                maneuver_result(robot, &tr, &start, &mopts.zf, &mopts.xf, &tr.u)
+            };
+            let (q, tr) = times.split(tr);
+            (
+                q,
+                tr,
+                p.horizon,
+                "the perturbative plan".to_string(),
+                r.control_energy,
+            )
         }
         Some(c) => {
             req.maneuver.reject()?;
             let param = c.validate(robot.nu())?;
             let lambda = c.lambda();
-            let tr = sim::simulate(robot, &param, &lambda, &q0, samples, &integ)?;
-            (tr, "the given torques".to_string(), param.energy(&lambda))
+            let times = SampleTimes::new(req, c.horizon)?;
+            let tr = sim::simulate_at(robot, &param, &lambda, &q0, &times.times, &integ)?;
+            let (q, tr) = times.split(tr);
+            (
+                q,
+                tr,
+                c.horizon,
+                "the given torques".to_string(),
+                param.energy(&lambda),
+            )
         }
     };
-    let t_end = tr.t.last().copied().unwrap_or(0.0);
     let name = model.name().to_string();
-    let q = tr.final_state().to_vec();
     let n = robot.actuators();
     let z = robot.exponential_coordinates(&q, &start);
     let inf = |s: &[f64]| s.iter().fold(0.0f64, |m, v| m.max(v.abs()));

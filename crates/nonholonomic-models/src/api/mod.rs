@@ -220,6 +220,30 @@ impl Model {
         })
     }
 
+    /// A model from the text of a model file (the format of
+    /// `examples/models/README.md`; a `[chaplygin]` body too), called `name`
+    /// in outcomes and errors, with parameter overrides: what a model file
+    /// gives without the file (the Python package's SymPy and Pfaffian
+    /// models). Its default task is the text's `[task]`.
+    pub fn from_text(text: &str, name: &str, params: &[(String, f64)]) -> Result<Self> {
+        let system = registry::build_text(text, name, params)?;
+        Ok(Self {
+            name: name.to_string(),
+            params: Params(params.to_vec()),
+            system,
+        })
+    }
+
+    /// The model's own default task: a model file's `[task]`, or the
+    /// registry's default task of a built-in model.
+    pub fn own_default_task(&self) -> Option<Task> {
+        match &self.system {
+            registry::Model::File(fm) => fm.task().cloned(),
+            registry::Model::Chaplygin(_) => None,
+            _ => registry::default_task(&self.name).map(|t| t.task),
+        }
+    }
+
     /// The model with the parameters of its default task (T01's p3 = 0 for
     /// the SRC manipulator), then `user` overrides; what `analyze`,
     /// `simulate` and `singularity` use when no task is named.
@@ -349,7 +373,7 @@ impl Model {
                 .ok()
                 .map(Problem::Maneuver);
         }
-        registry::default_task(&self.name).map(|t| Problem::Task(t.task))
+        self.own_default_task().map(Problem::Task)
     }
 
     /// The Chaplygin robot, if the model is one.
@@ -363,14 +387,12 @@ impl Model {
     /// The start of the model's default task, for requests that give none
     /// (`field` names the request field in the error).
     fn default_start(&self, field: &'static str) -> Result<Vec<f64>> {
-        registry::default_task(&self.name)
-            .map(|t| t.task.start)
-            .ok_or_else(|| {
-                ApiError::field(
-                    field,
-                    format!("is needed: model '{}' has no default start", self.name),
-                )
-            })
+        self.own_default_task().map(|t| t.start).ok_or_else(|| {
+            ApiError::field(
+                field,
+                format!("is needed: model '{}' has no default start", self.name),
+            )
+        })
     }
 
     /// Check a state vector has the model's dimension (`field` names it in the error).

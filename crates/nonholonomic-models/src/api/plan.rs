@@ -17,7 +17,6 @@ use super::maneuver::{self, ManeuverPlan, ManeuverSpec};
 use super::params::nullable;
 use super::series::Sampled;
 use super::{ApiError, Model, Params, Result, positive};
-use crate::registry;
 
 /// The planner.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -279,16 +278,12 @@ impl Model {
     /// The task of a request: its start and goal, or the model's default task.
     fn task_of(&self, req: &PlanRequest) -> Result<Task> {
         let default = if req.start.is_none() && req.goal.is_none() {
-            Some(
-                registry::default_task(&self.name)
-                    .ok_or_else(|| {
-                        ApiError::Request(format!(
-                            "model '{}' has no default task; give a start and a goal (or a task)",
-                            self.name
-                        ))
-                    })?
-                    .task,
-            )
+            Some(self.own_default_task().ok_or_else(|| {
+                ApiError::Request(format!(
+                    "model '{}' has no default task; give a start and a goal (or a task)",
+                    self.name
+                ))
+            })?)
         } else {
             None
         };

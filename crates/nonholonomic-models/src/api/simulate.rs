@@ -4,7 +4,7 @@
 use std::fmt;
 
 use nonholonomic::param::Control;
-use nonholonomic::sim::{self, IntegratorOptions};
+use nonholonomic::sim::{self, IntegratorOptions, Trajectory};
 use serde::{Deserialize, Serialize};
 
 use super::maneuver::{self, ManeuverSimulation, ManeuverSpec};
@@ -29,6 +29,10 @@ pub struct SimulateRequest {
     pub rtol: f64,
     /// Number of samples.
     pub samples: usize,
+    /// Sample the motion at these times (non-decreasing, within [0, T])
+    /// instead of `samples` equally spaced ones; the integration still runs
+    /// to T, so `final_state` is q(T).
+    pub times: Option<Vec<f64>>,
     /// Return the sampled motion (for files and pictures).
     pub trajectory: bool,
 }
@@ -41,6 +45,7 @@ impl Default for SimulateRequest {
             maneuver: ManeuverSpec::default(),
             rtol: 1e-12,
             samples: 200,
+            times: None,
             trajectory: false,
         }
     }
@@ -135,7 +140,6 @@ impl Model {
         };
         self.check_state("start", &start)?;
         super::rtol_ok(req.rtol)?;
-        super::count_ok("samples", req.samples, super::MAX_SAMPLES)?;
         let control = req.control.as_ref().ok_or_else(|| {
             ApiError::field(
                 "control",
@@ -155,7 +159,9 @@ impl Model {
             atol: req.rtol,
             ..IntegratorOptions::default()
         };
-        let traj = sim::simulate(&self.system, &param, &lambda, &start, req.samples, &opts)?;
+        let times = SampleTimes::new(req, control.horizon)?;
+        let traj = sim::simulate_at(&self.system, &param, &lambda, &start, &times.times, &opts)?;
+        let (final_state, traj) = times.split(traj);
         let sampled = req.trajectory.then(|| {
             Sampled::plain(
                 format!("{} — simulation over [0, {}] s", self.name, control.horizon),
@@ -170,10 +176,63 @@ impl Model {
             start,
             horizon: control.horizon,
             state_names: self.state_names(),
-            final_state: traj.final_state().to_vec(),
+            final_state,
             control_energy: param.energy(&lambda),
             control: control.clone(),
             sampled,
         }))
+    }
+}
+
+/// The times a simulation stops at: the requested ones (or `samples + 1`
+/// equally spaced), with T appended when they end earlier, so that the
+/// final state is always q(T).
+pub(crate) struct SampleTimes {
+    /// The integrator's stops.
+    pub times: Vec<f64>,
+    /// Whether T was appended (and is dropped from the samples).
+    appended: bool,
+}
+
+impl SampleTimes {
+    /// Validate `req.times` (or `req.samples`) against the horizon `t_end`.
+    pub fn new(req: &SimulateRequest, t_end: f64) -> Result<Self> {
+        let Some(given) = &req.times else {
+            super::count_ok("samples", req.samples, super::MAX_SAMPLES)?;
+            return Ok(Self {
+                times: sim::uniform_times(t_end, req.samples),
+                appended: false,
+            });
+        };
+        super::count_ok("times", given.len(), super::MAX_SAMPLES)?;
+        if let Some(t) = given
+            .iter()
+            .find(|t| !(t.is_finite() && (0.0..=t_end * (1.0 + 1e-12)).contains(*t)))
+        {
+            return Err(ApiError::field(
+                "times",
+                format!("contains {t}, outside [0, {t_end}] (the horizon); give times in [0, T]"),
+            ));
+        }
+        if given.windows(2).any(|w| w[1] < w[0]) {
+            return Err(ApiError::field("times", "must be sorted (non-decreasing)"));
+        }
+        let mut times: Vec<f64> = given.iter().map(|t| t.min(t_end)).collect();
+        let appended = times.last().is_none_or(|t| *t < t_end);
+        if appended {
+            times.push(t_end);
+        }
+        Ok(Self { times, appended })
+    }
+
+    /// q(T) and the trajectory at the requested times.
+    pub fn split(&self, mut traj: Trajectory) -> (Vec<f64>, Trajectory) {
+        let last = traj.final_state().to_vec();
+        if self.appended {
+            traj.t.pop();
+            traj.q.pop();
+            traj.u.pop();
+        }
+        (last, traj)
     }
 }

@@ -88,8 +88,13 @@ fn invalid(path: &str, reason: String) -> ChaplyginError {
 pub fn is_chaplygin_file(path: &str) -> bool {
     crate::read_limited::read_text(std::path::Path::new(path), MAX_BYTES as usize)
         .ok()
-        .and_then(|t| toml::from_str::<toml::Table>(&t).ok())
-        .is_some_and(|t| t.contains_key("chaplygin"))
+        .is_some_and(|t| is_chaplygin_text(&t))
+}
+
+/// Whether model-file `text` is TOML with a `[chaplygin]` table.
+pub fn is_chaplygin_text(text: &str) -> bool {
+    text.len() <= MAX_BYTES as usize
+        && toml::from_str::<toml::Table>(text).is_ok_and(|t| t.contains_key("chaplygin"))
 }
 
 /// Parse a `[chaplygin]` model from TOML text (`path` names it in errors).
@@ -136,7 +141,18 @@ pub fn parse(path: &str, text: &str) -> Result<(ChaplyginParams, Option<String>)
 pub fn load(path: &str, overrides: &[(String, f64)]) -> Result<ChaplyginRobot, ChaplyginError> {
     let text = crate::read_limited::read_text(std::path::Path::new(path), MAX_BYTES as usize)
         .map_err(|e| invalid(path, format!("cannot read it: {e}")))?;
-    let (mut p, _) = parse(path, &text)?;
+    from_text(path, &text, overrides)
+}
+
+/// A `[chaplygin]` model from TOML `text` (`origin` names it in errors) with
+/// overrides (`g` only).
+pub fn from_text(
+    origin: &str,
+    text: &str,
+    overrides: &[(String, f64)],
+) -> Result<ChaplyginRobot, ChaplyginError> {
+    let path = origin;
+    let (mut p, _) = parse(path, text)?;
     for (k, v) in overrides {
         match k.as_str() {
             "g" => p.gravity = *v,

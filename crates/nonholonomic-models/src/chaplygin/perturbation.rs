@@ -28,7 +28,7 @@ use serde::Serialize;
 
 use super::rotation::{quat_exp, quat_mul, quat_to_matrix};
 use super::{Actuators, ChaplyginParams, ChaplyginRobot, SHAPE};
-use nonholonomic::sim::{IntegratorOptions, Trajectory, simulate_law};
+use nonholonomic::sim::{IntegratorOptions, Trajectory, simulate_law_at, uniform_times};
 use nonholonomic::system::ControlAffine;
 
 /// The stage-1 control family.
@@ -800,11 +800,24 @@ pub fn simulate_plan(
     samples: usize,
     opts: &IntegratorOptions,
 ) -> Result<Trajectory, PerturbationError> {
+    let times = uniform_times(plan.horizon, samples);
+    simulate_plan_at(robot, plan, start, &times, opts)
+}
+
+/// [`simulate_plan`] sampled at the given `times` (non-decreasing, within
+/// [0, T]; exact integrator stops).
+pub fn simulate_plan_at(
+    robot: &ChaplyginRobot,
+    plan: &PerturbativePlan,
+    start: &[f64; 4],
+    times: &[f64],
+    opts: &IntegratorOptions,
+) -> Result<Trajectory, PerturbationError> {
     let shaped = robot.with_shape_inputs();
     let mut q0 = vec![0.0; robot.nx()];
     q0[..4].copy_from_slice(start);
     let law = |t: f64, _q: &[f64], u: &mut [f64]| u.copy_from_slice(&plan.shape_input(t));
-    let mut tr = simulate_law(&shaped, &q0, plan.horizon, law, &[plan.t1], samples, opts)?;
+    let mut tr = simulate_law_at(&shaped, &q0, plan.horizon, law, &[plan.t1], times, opts)?;
     // Report the torques actually applied, u = Δ(Γ) ũ.
     for (q, u) in tr.q.iter().zip(tr.u.iter_mut()) {
         let gamma = robot.gamma(q);

@@ -164,12 +164,52 @@ pub fn simulate<M: ControlAffine + ?Sized>(
     samples: usize,
     opts: &IntegratorOptions,
 ) -> Result<Trajectory> {
+    let times = uniform_times(param.horizon(), samples);
+    simulate_at(sys, param, lambda, q0, &times, opts)
+}
+
+/// `samples + 1` (at least 2) equally spaced times 0, …, `t_end`.
+pub fn uniform_times(t_end: f64, samples: usize) -> Vec<f64> {
     let samples = samples.max(1);
-    let t_end = param.horizon();
-    let times: Vec<f64> = (0..=samples)
+    (0..=samples)
         .map(|k| (t_end * k as f64 / samples as f64).min(t_end))
-        .collect();
-    let states = sample(sys, param, lambda, q0, Mode::State, &times, opts)?;
+        .collect()
+}
+
+/// Simulate and sample the trajectory at the given `times` (non-decreasing,
+/// within [0, T]); each sample is an exact stop of the integrator.
+///
+/// ```
+/// use nonholonomic::param::{BasisSpec, Parametrization};
+/// use nonholonomic::sim::{simulate_at, IntegratorOptions};
+/// use nonholonomic::system::{ControlAffine, Scalar};
+/// /// x' = u.
+/// struct Integrator;
+/// impl ControlAffine for Integrator {
+///     fn nx(&self) -> usize { 1 }
+///     fn nu(&self) -> usize { 1 }
+///     fn fields<S: Scalar>(&self, _q: &[S], f: &mut [S], g: &mut [S]) {
+///         f[0] = S::from(0.0);
+///         g[0] = S::from(1.0);
+///     }
+/// }
+/// // u = λ₀/√T (one constant piece, orthonormal), T = 2: x(t) = t for λ₀ = √2.
+/// let p = Parametrization::new(BasisSpec::PiecewiseConstant { segments: 1 }.build(2.0)?, 1);
+/// let opts = IntegratorOptions::default();
+/// let tr = simulate_at(&Integrator, &p, &[2f64.sqrt()], &[0.0], &[0.5, 1.25], &opts)?;
+/// assert_eq!(tr.t, vec![0.5, 1.25]);
+/// assert!((tr.q[1][0] - 1.25).abs() < 1e-12);
+/// # Ok::<(), nonholonomic::Error>(())
+/// ```
+pub fn simulate_at<M: ControlAffine + ?Sized>(
+    sys: &M,
+    param: &Parametrization,
+    lambda: &[f64],
+    q0: &[f64],
+    times: &[f64],
+    opts: &IntegratorOptions,
+) -> Result<Trajectory> {
+    let states = sample(sys, param, lambda, q0, Mode::State, times, opts)?;
     let mut phi = vec![0.0; param.basis().len()];
     let u = times
         .iter()
@@ -180,7 +220,7 @@ pub fn simulate<M: ControlAffine + ?Sized>(
         })
         .collect();
     Ok(Trajectory {
-        t: times,
+        t: times.to_vec(),
         q: states,
         u,
     })
@@ -224,18 +264,40 @@ where
     M: ControlAffine + ?Sized,
     L: Fn(f64, &[f64], &mut [f64]),
 {
+    crate::error::check_positive("horizon", t_end)?;
+    let times = uniform_times(t_end, samples);
+    simulate_law_at(sys, q0, t_end, law, breakpoints, &times, opts)
+}
+
+/// [`simulate_law`] sampled at the given `times` (non-decreasing, within
+/// [0, `t_end`]; exact integrator stops) instead of equally spaced ones.
+pub fn simulate_law_at<M, L>(
+    sys: &M,
+    q0: &[f64],
+    t_end: f64,
+    law: L,
+    breakpoints: &[f64],
+    times: &[f64],
+    opts: &IntegratorOptions,
+) -> Result<Trajectory>
+where
+    M: ControlAffine + ?Sized,
+    L: Fn(f64, &[f64], &mut [f64]),
+{
     check_vector("start state", q0, sys.nx())?;
     crate::error::check_positive("horizon", t_end)?;
     check_finite("breakpoints", breakpoints)?;
+    check_times(times, t_end)?;
     let (n, m) = (sys.nx(), sys.nu());
-    let samples = samples.max(1);
-    let times: Vec<f64> = (0..=samples)
-        .map(|k| (t_end * k as f64 / samples as f64).min(t_end))
-        .collect();
-    let mut grid: Vec<f64> = times
-        .iter()
-        .chain(breakpoints.iter().filter(|t| **t > 0.0 && **t < t_end))
-        .copied()
+    let last = times.last().copied().unwrap_or(0.0);
+    let mut grid: Vec<f64> = std::iter::once(0.0)
+        .chain(times.iter().copied())
+        .chain(
+            breakpoints
+                .iter()
+                .copied()
+                .filter(|t| *t > 0.0 && *t < last),
+        )
         .collect();
     grid.sort_by(f64::total_cmp);
     grid.dedup_by(|a, b| (*a - *b).abs() <= 1e-12 * t_end);
@@ -255,21 +317,37 @@ where
         out.q.push(y.to_vec());
         out.u.push(uk);
     };
-    record(0.0, &y);
-    let mut next = 1;
+    let tol = 1e-12 * t_end;
+    let mut next = 0;
+    while next < times.len() && times[next] <= tol {
+        record(times[next], &y);
+        next += 1;
+    }
     for w in grid.windows(2) {
         ig.integrate(&mut rhs, w[0], w[1], &mut y, opts)
             .map_err(|e| step_error(e, opts))?;
-        while next < times.len() && (w[1] - times[next]).abs() <= 1e-12 * t_end {
+        while next < times.len() && (w[1] - times[next]).abs() <= tol {
             record(times[next], &y);
             next += 1;
         }
     }
     check_finite("integrated state", &y).map_err(|_| Error::Integration {
-        t: t_end,
+        t: last,
         reason: "the state became non-finite".into(),
     })?;
     Ok(out)
+}
+
+/// Sample times must be finite, non-decreasing and within [0, `t_end`].
+fn check_times(times: &[f64], t_end: f64) -> Result<()> {
+    check_finite("sample times", times)?;
+    if times.windows(2).any(|w| w[1] < w[0]) || times.iter().any(|t| !(0.0..=t_end).contains(t)) {
+        return Err(Error::InvalidOption {
+            what: "sample times".into(),
+            reason: format!("they must be non-decreasing and within [0, {t_end}]"),
+        });
+    }
+    Ok(())
 }
 
 /// The fundamental matrices Φ(tₖ, 0) of the linear approximation (5) along
@@ -349,13 +427,7 @@ fn sample_from<M: ControlAffine + ?Sized>(
 ) -> Result<Vec<Vec<f64>>> {
     validate(sys, param, lambda, q0)?;
     let t_end = param.horizon();
-    check_finite("sample times", times)?;
-    if times.windows(2).any(|w| w[1] < w[0]) || times.iter().any(|t| !(0.0..=t_end).contains(t)) {
-        return Err(Error::InvalidOption {
-            what: "sample times".into(),
-            reason: format!("they must be non-decreasing and within [0, {t_end}]"),
-        });
-    }
+    check_times(times, t_end)?;
     let grid = segment_grid(param, times);
     let aug = Augmented::new(sys, param, lambda, mode);
     let mut y = aug.initial(q0);
