@@ -69,7 +69,7 @@ pub struct ReportArgs {
     #[arg(long = "param", short = 'p', value_name = "NAME=VALUE")]
     pub params: Vec<String>,
     /// Number of Fourier harmonics (default 2; 8 for the Chaplygin models).
-    #[arg(long)]
+    #[arg(long, value_parser = whole)]
     pub harmonics: Option<usize>,
     #[command(flatten)]
     pub maneuver: ManeuverArgs,
@@ -100,7 +100,7 @@ pub struct AnimateArgs {
     )]
     pub output: PathBuf,
     /// Number of frames.
-    #[arg(long, default_value_t = 60)]
+    #[arg(long, default_value_t = 60, value_parser = whole)]
     pub frames: usize,
     /// Chaplygin models: the planner of the animated maneuver (default:
     /// perturbation; jacobian plans exactly on the full dynamics, as `plan`).
@@ -152,7 +152,7 @@ pub struct SingularityArgs {
     #[arg(long)]
     pub grid: bool,
     /// Grid: index of the state coordinate swept (default 1, θ2 of the SRC model).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = whole)]
     pub grid_coordinate: usize,
     /// Grid: FROM:TO:N for the coordinate.
     #[arg(
@@ -190,7 +190,7 @@ pub struct AnalyzeArgs {
     #[arg(long, allow_hyphen_values = true)]
     pub at: Option<String>,
     /// Highest bracket degree (1..=6).
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 4, value_parser = whole)]
     pub depth: usize,
     /// Relative rank tolerance on singular values.
     #[arg(long, default_value_t = 1e-10, allow_hyphen_values = true)]
@@ -242,18 +242,33 @@ pub enum BasisArg {
 /// The control parametrization.
 #[derive(Debug, Args)]
 pub struct BasisArgs {
-    /// Control basis (orthonormal on [0, T], so energy = |coefficients|²).
-    #[arg(long, value_enum, default_value = "fourier")]
-    pub basis: BasisArg,
+    /// Control basis (orthonormal on [0, T], so energy = |coefficients|²;
+    /// default fourier).
+    #[arg(long, value_enum)]
+    pub basis: Option<BasisArg>,
     /// Number of harmonics of the Fourier basis (default 2; 8 for the Chaplygin models).
-    #[arg(long)]
+    #[arg(long, value_parser = whole)]
     pub harmonics: Option<usize>,
-    /// Highest degree of the Legendre basis.
-    #[arg(long, default_value_t = 4)]
-    pub degree: usize,
-    /// Number of intervals of the piecewise bases.
-    #[arg(long, default_value_t = 10)]
-    pub segments: usize,
+    /// Highest degree of the Legendre basis (default 4).
+    #[arg(long, value_parser = whole)]
+    pub degree: Option<usize>,
+    /// Number of intervals of the piecewise bases (default 10).
+    #[arg(long, value_parser = whole)]
+    pub segments: Option<usize>,
+}
+
+impl BasisArgs {
+    /// The first basis option given on the command line, if any.
+    pub fn first_given(&self) -> Option<&'static str> {
+        [
+            ("--basis", self.basis.is_some()),
+            ("--harmonics", self.harmonics.is_some()),
+            ("--degree", self.degree.is_some()),
+            ("--segments", self.segments.is_some()),
+        ]
+        .into_iter()
+        .find_map(|(name, given)| given.then_some(name))
+    }
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum, PartialEq, Eq)]
@@ -348,7 +363,7 @@ pub struct PlanArgs {
     #[arg(long, default_value_t = 1e-10, allow_hyphen_values = true)]
     pub tol: f64,
     /// Largest number of iterations.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, value_parser = whole)]
     pub max_iter: usize,
     /// Step length gamma in (0, 1].
     #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
@@ -378,10 +393,10 @@ pub struct PlanArgs {
     #[arg(long, value_name = "FILE.svg")]
     pub plot: Option<PathBuf>,
     /// Number of trajectory samples.
-    #[arg(long, default_value_t = 200)]
+    #[arg(long, default_value_t = 200, value_parser = whole)]
     pub samples: usize,
     /// Plan this many times and report the median wall time (for benchmarks).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = whole)]
     pub repeat: usize,
     #[command(flatten)]
     pub maneuver: ManeuverArgs,
@@ -420,6 +435,27 @@ pub struct SimulateArgs {
     #[arg(long, value_name = "FILE.svg")]
     pub plot: Option<PathBuf>,
     /// Number of trajectory samples.
-    #[arg(long, default_value_t = 200)]
+    #[arg(long, default_value_t = 200, value_parser = whole)]
     pub samples: usize,
+}
+
+/// A count or an index: a whole number ≥ 0, with a message that says so
+/// (the command then checks its range, e.g. "must be at least 1").
+fn whole(text: &str) -> Result<usize, String> {
+    let t = text.trim();
+    if let Ok(v) = t.parse::<usize>() {
+        return Ok(v);
+    }
+    match t.parse::<f64>() {
+        Ok(v) if v < 0.0 => Err(format!(
+            "{t} is negative; give a whole number (0, 1, 2, ...)"
+        )),
+        Ok(v) if v.is_finite() && v.fract() == 0.0 => {
+            Err(format!("{t} is too large; give a smaller whole number"))
+        }
+        Ok(_) => Err(format!("{t} is not a whole number; give 0, 1, 2, ...")),
+        Err(_) => Err(format!(
+            "'{t}' is not a number; give a whole number (0, 1, 2, ...)"
+        )),
+    }
 }

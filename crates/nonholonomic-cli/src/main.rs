@@ -12,7 +12,7 @@ mod stdout;
 
 use std::process::ExitCode;
 
-use clap::Parser;
+use clap::{CommandFactory, FromArgMatches};
 
 /// Outcome of a command that ran.
 pub enum Outcome {
@@ -59,9 +59,20 @@ fn ran_but_failed(e: &anyhow::Error) -> bool {
     })
 }
 
+/// The command line, with a negative number read as a value (and then
+/// rejected by that option's own check, e.g. "--harmonics -1: must be at
+/// least 1") rather than as an unknown flag.
+fn parse_args() -> args::Cli {
+    let cmd = args::Cli::command().mut_subcommands(|c| c.allow_negative_numbers(true));
+    let parsed = cmd
+        .try_get_matches()
+        .and_then(|mut m| args::Cli::from_arg_matches_mut(&mut m));
+    parsed.unwrap_or_else(|e| e.exit())
+}
+
 fn main() -> ExitCode {
     quiet_broken_pipe();
-    let cli = args::Cli::parse();
+    let cli = parse_args();
     match commands::run(cli) {
         Ok(Outcome::Success) => ExitCode::SUCCESS,
         Ok(Outcome::NotConverged) => ExitCode::from(1),

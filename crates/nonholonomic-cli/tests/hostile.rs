@@ -181,6 +181,96 @@ fn a_plan_file_is_simulated_on_its_own_model_and_parameters() {
     // Repeating the file's value is fine.
     let o = run(&["simulate", "--control", p, "-p", "p3=-0.3"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    // The file fixes the basis: a basis option would be ignored, so it is refused.
+    assert_refused(
+        &run(&["simulate", "--control", p, "--harmonics", "5"]),
+        "basis",
+        "fixes the basis",
+    );
+    // A key given twice is ambiguous (plain JSON readers keep the last).
+    let plan_text = std::fs::read_to_string(&plan).expect("read");
+    let dup = temp("dup.json");
+    std::fs::write(
+        &dup,
+        plan_text.replacen("\"basis\"", "\"basis\": \"legendre\", \"basis\"", 1),
+    )
+    .expect("write");
+    assert_refused(
+        &run(&["simulate", "--control", dup.to_str().expect("path")]),
+        "duplicated key",
+        "\"basis\" is given twice",
+    );
+}
+
+#[test]
+fn options_that_do_not_apply_and_malformed_counts_are_refused() {
+    for (args, needle) in [
+        // a negative count is a bad value, not an unknown flag
+        (&["plan", "--harmonics", "-1"][..], "-1 is negative"),
+        (&["plan", "--max-iter", "2.5"], "not a whole number"),
+        (&["analyze", "--depth", "x"], "not a number"),
+        // a size option of another basis
+        (
+            &["plan", "--degree", "3"],
+            "--degree sizes the legendre basis",
+        ),
+        (
+            &["plan", "--basis", "legendre", "--harmonics", "3"],
+            "--harmonics sizes the fourier basis",
+        ),
+        // the perturbative planner has no iterations or tolerance
+        (
+            &[
+                "plan",
+                "--model",
+                "chaplygin-sphere",
+                "--method",
+                "perturbation",
+                "--tol",
+                "1e-3",
+                "--max-iter",
+                "3",
+            ],
+            "--tol, --max-iter are options of the exact planner",
+        ),
+        // a finite grid bound too large for a state
+        (
+            &["singularity", "--grid", "--grid-range", "0:1e308:5"],
+            "--grid-range has the bound 1e308",
+        ),
+    ] {
+        assert_refused(&run(args), &format!("{args:?}"), needle);
+    }
+}
+
+#[test]
+fn a_bad_chaplygin_file_is_one_line_with_its_place() {
+    let path = temp("bad-chaplygin.toml");
+    std::fs::write(&path, "[chaplygin]\nradius = 1.0\nmass = \"x\"\n").expect("write");
+    let o = run(&["plan", "--model", path.to_str().expect("path")]);
+    assert_refused(&o, "chaplygin file", "line 3, column 8: invalid type");
+    assert_eq!(stderr(&o).trim_end().lines().count(), 1, "{}", stderr(&o));
+}
+
+#[test]
+fn the_models_table_is_aligned() {
+    let o = run(&["models"]);
+    assert_eq!(o.status.code(), Some(0));
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    // Within each model, the descriptions of its parameters start in one column.
+    for block in text.split("\n\n") {
+        // the column after "--param NAME=VALUE" and its padding
+        let cols: Vec<usize> = block
+            .lines()
+            .filter(|l| l.trim_start().starts_with("--param"))
+            .map(|l| {
+                let setting = l.split_whitespace().nth(1).expect("setting");
+                let end = l.find(setting).expect("in line") + setting.len();
+                end + l[end..].chars().take_while(|c| *c == ' ').count()
+            })
+            .collect();
+        assert!(cols.windows(2).all(|w| w[0] == w[1]), "misaligned: {block}");
+    }
 }
 
 #[test]

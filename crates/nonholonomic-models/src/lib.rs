@@ -13,6 +13,7 @@ pub mod registry;
 pub mod scene;
 pub mod src_manipulator;
 pub mod src_normal_forms;
+pub mod toml_error;
 
 pub use file_model::{FileModel, FileModelError};
 pub use registry::{Model, ModelError, build, models};

@@ -13,7 +13,7 @@ mod report;
 mod simulate;
 mod singularity;
 
-use anyhow::Result;
+use anyhow::{Result, bail};
 use nonholonomic::param::BasisSpec;
 use nonholonomic_models::api::{self, ApiError, Family, InitialKind, ManeuverSpec};
 
@@ -96,28 +96,55 @@ pub fn model_with_defaults(m: &ModelArgs) -> Result<api::Model> {
 }
 
 /// The basis chosen on the command line.
-pub fn basis_spec(b: &BasisArgs) -> BasisSpec {
-    match b.basis {
+pub fn basis_spec(b: &BasisArgs) -> Result<BasisSpec> {
+    let basis = b.basis.unwrap_or(BasisArg::Fourier);
+    // A size option of another basis would be silently ignored: refuse it.
+    let (own, name) = match basis {
+        BasisArg::Fourier => ("--harmonics", "fourier"),
+        BasisArg::Legendre => ("--degree", "legendre"),
+        BasisArg::PiecewiseConstant => ("--segments", "piecewise-constant"),
+        BasisArg::PiecewiseLinear => ("--segments", "piecewise-linear"),
+    };
+    for (flag, given, basis_of) in [
+        ("--harmonics", b.harmonics.is_some(), "fourier"),
+        ("--degree", b.degree.is_some(), "legendre"),
+        (
+            "--segments",
+            b.segments.is_some(),
+            "piecewise-constant or piecewise-linear",
+        ),
+    ] {
+        if given && flag != own {
+            bail!(
+                "{flag} sizes the {basis_of} basis, not the {name} basis; drop {flag} or give --basis {}",
+                basis_of.split(' ').next().unwrap_or(basis_of)
+            );
+        }
+    }
+    Ok(match basis {
         BasisArg::Fourier => BasisSpec::Fourier {
             harmonics: b.harmonics.unwrap_or(2),
         },
-        BasisArg::Legendre => BasisSpec::Legendre { degree: b.degree },
+        BasisArg::Legendre => BasisSpec::Legendre {
+            degree: b.degree.unwrap_or(4),
+        },
         BasisArg::PiecewiseConstant => BasisSpec::PiecewiseConstant {
-            segments: b.segments,
+            segments: b.segments.unwrap_or(10),
         },
         BasisArg::PiecewiseLinear => BasisSpec::PiecewiseLinear {
-            segments: b.segments,
+            segments: b.segments.unwrap_or(10),
         },
-    }
+    })
 }
 
 /// The basis, or `None` for the Fourier default (2 harmonics for tasks,
 /// 8 per torque for Chaplygin maneuvers: the library decides).
-pub fn basis_request(b: &BasisArgs) -> Option<BasisSpec> {
-    match (b.basis, b.harmonics) {
+pub fn basis_request(b: &BasisArgs) -> Result<Option<BasisSpec>> {
+    let spec = basis_spec(b)?;
+    Ok(match (b.basis.unwrap_or(BasisArg::Fourier), b.harmonics) {
         (BasisArg::Fourier, None) => None,
-        _ => Some(basis_spec(b)),
-    }
+        _ => Some(spec),
+    })
 }
 
 fn fixed<const N: usize>(what: &str, text: &str) -> Result<[f64; N]> {

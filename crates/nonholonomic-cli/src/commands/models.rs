@@ -38,8 +38,18 @@ pub fn run(json: bool) -> Result<Outcome> {
                 m.inputs.join(", ")
             )?;
         }
-        for p in &m.params {
-            crate::outln!("    --param {}={:<10} {}", p.name, p.default, p.description)?;
+        let settings: Vec<String> = m
+            .params
+            .iter()
+            .map(|p| format!("--param {}={}", p.name, p.default))
+            .collect();
+        let width = settings
+            .iter()
+            .map(|s| s.chars().count())
+            .max()
+            .unwrap_or(0);
+        for (s, p) in settings.iter().zip(&m.params) {
+            crate::outln!("    {s:<width$}  {}", p.description)?;
         }
         crate::outln!()?;
     }

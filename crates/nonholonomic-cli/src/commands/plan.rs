@@ -45,7 +45,7 @@ pub fn request(a: &PlanArgs, task: Option<&nonholonomic::plan::Task>) -> Result<
         start: vector("--start", &a.start, task.map(|t| &t.start))?,
         goal: vector("--goal", &a.goal, task.map(|t| &t.goal))?,
         horizon: a.horizon.or(task.map(|t| t.horizon)),
-        basis: basis_request(&a.basis),
+        basis: basis_request(&a.basis)?,
         method: match a.method {
             MethodArg::Pinv => PlanMethod::Pinv,
             MethodArg::Damped => PlanMethod::Damped,

@@ -16,6 +16,12 @@ fn control(a: &SimulateArgs, planned: Option<&PlannedControl>) -> Result<Option<
     Ok(match (planned, &a.coefficients) {
         (Some(p), _) => {
             let c = p.control.clone();
+            if let Some(flag) = a.basis.first_given() {
+                bail!(
+                    "the control file fixes the basis ({}); drop {flag}",
+                    c.spec.name()
+                );
+            }
             if let Some(h) = a.horizon
                 && (h - c.horizon).abs() > 1e-12 * h
             {
@@ -32,7 +38,7 @@ fn control(a: &SimulateArgs, planned: Option<&PlannedControl>) -> Result<Option<
                 .map(|row| input::vector("--coefficients", row))
                 .collect::<Result<Vec<_>>>()?;
             Some(Control::new(
-                basis_spec(&a.basis),
+                basis_spec(&a.basis)?,
                 a.horizon.unwrap_or(1.0),
                 coefficients,
             ))

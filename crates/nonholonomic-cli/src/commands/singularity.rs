@@ -39,7 +39,7 @@ pub fn run(a: &SingularityArgs) -> Result<Outcome> {
             .map(|t| input::vector("--start", t))
             .transpose()?,
         horizon: a.horizon,
-        basis: basis_request(&a.basis),
+        basis: basis_request(&a.basis)?,
         control: a.control.as_deref().map(crate::control::read).transpose()?,
         family: a
             .family

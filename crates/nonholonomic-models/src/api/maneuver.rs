@@ -552,10 +552,32 @@ pub(crate) fn plan(
         )
     };
     if req.method == PlanMethod::Perturbation {
-        if req.guess != Guess::Default || req.maneuver.initial.is_some() || req.refine_energy {
-            return Err(ApiError::Request(
-                "`guess`, `initial` and `refine_energy` are options of the exact planner (`method` jacobian); the perturbative planner computes its torques in closed form".into(),
-            ));
+        let d = PlanRequest::default();
+        let exact_only: Vec<&str> = [
+            ("guess", req.guess != Guess::Default),
+            ("initial", req.maneuver.initial.is_some()),
+            ("refine_energy", req.refine_energy),
+            ("tol", req.tol != d.tol),
+            ("max_iter", req.max_iter != d.max_iter),
+            ("gamma", req.gamma != d.gamma),
+            ("perturbation", req.perturbation != d.perturbation),
+            ("basis", req.basis.is_some()),
+            ("lift_angles", req.lift_angles),
+        ]
+        .into_iter()
+        .filter_map(|(name, given)| given.then_some(name))
+        .collect();
+        if !exact_only.is_empty() {
+            let given: Vec<String> = exact_only.iter().map(|n| format!("`{n}`")).collect();
+            return Err(ApiError::Request(format!(
+                "{} {} of the exact planner (`method` jacobian); the perturbative planner computes its torques in closed form, with no iterations or tolerance",
+                given.join(", "),
+                if given.len() == 1 {
+                    "is an option"
+                } else {
+                    "are options"
+                }
+            )));
         }
         let p = perturbative.ok_or_else(|| {
             ApiError::Request(

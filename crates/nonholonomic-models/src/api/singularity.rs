@@ -343,6 +343,14 @@ impl Model {
                     ),
                 ));
             }
+            if let Some(x) = [r.0, r.1].into_iter().find(|x| x.abs() > 1e100) {
+                return Err(ApiError::field(
+                    field,
+                    format!(
+                        "has the bound {x:e}, too large for a state or a parameter (|v| ≤ 1e100)"
+                    ),
+                ));
+            }
         }
         let n_points = req.coordinate_range.2.saturating_mul(req.param_range.2);
         if n_points > super::MAX_GRID_POINTS {

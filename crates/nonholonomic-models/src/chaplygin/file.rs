@@ -99,7 +99,8 @@ pub fn is_chaplygin_text(text: &str) -> bool {
 
 /// Parse a `[chaplygin]` model from TOML text (`path` names it in errors).
 pub fn parse(path: &str, text: &str) -> Result<(ChaplyginParams, Option<String>), ChaplyginError> {
-    let f: File = toml::from_str(text).map_err(|e| invalid(path, e.to_string()))?;
+    let f: File =
+        toml::from_str(text).map_err(|e| invalid(path, crate::toml_error::one_line(text, &e)))?;
     let b = f.chaplygin;
     let actuators = match (b.rotor.is_empty(), b.slider.is_empty()) {
         (false, true) => Actuators::Rotors {
