@@ -148,6 +148,48 @@ fn tolerances_that_cannot_be_honoured_are_refused() {
 }
 
 #[test]
+fn converged_means_reached_whatever_the_users_integrator_tolerance() {
+    // A loose working tolerance: the verification still runs at ≤ 1e-12,
+    // and an independent re-simulation at 1e-14 reaches the goal.
+    for task in ["T01", "T05", "T10"] {
+        let o = run(&["plan", "--task", task, "--rtol", "1e-8", "--json"]);
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+        if v["status"] != "converged" {
+            assert_eq!(o.status.code(), Some(1), "{task}: {}", stderr(&o));
+            continue;
+        }
+        let rtol = v["verification"]["rtol"].as_f64().expect("verified");
+        assert!(rtol <= 1e-12, "{task}: verified at {rtol}");
+        let plan = temp(&format!("{task}-loose.json"));
+        std::fs::write(&plan, &o.stdout).expect("write");
+        let s = run(&[
+            "simulate",
+            "--control",
+            plan.to_str().expect("path"),
+            "--rtol",
+            "1e-14",
+            "--json",
+        ]);
+        let sv: serde_json::Value = serde_json::from_slice(&s.stdout).expect("json");
+        let q: Vec<f64> = serde_json::from_value(sv["final_state"].clone()).expect("q");
+        let goal: Vec<f64> = serde_json::from_value(v["goal"].clone()).expect("goal");
+        let err = q
+            .iter()
+            .zip(&goal)
+            .map(|(a, b)| {
+                let d = (a - b).rem_euclid(std::f64::consts::TAU);
+                d.min(std::f64::consts::TAU - d).powi(2)
+            })
+            .sum::<f64>()
+            .sqrt();
+        assert!(
+            err <= 2e-10,
+            "{task}: re-simulated end point misses by {err}"
+        );
+    }
+}
+
+#[test]
 fn a_plan_file_is_simulated_on_its_own_model_and_parameters() {
     let plan = temp("t10.json");
     let o = run(&["plan", "--task", "T10", "--json"]);

@@ -119,7 +119,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
     ) -> Option<Iterate> {
         let work = *self.map.options();
         let check = if self.opts.verify {
-            work.tightened(1e-2)
+            verification_options(&work)
         } else {
             work
         };
@@ -204,7 +204,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             return Ok(true);
         }
         let work = *self.map.options();
-        let tight = work.tightened(1e-2);
+        let tight = verification_options(&work);
         let sys = self.map.system();
         let k = sim::endpoint(sys, self.map.param(), &it.lambda, self.map.start(), &tight)
             .map_err(IterationFailure::VerificationIntegration)?;
@@ -271,5 +271,22 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             verification,
             history: self.history.clone(),
         }
+    }
+}
+
+/// The loosest integrator tolerance a verification runs at, whatever the
+/// user's: "converged" means the goal is reached by the continuous system,
+/// not by a coarse integration of it (issue 14: `--rtol 1e-6` must not
+/// verify at 1e-8).
+pub const REFERENCE_RTOL: f64 = 1e-12;
+
+/// The options of the verification integration: a hundredth of the working
+/// tolerance, and never looser than [`REFERENCE_RTOL`].
+fn verification_options(work: &IntegratorOptions) -> IntegratorOptions {
+    let t = work.tightened(1e-2);
+    IntegratorOptions {
+        rtol: t.rtol.min(REFERENCE_RTOL),
+        atol: t.atol.min(REFERENCE_RTOL),
+        ..t
     }
 }
