@@ -7,7 +7,9 @@ mod args;
 mod commands;
 mod control;
 mod input;
+mod interrupt;
 mod output;
+mod progress;
 mod stdout;
 
 use std::process::ExitCode;
@@ -72,6 +74,7 @@ fn parse_args() -> args::Cli {
 
 fn main() -> ExitCode {
     quiet_broken_pipe();
+    interrupt::install();
     let cli = parse_args();
     match commands::run(cli) {
         Ok(Outcome::Success) => ExitCode::SUCCESS,

@@ -49,6 +49,7 @@ pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) ->
         .map(|e| format!(".{}", e.to_string_lossy()))
         .unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.partial-{}{ext}", std::process::id()));
+    let _registered = crate::interrupt::Partial::new(&tmp);
     match write(&tmp) {
         Ok(()) => std::fs::rename(&tmp, path).with_context(|| {
             let _ = std::fs::remove_file(&tmp);

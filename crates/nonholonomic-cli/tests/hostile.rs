@@ -495,3 +495,46 @@ fn a_model_file_is_checked_where_it_is_used_not_at_its_own_task_start() {
         "too large",
     );
 }
+
+#[cfg(unix)]
+#[test]
+fn ctrl_c_stops_long_work_and_keeps_the_users_files() {
+    let out = temp("sigma-keep.csv");
+    std::fs::write(&out, "keep\n").expect("write");
+    let mut child = bin()
+        .args([
+            "singularity",
+            "--grid",
+            "--grid-range",
+            "0:6.28:1000",
+            "--grid-param-range",
+            "-0.5:0.5:1000",
+            "--output",
+            out.to_str().expect("path"),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("runs");
+    std::thread::sleep(Duration::from_millis(700));
+    let sent = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(sent.success());
+    let start = Instant::now();
+    while child.try_wait().expect("waits").is_none() {
+        assert!(start.elapsed() < BUDGET, "did not stop on SIGINT");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let o = child.wait_with_output().expect("output");
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert!(stderr(&o).contains("interrupted"), "{}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(&out).expect("read"), "keep\n");
+    let dir = out.parent().expect("dir");
+    let partial = std::fs::read_dir(dir)
+        .expect("dir")
+        .filter_map(|e| e.ok())
+        .any(|e| e.file_name().to_string_lossy().contains(".partial-"));
+    assert!(!partial, "a partial file was left behind");
+}

@@ -58,7 +58,10 @@ pub fn run(a: &AnimateArgs) -> Result<Outcome> {
         }),
         frames: a.frames,
     };
-    let anim = model.animate(&req).cli()?;
+    let anim = {
+        let _spinner = crate::progress::Spinner::start("planning the motion");
+        model.animate(&req).cli()?
+    };
     let mut what = String::new();
     crate::output::write_atomically(&a.output, |tmp| {
         what = nonholonomic_viz::write_animation(tmp, &anim)?;

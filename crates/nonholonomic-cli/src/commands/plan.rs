@@ -86,7 +86,10 @@ pub fn run(a: &PlanArgs) -> Result<Outcome> {
     check_outputs(a.trajectory.as_deref(), a.plot.as_deref())?;
     let (model, task) = resolve(a)?;
     let req = request(a, task.as_ref())?;
-    let outcome = model.plan(&req).cli()?;
+    let outcome = {
+        let _spinner = crate::progress::Spinner::start("planning");
+        model.plan(&req).cli()?
+    };
     if let Some(s) = outcome.sampled() {
         output::write_sampled(s, a.trajectory.as_deref(), a.plot.as_deref())?;
     }

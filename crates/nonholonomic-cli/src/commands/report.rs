@@ -80,11 +80,13 @@ pub fn run(a: &ReportArgs) -> Result<Outcome> {
     let what = task
         .as_ref()
         .map_or_else(|| model.name().to_string(), |t| t.name.clone());
+    let spinner = crate::progress::Spinner::start("planning and drawing the report");
     let report = nonholonomic_viz::write_report(&model, &base, &what, &a.output, &command(a))
         .map_err(|e| match e {
             nonholonomic_viz::ReportError::Api(e) => super::cli_error(e),
             other => anyhow::Error::new(other),
         })?;
+    drop(spinner);
     let last = report.last().context("no plan")?;
     crate::outln!(
         "wrote {} ({}, error {:.2e})",

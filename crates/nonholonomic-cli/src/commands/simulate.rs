@@ -113,7 +113,10 @@ pub fn run(a: &SimulateArgs) -> Result<Outcome> {
         times: None,
         trajectory: a.trajectory.is_some() || a.plot.is_some(),
     };
-    let outcome = model.simulate(&req).cli()?;
+    let outcome = {
+        let _spinner = crate::progress::Spinner::start("simulating");
+        model.simulate(&req).cli()?
+    };
     if let Some(s) = outcome.sampled() {
         output::write_sampled(s, a.trajectory.as_deref(), a.plot.as_deref())?;
     }
