@@ -32,13 +32,24 @@ pub fn check_output(flag: &str, path: &Path, formats: &[nonholonomic_viz::Format
             parent.display()
         );
     }
-    Ok(())
+    // Can the file be written there? Try the temporary file it goes through.
+    let tmp = partial_path(path)?;
+    match std::fs::File::create(&tmp) {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&tmp);
+            Ok(())
+        }
+        Err(e) => anyhow::bail!(
+            "{flag} '{}': cannot write in the folder '{}': {e}",
+            path.display(),
+            parent.display()
+        ),
+    }
 }
 
-/// Write `path` through a temporary file beside it (same extension, so that
-/// writers that pick the format by extension still do), renamed into place
-/// when `write` succeeds and removed when it fails.
-pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+/// The temporary file beside `path` that [`write_atomically`] writes first
+/// (same extension, so that writers that pick the format by it still do).
+fn partial_path(path: &Path) -> Result<std::path::PathBuf> {
     let name = path
         .file_name()
         .with_context(|| format!("'{}' has no file name", path.display()))?
@@ -48,7 +59,14 @@ pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) ->
         .extension()
         .map(|e| format!(".{}", e.to_string_lossy()))
         .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.partial-{}{ext}", std::process::id()));
+    Ok(path.with_file_name(format!(".{name}.partial-{}{ext}", std::process::id())))
+}
+
+/// Write `path` through a temporary file beside it, renamed into place when
+/// `write` succeeds and removed when it fails (errors name `path`, not the
+/// temporary file).
+pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
+    let tmp = partial_path(path)?;
     let _registered = crate::interrupt::Partial::new(&tmp);
     match write(&tmp) {
         Ok(()) => std::fs::rename(&tmp, path).with_context(|| {
@@ -57,7 +75,13 @@ pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<()>) ->
         }),
         Err(e) => {
             let _ = std::fs::remove_file(&tmp);
-            Err(e)
+            let (t, p) = (tmp.display().to_string(), path.display().to_string());
+            let text = format!("{e:#}");
+            if text.contains(&t) {
+                Err(anyhow::anyhow!("{}", text.replace(&t, &p)))
+            } else {
+                Err(e)
+            }
         }
     }
 }

@@ -119,7 +119,7 @@ fn the_top_animates_an_exact_plan_with_maneuver_options() {
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let out = stdout(&o);
     assert!(
-        out.contains("wrote 5 frames") && out.contains("exact plan (Converged"),
+        out.contains("wrote 5 frames") && out.contains("exact plan (converged"),
         "{out}"
     );
     // |zf| = 0.05 rad: the largest magnification with M·|z| ≤ 1 rad is 20.

@@ -399,7 +399,7 @@ fn report_puts_both_planners_side_by_side_in_one_page() {
     let html = std::fs::read_to_string(dir.join("index.html")).expect("page");
     for needle in [
         "perturbative (Sec. 6)",
-        "exact (Converged",
+        "exact (converged",
         "x = (-0.000001, 0.000001)",
         "nonholonomic report --model chaplygin-top --param g=0.5",
     ] {

@@ -285,6 +285,18 @@ fn options_that_do_not_apply_and_malformed_counts_are_refused() {
     }
 }
 
+#[cfg(target_os = "linux")]
+#[test]
+fn an_output_that_cannot_be_written_is_refused_before_the_work_naming_it() {
+    let o = run(&["plan", "--plot", "/proc/nh-plot.png"]);
+    assert_refused(
+        &o,
+        "unwritable folder",
+        "--plot '/proc/nh-plot.png': cannot write",
+    );
+    assert!(!stderr(&o).contains("partial"), "{}", stderr(&o));
+}
+
 #[test]
 fn a_bad_chaplygin_file_is_one_line_with_its_place() {
     let path = temp("bad-chaplygin.toml");
@@ -449,6 +461,10 @@ fn work_too_large_to_finish_is_refused_with_its_limit() {
         (
             &["plan", "--model", "chaplygin-sphere", "--xf", "1e10,0"],
             "ball radii",
+        ),
+        (
+            &["plan", "--model", "chaplygin-sphere", "--xf", "50,0"],
+            "exact planner's 20 ball radii",
         ),
         (
             &["plan", "--model", "chaplygin-sphere", "--horizon", "1000"],

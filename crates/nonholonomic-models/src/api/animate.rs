@@ -121,8 +121,8 @@ impl Model {
             "perturbative plan (Sec. 6), simulated on the full dynamics".to_string()
         } else {
             format!(
-                "exact plan ({:?}, Jacobian pseudoinverse, {} harmonics)",
-                p.status,
+                "exact plan ({}, Jacobian pseudoinverse, {} harmonics)",
+                p.status.as_str(),
                 p.harmonics.unwrap_or(0)
             )
         };
@@ -202,7 +202,7 @@ impl Model {
                     .ok_or_else(|| ApiError::Request("the plan returned no motion".into()))?;
                 (
                     traj,
-                    format!("task {} ({:?})", p.task, p.status),
+                    format!("task {} ({})", p.task, p.status.as_str()),
                     Some(p.status),
                 )
             }

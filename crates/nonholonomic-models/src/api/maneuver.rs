@@ -458,8 +458,10 @@ fn perturbative_message(r: &ManeuverResult, m: &Maneuver) -> String {
     if r.output_error > 0.5 * size {
         format!(
             "warning: the error {:.3e} exceeds half the maneuver's size {size:.3e}: the maneuver is too large \
-             for the perturbative planner (errors O(eps^2)); use --method jacobian",
-            r.output_error
+             for the perturbative planner (errors O(eps^2)); use --method jacobian (up to {} ball radii in one plan), \
+             or plan long rolls in legs",
+            r.output_error,
+            super::MAX_EXACT_MANEUVER_RADII
         )
     } else {
         format!(
@@ -662,6 +664,20 @@ pub(crate) fn plan(
             ));
         }
     };
+    let (xn, radius) = (
+        maneuver.xf.iter().map(|v| v * v).sum::<f64>().sqrt(),
+        robot.params().radius,
+    );
+    if xn > super::MAX_EXACT_MANEUVER_RADII * radius {
+        return Err(ApiError::field(
+            "xf",
+            format!(
+                "has |xf| = {xn} m, more than the exact planner's {} ball radii ({} m) in one plan; plan long rolls in legs",
+                super::MAX_EXACT_MANEUVER_RADII,
+                super::MAX_EXACT_MANEUVER_RADII * radius
+            ),
+        ));
+    }
     super::tol_ok(req.tol)?;
     positive("perturbation", req.perturbation)?;
     if !(req.gamma > 0.0 && req.gamma <= 1.0) {
@@ -785,7 +801,7 @@ impl fmt::Display for ManeuverPlan {
                 self.harmonics.unwrap_or(0),
                 self.initial.as_deref().unwrap_or("?")
             )?;
-            writeln!(f, "  status: {:?} — {}", self.status, self.message)?;
+            writeln!(f, "  status: {} — {}", self.status.as_str(), self.message)?;
             writeln!(
                 f,
                 "  iterations = {}, output error = {:.3e}, sigma_min/max = {:.3e}/{:.3e}",

@@ -500,6 +500,11 @@ pub const MAX_MANEUVER_HORIZON: f64 = 200.0;
 /// The largest contact displacement of a maneuver, in ball radii.
 pub const MAX_MANEUVER_RADII: f64 = 1_000.0;
 
+/// Largest roll |xf| (in ball radii) of one exact (Jacobian) Chaplygin plan:
+/// its cost grows fast with the distance (sphere, 16 harmonics: 2 radii
+/// 56 ms, 5 radii 0.28 s, 10 radii 3.1 s; 999 radii ran 2 minutes and failed).
+pub const MAX_EXACT_MANEUVER_RADII: f64 = 20.0;
+
 /// Check a count lies in 1 ..= `max`.
 fn count_ok(field: &'static str, v: usize, max: usize) -> Result<()> {
     if v == 0 {

@@ -551,11 +551,11 @@ impl PlanOutcome {
     /// A short name of the plan for tables of results.
     pub fn label(&self) -> String {
         match self {
-            Self::Task(p) => format!("{} plan ({:?})", p.control.spec.name(), p.status),
+            Self::Task(p) => format!("{} plan ({})", p.control.spec.name(), p.status.as_str()),
             Self::Maneuver(p) if p.plan.is_some() => "perturbative (Sec. 6)".to_string(),
             Self::Maneuver(p) => format!(
-                "exact ({:?}, start: {})",
-                p.status,
+                "exact ({}, start: {})",
+                p.status.as_str(),
                 p.initial.as_deref().unwrap_or("?")
             ),
         }
