@@ -1,9 +1,9 @@
 //! Control-affine models q' = f(q) + G(q) u read from TOML files.
 //!
-//! The expressions of a file are parsed with [`exmex`] into a value type
-//! [`Ad`] that wraps the AD scalar, so that a file model is evaluated with the
-//! same scalars as a compiled one (`f64`, `Dual64`, nested duals for Lie
-//! brackets): Jacobians, brackets and planning work on it unchanged.
+//! The expressions of a file are compiled into an instruction tape that is
+//! evaluated with the same scalars as a compiled model (`f64`, `Dual64`,
+//! nested duals for Lie brackets): Jacobians, brackets and planning work on
+//! it unchanged.
 //!
 //! # Format
 //!
@@ -55,39 +55,39 @@
 //! ```
 //!
 //! Entries of `f` and `g` are expression strings (plain numbers are accepted
-//! too). Expressions know `+ - * / ^`, unary `-`, parentheses, the functions
-//! `sin cos tan exp ln log sqrt abs sinh cosh tanh asin acos atan`, the
-//! constant `pi` and number literals such as `2`, `0.5`, `1e-3`.
+//! too). Expressions know `+ - * / ^`, unary `-` and `+`, parentheses, the
+//! functions `sin cos tan exp ln log sqrt abs sinh cosh tanh asin acos atan`
+//! (`sin x` without parentheses applies to the next operand), the constant
+//! `pi` and number literals such as `2`, `0.5`, `.5`, `1e-3`.
 //!
-//! Two caveats of the expression syntax (inherited from exmex): unary minus
-//! binds tighter than `^`, so `-x^2` is `(-x)^2` (write `-(x^2)`); and the
-//! exponent of `^` is taken as a constant: an integer exponent uses `powi`,
-//! others `powf`, and a derivative with respect to the exponent is not
-//! propagated (write `exp(b*ln(a))` for a state-dependent exponent).
+//! Precedence, loosest first: `+ -`, then `* /` (both left-associative), then
+//! a sign, then `^`, so `-x^2` is `-(x^2)` and `2^-x` is `2^(-x)`. Two rules
+//! to know: `^` is left-associative, `a^b^c` = `(a^b)^c` (write `a^(b^c)`);
+//! and the exponent of `^` is taken as a constant: an integer exponent uses
+//! an exact integer power, others a real power, and a derivative with
+//! respect to the exponent is not propagated (write `exp(b*ln(a))` for a
+//! state-dependent exponent).
 //!
 //! # Design
 //!
-//! exmex parses a text into a `FlatEx<T, _>` for one value type `T`; the
-//! literals and operators are typed at parse time. `fields::<S>` is generic
-//! over the scalar `S`, so each expression is parsed once per scalar type on
-//! first use and cached in a map keyed by `TypeId::of::<S>()` (the texts were
-//! validated once at load with `f64`).
+//! All expressions of a file are compiled once into one DAG (common
+//! subexpressions shared across the named expressions, f and G) and, per
+//! parameter set, into a flat instruction tape with the parameters folded
+//! as constants ([`crate::expr`]); `fields::<S>` runs the tape for any AD
+//! scalar `S`.
 
-use std::any::{Any, TypeId};
 use std::collections::HashMap;
 use std::fmt;
-use std::marker::PhantomData;
 use std::path::Path;
-use std::str::FromStr;
-use std::sync::{Arc, LazyLock, OnceLock, RwLock};
+use std::sync::Arc;
 
-use exmex::prelude::*;
-use exmex::{BinOp, MakeOperators, MatchLiteral, Operator};
 use nonholonomic::plan::Task;
 use nonholonomic::system::{ControlAffine, Scalar};
-use num_dual::Dual64;
 use serde::Deserialize;
 use thiserror::Error;
+
+pub use crate::expr::RESERVED;
+use crate::expr::{ErrorKind, Program, Tape};
 
 /// Errors in reading a model file.
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -122,118 +122,6 @@ pub enum FileModelError {
         /// What is wrong and how to fix it.
         message: String,
     },
-}
-
-/// A scalar of the AD type `S` as an exmex value.
-#[derive(Clone, Copy, Debug)]
-pub struct Ad<S>(pub S);
-
-impl<S: Scalar> Default for Ad<S> {
-    fn default() -> Self {
-        Ad(S::from(0.0))
-    }
-}
-
-impl<S: Scalar> FromStr for Ad<S> {
-    type Err = std::num::ParseFloatError;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        s.parse::<f64>().map(|v| Ad(S::from(v)))
-    }
-}
-
-/// The operators of model expressions over [`Ad<S>`].
-pub struct AdOps<S>(PhantomData<S>);
-
-impl<S> Clone for AdOps<S> {
-    fn clone(&self) -> Self {
-        AdOps(PhantomData)
-    }
-}
-
-impl<S> fmt::Debug for AdOps<S> {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str("AdOps")
-    }
-}
-
-/// `a^b` with `b` taken as a constant: `powi` for integer `b`, else `powf`.
-fn pow<S: Scalar>(a: Ad<S>, b: Ad<S>) -> Ad<S> {
-    let e = b.0.re();
-    if e.fract() == 0.0 && e.abs() <= f64::from(i32::MAX) {
-        Ad(a.0.powi(e as i32))
-    } else {
-        Ad(a.0.powf(e))
-    }
-}
-
-/// Names of the functions and constants of the expression language.
-pub const RESERVED: &[&str] = &[
-    "sin", "cos", "tan", "exp", "ln", "log", "sqrt", "abs", "sinh", "cosh", "tanh", "asin", "acos",
-    "atan", "pi",
-];
-
-impl<S: Scalar> MakeOperators<Ad<S>> for AdOps<S> {
-    fn make<'a>() -> Vec<Operator<'a, Ad<S>>> {
-        let bin = |apply: fn(Ad<S>, Ad<S>) -> Ad<S>, prio, is_commutative| BinOp {
-            apply,
-            prio,
-            is_commutative,
-        };
-        vec![
-            Operator::make_bin("^", bin(pow, 4, false)),
-            Operator::make_bin("*", bin(|a, b| Ad(a.0 * b.0), 2, true)),
-            Operator::make_bin("/", bin(|a, b| Ad(a.0 / b.0), 3, false)),
-            Operator::make_bin_unary("+", bin(|a, b| Ad(a.0 + b.0), 0, true), |a| a),
-            Operator::make_bin_unary("-", bin(|a, b| Ad(a.0 - b.0), 1, false), |a| Ad(-a.0)),
-            Operator::make_unary("sin", |a| Ad(a.0.sin())),
-            Operator::make_unary("cos", |a| Ad(a.0.cos())),
-            Operator::make_unary("tan", |a| Ad(a.0.tan())),
-            Operator::make_unary("exp", |a| Ad(a.0.exp())),
-            Operator::make_unary("ln", |a| Ad(a.0.ln())),
-            Operator::make_unary("log", |a| Ad(a.0.ln())),
-            Operator::make_unary("sqrt", |a| Ad(a.0.sqrt())),
-            Operator::make_unary("abs", |a| Ad(a.0.abs())),
-            Operator::make_unary("sinh", |a| Ad(a.0.sinh())),
-            Operator::make_unary("cosh", |a| Ad(a.0.cosh())),
-            Operator::make_unary("tanh", |a| Ad(a.0.tanh())),
-            Operator::make_unary("asin", |a| Ad(a.0.asin())),
-            Operator::make_unary("acos", |a| Ad(a.0.acos())),
-            Operator::make_unary("atan", |a| Ad(a.0.atan())),
-            Operator::make_constant("pi", Ad(S::from(std::f64::consts::PI))),
-        ]
-    }
-}
-
-/// Number literals, with optional fraction and exponent (`2`, `.5`, `1.5e-3`).
-#[derive(Clone, Debug)]
-pub struct NumberLiteral;
-
-static NUMBER: LazyLock<exmex::regex::Regex> = LazyLock::new(|| {
-    exmex::regex::Regex::new(r"^([0-9]+(\.[0-9]*)?|\.[0-9]+)([eE][+-]?[0-9]+)?")
-        .expect("the number pattern is a valid regex")
-});
-
-impl MatchLiteral for NumberLiteral {
-    fn is_literal(text: &str) -> Option<&str> {
-        NUMBER.find(text).map(|m| m.as_str())
-    }
-}
-
-type Expr<S> = FlatEx<Ad<S>, AdOps<S>, NumberLiteral>;
-
-/// One expression: its text and, for each of exmex's variables (in exmex's
-/// alphabetical order), the slot of the environment it reads.
-#[derive(Debug, Clone, PartialEq)]
-struct Compiled {
-    text: String,
-    slots: Vec<usize>,
-    /// The slot, when the expression is a bare variable.
-    var: Option<usize>,
-}
-
-/// The expressions parsed for one scalar type.
-struct Parsed<S: Scalar> {
-    exprs: Vec<Option<Expr<S>>>,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -463,6 +351,7 @@ fn pfaffian_to_fields(
 }
 
 /// A control-affine model defined by a TOML file (see the [module](self) docs).
+#[derive(Clone)]
 pub struct FileModel {
     name: String,
     description: String,
@@ -472,57 +361,25 @@ pub struct FileModel {
     inputs: Vec<String>,
     param_names: Vec<String>,
     params: Vec<f64>,
-    /// The named expressions, then f (n entries, if any), then G (n·m, row-major).
-    compiled: Arc<Vec<Compiled>>,
+    /// The texts of the named expressions, then f (n entries, if any), then
+    /// G (n·m, row-major).
+    texts: Arc<Vec<String>>,
+    /// The same expressions compiled into one DAG.
+    program: Arc<Program>,
     n_named: usize,
     expr_names: Vec<String>,
     has_drift: bool,
-    /// For each compiled expression, which states it reads (through named ones).
-    reads: Arc<Vec<Vec<bool>>>,
+    /// Which states f and G read.
     depends: Vec<bool>,
     /// Whether f vanishes (derived from the current parameters).
     driftless: bool,
     /// The coordinate each input drives directly (derived from the current parameters).
     direct: Vec<Option<usize>>,
-    /// The value of each state-independent expression at the current parameters.
-    consts: Vec<Option<f64>>,
-    /// The most variables any expression reads.
-    max_slots: usize,
+    /// Every expression at the current parameters (for checks).
+    all: Arc<Tape>,
+    /// f (if any) and G at the current parameters (for [`ControlAffine::fields`]).
+    fields: Arc<Tape>,
     task: Option<Task>,
-    /// Lock-free slots for the two scalars planning uses most.
-    parsed_f64: OnceLock<Arc<Parsed<f64>>>,
-    parsed_dual: OnceLock<Arc<Parsed<Dual64>>>,
-    /// The other scalars (nested duals of the Lie brackets), by type.
-    cache: RwLock<HashMap<TypeId, Arc<dyn Any + Send + Sync>>>,
-}
-
-impl Clone for FileModel {
-    fn clone(&self) -> Self {
-        Self {
-            name: self.name.clone(),
-            description: self.description.clone(),
-            origin: self.origin.clone(),
-            states: self.states.clone(),
-            angles: self.angles.clone(),
-            inputs: self.inputs.clone(),
-            param_names: self.param_names.clone(),
-            params: self.params.clone(),
-            compiled: Arc::clone(&self.compiled),
-            n_named: self.n_named,
-            expr_names: self.expr_names.clone(),
-            has_drift: self.has_drift,
-            reads: Arc::clone(&self.reads),
-            depends: self.depends.clone(),
-            driftless: self.driftless,
-            direct: self.direct.clone(),
-            consts: self.consts.clone(),
-            max_slots: self.max_slots,
-            task: self.task.clone(),
-            parsed_f64: self.parsed_f64.clone(),
-            parsed_dual: self.parsed_dual.clone(),
-            cache: RwLock::new(self.cache.read().map(|c| c.clone()).unwrap_or_default()),
-        }
-    }
 }
 
 impl PartialEq for FileModel {
@@ -533,7 +390,8 @@ impl PartialEq for FileModel {
             && self.inputs == other.inputs
             && self.param_names == other.param_names
             && self.params == other.params
-            && self.compiled == other.compiled
+            && self.expr_names == other.expr_names
+            && self.texts == other.texts
             && self.has_drift == other.has_drift
     }
 }
@@ -743,9 +601,12 @@ impl FileModel {
         for s in &spec.input {
             declare(&s.name, "input")?;
         }
-        let mut env_names: Vec<String> = spec.state.iter().map(|s| s.name.clone()).collect();
-        env_names.extend(param_names.iter().cloned());
-        let mut compiled = Vec::new();
+        let mut compiler = Compiler::new(
+            spec.state.iter().map(|s| s.name.as_str()),
+            &param_names,
+            spec.input.iter().map(|s| s.name.clone()).collect(),
+            origin,
+        );
         let mut named = Vec::new();
         for (k, v) in &spec.expressions {
             declare(k, "expression")?;
@@ -755,13 +616,7 @@ impl FileModel {
                     v.type_str()
                 )));
             };
-            compiled.push(compile(
-                text,
-                &env_names,
-                &format!("expression '{k}'"),
-                origin,
-            )?);
-            env_names.push(k.clone());
+            compiler.add(text, &format!("expression '{k}'"), Some(k))?;
             named.push(k.clone());
         }
         let n_named = named.len();
@@ -771,16 +626,11 @@ impl FileModel {
                 return Err(invalid(format!(
                     "fields.f has {} entries but the model has {n} states ({})",
                     f.len(),
-                    env_names[..n].join(", ")
+                    compiler.known[..n].join(", ")
                 )));
             }
             for (i, e) in f.iter().enumerate() {
-                compiled.push(compile(
-                    &e.text(),
-                    &env_names,
-                    &format!("fields.f[{i}]"),
-                    origin,
-                )?);
+                compiler.add(&e.text(), &format!("fields.f[{i}]"), None)?;
             }
         }
         let g = &fields_spec.g;
@@ -799,36 +649,12 @@ impl FileModel {
                 )));
             }
             for (j, e) in row.iter().enumerate() {
-                compiled.push(compile(
-                    &e.text(),
-                    &env_names,
-                    &format!("fields.g[{i}][{j}]"),
-                    origin,
-                )?);
+                compiler.add(&e.text(), &format!("fields.g[{i}][{j}]"), None)?;
             }
         }
+        let Compiler { program, texts, .. } = compiler;
         // Which states the fields depend on, through the expressions.
-        let mut reads: Vec<Vec<bool>> = Vec::with_capacity(compiled.len());
-        for c in &compiled {
-            let mut r = vec![false; n];
-            for &s in &c.slots {
-                if s < n {
-                    r[s] = true;
-                } else if s >= n + params.len() {
-                    let k = s - n - params.len();
-                    for (ri, di) in r.iter_mut().zip(&reads[k]) {
-                        *ri |= *di;
-                    }
-                }
-            }
-            reads.push(r);
-        }
-        let mut depends = vec![false; n];
-        for r in &reads[n_named..] {
-            for (d, x) in depends.iter_mut().zip(r) {
-                *d |= *x;
-            }
-        }
+        let depends = program.reads(n_named..program.len());
         let task = match spec.task {
             None => None,
             Some(t) => {
@@ -857,7 +683,6 @@ impl FileModel {
                 })
             }
         };
-        let max_slots = compiled.iter().map(|c| c.slots.len()).max().unwrap_or(0);
         let mut model = FileModel {
             name: spec.name,
             description: spec.description,
@@ -867,20 +692,17 @@ impl FileModel {
             inputs: spec.input.iter().map(|s| s.name.clone()).collect(),
             param_names,
             params,
-            compiled: Arc::new(compiled),
+            texts: Arc::new(texts),
+            program: Arc::new(program),
             n_named,
             expr_names: named,
             has_drift,
-            reads: Arc::new(reads),
             depends,
             driftless: false,
             direct: vec![None; m],
-            consts: Vec::new(),
-            max_slots,
+            all: Arc::default(),
+            fields: Arc::default(),
             task,
-            parsed_f64: OnceLock::new(),
-            parsed_dual: OnceLock::new(),
-            cache: RwLock::new(HashMap::new()),
         };
         model.derive_flags();
         model.check_finite_at_start()?;
@@ -934,7 +756,7 @@ impl FileModel {
                     origin: self.origin.clone(),
                     message: format!(
                         "{what} = \"{}\" evaluates to {v} at {q:?}",
-                        self.compiled[k].text
+                        self.texts[k]
                     ),
                 });
             }
@@ -949,11 +771,13 @@ impl FileModel {
     /// constant unit vector e_j and f_k is the constant 0.
     fn derive_flags(&mut self) {
         let (n, m) = (self.nx(), self.nu());
-        self.consts = vec![None; self.compiled.len()];
-        let at_zero = self.values::<f64>(&vec![0.0; n]);
-        self.consts = (0..self.compiled.len())
-            .map(|k| (!self.reads[k].iter().any(|r| *r)).then_some(at_zero[k]))
-            .collect();
+        let total = self.program.len();
+        let mut tapes = self
+            .program
+            .tapes(&self.params, &[0..total, self.n_named..total]);
+        self.fields = Arc::new(tapes.pop().unwrap_or_default());
+        self.all = Arc::new(tapes.pop().unwrap_or_default());
+        let n_f = if self.has_drift { n } else { 0 };
         let mut points: Vec<Vec<f64>> = vec![
             vec![0.0; n],
             (0..n).map(|i| 0.3 + 0.7 * i as f64).collect(),
@@ -962,24 +786,21 @@ impl FileModel {
         if let Some(t) = &self.task {
             points.push(t.start.clone());
         }
-        let n_f = if self.has_drift { n } else { 0 };
-        let base = self.n_named;
-        let values: Vec<Vec<f64>> = points.iter().map(|q| self.values::<f64>(q)).collect();
+        let tape = &self.fields;
+        let mut slots = Vec::new();
         self.driftless = !self.has_drift
-            || values
-                .iter()
-                .all(|v| v[base..base + n].iter().all(|x| *x == 0.0));
-        let constant = |k: usize| !self.reads[k].iter().any(|r| *r);
-        let v0 = &values[0];
+            || points.iter().all(|q| {
+                tape.eval(q, &mut slots);
+                (0..n).all(|k| slots[tape.output(k)] == 0.0)
+            });
+        // A constant entry is a folded one: no algebraic simplification
+        // happens, so an entry that reads a state is never constant.
+        let is = |k: usize, v: f64| tape.constant(k) == Some(v);
         self.direct = (0..m)
             .map(|j| {
                 (0..n).find(|&k| {
-                    let drift_ok = n_f == 0 || (constant(base + k) && v0[base + k] == 0.0);
-                    drift_ok
-                        && (0..m).all(|l| {
-                            let e = base + n_f + k * m + l;
-                            constant(e) && v0[e] == if l == j { 1.0 } else { 0.0 }
-                        })
+                    (n_f == 0 || is(k, 0.0))
+                        && (0..m).all(|l| is(n_f + k * m + l, if l == j { 1.0 } else { 0.0 }))
                 })
             })
             .collect();
@@ -1045,118 +866,150 @@ impl FileModel {
         self.expr_names.clone()
     }
 
-    /// The expressions parsed for scalar type `S` (parsed on first use).
-    fn parsed<S: Scalar>(&self) -> Arc<Parsed<S>> {
-        if let Some(slot) =
-            (&self.parsed_f64 as &dyn Any).downcast_ref::<OnceLock<Arc<Parsed<S>>>>()
-        {
-            return Arc::clone(slot.get_or_init(|| self.parse_all()));
-        }
-        if let Some(slot) =
-            (&self.parsed_dual as &dyn Any).downcast_ref::<OnceLock<Arc<Parsed<S>>>>()
-        {
-            return Arc::clone(slot.get_or_init(|| self.parse_all()));
-        }
-        let key = TypeId::of::<S>();
-        if let Ok(cache) = self.cache.read()
-            && let Some(p) = cache.get(&key)
-            && let Ok(p) = Arc::clone(p).downcast::<Parsed<S>>()
-        {
-            return p;
-        }
-        let p = self.parse_all::<S>();
-        if let Ok(mut cache) = self.cache.write() {
-            cache.insert(key, Arc::clone(&p) as Arc<dyn Any + Send + Sync>);
-        }
-        p
-    }
-
-    /// Parse every expression for scalar type `S`.
-    fn parse_all<S: Scalar>(&self) -> Arc<Parsed<S>> {
-        let exprs = self
-            .compiled
-            .iter()
-            // The texts were parsed with the same operators at load, so this
-            // does not fail; if it did, the expression would give NaN.
-            .map(|c| Expr::<S>::parse(&c.text).ok())
-            .collect();
-        Arc::new(Parsed { exprs })
+    /// Number of instructions of the tape that evaluates f and G (linear in
+    /// the size of the expressions; common subexpressions count once).
+    pub fn instruction_count(&self) -> usize {
+        self.fields.len()
     }
 
     /// The values of all expressions (named, then f, then G) at `q`.
     fn values<S: Scalar>(&self, q: &[S]) -> Vec<S> {
-        let mut out = Vec::with_capacity(self.compiled.len());
-        self.eval(q, |_, v| out.push(v));
-        out
-    }
-
-    /// Evaluate every expression at `q` in order, handing `(index, value)` to
-    /// `sink`. State-independent expressions are constants (evaluated once
-    /// per parameter set), a bare variable is a copy; the others go through
-    /// exmex.
-    fn eval<S: Scalar>(&self, q: &[S], mut sink: impl FnMut(usize, S)) {
-        let parsed = self.parsed::<S>();
-        let n = self.states.len();
-        let mut env: Vec<S> = Vec::with_capacity(n + self.params.len() + self.n_named);
-        env.extend_from_slice(&q[..n]);
-        env.extend(self.params.iter().map(|&p| S::from(p)));
-        let mut vars: Vec<Ad<S>> = Vec::with_capacity(self.max_slots);
-        for (k, (c, e)) in self.compiled.iter().zip(&parsed.exprs).enumerate() {
-            let v = if let Some(x) = self.consts[k] {
-                S::from(x)
-            } else if let Some(slot) = c.var {
-                env[slot]
-            } else {
-                vars.clear();
-                vars.extend(c.slots.iter().map(|&s| Ad(env[s])));
-                e.as_ref()
-                    .and_then(|e| e.eval(&vars).ok())
-                    .map_or(S::from(f64::NAN), |a| a.0)
-            };
-            if k < self.n_named {
-                env.push(v);
-            }
-            sink(k, v);
-        }
+        let mut slots = Vec::new();
+        self.all.eval(q, &mut slots);
+        (0..self.all.n_outputs())
+            .map(|k| slots[self.all.output(k)])
+            .collect()
     }
 }
 
-/// Check `text` parses and uses only `known` names; record the slots it reads.
-fn compile(
-    text: &str,
-    known: &[String],
-    what: &str,
-    origin: &str,
-) -> Result<Compiled, FileModelError> {
-    let invalid = |message: String| FileModelError::Invalid {
-        origin: origin.to_string(),
-        message,
-    };
-    let ex = Expr::<f64>::parse(text)
-        .map_err(|e| invalid(format!("{what} = \"{text}\" does not parse: {e}")))?;
-    let mut slots = Vec::new();
-    for v in ex.var_names() {
-        match known.iter().position(|k| k == v) {
-            Some(s) => slots.push(s),
-            None => {
-                return Err(invalid(format!(
-                    "{what} = \"{text}\" uses unknown symbol '{v}'; known symbols here: {}; functions: {}",
-                    if known.is_empty() {
-                        "(none)".to_string()
-                    } else {
-                        known.join(", ")
-                    },
-                    RESERVED.join(", ")
-                )));
-            }
+/// Compiles the expressions of a file in order, with the names in scope.
+struct Compiler<'a> {
+    program: Program,
+    /// Name → node: states, parameters, then the named expressions so far.
+    scope: HashMap<String, u32>,
+    /// The same names in order (for messages).
+    known: Vec<String>,
+    inputs: Vec<String>,
+    texts: Vec<String>,
+    origin: &'a str,
+}
+
+/// How many names a message lists before "and N more".
+const LISTED: usize = 24;
+
+impl<'a> Compiler<'a> {
+    fn new<'n>(
+        states: impl Iterator<Item = &'n str>,
+        params: &[String],
+        inputs: Vec<String>,
+        origin: &'a str,
+    ) -> Self {
+        let known: Vec<String> = states
+            .map(str::to_string)
+            .chain(params.iter().cloned())
+            .collect();
+        let n = known.len() - params.len();
+        let program = Program::new(n, params.len());
+        let scope = known
+            .iter()
+            .enumerate()
+            .map(|(i, name)| {
+                let node = if i < n {
+                    program.state(i)
+                } else {
+                    program.param(i - n)
+                };
+                (name.clone(), node)
+            })
+            .collect();
+        Compiler {
+            program,
+            scope,
+            known,
+            inputs,
+            texts: Vec::new(),
+            origin,
         }
     }
-    let var = (slots.len() == 1 && ex.var_names()[0] == text.trim()).then(|| slots[0]);
-    Ok(Compiled {
-        text: text.to_string(),
-        slots,
-        var,
-    })
+
+    /// Compile `text` (named `what` in messages); a named expression enters
+    /// the scope as `name`.
+    fn add(&mut self, text: &str, what: &str, name: Option<&str>) -> Result<(), FileModelError> {
+        let scope = &self.scope;
+        let node = self
+            .program
+            .add(text, |v| scope.get(v).copied())
+            .map_err(|e| FileModelError::Invalid {
+                origin: self.origin.to_string(),
+                message: match &e.kind {
+                    ErrorKind::UnknownName(v) => format!(
+                        "{what} = \"{}\" uses unknown symbol '{v}' (column {}); known symbols here: {}{}; functions: {}",
+                        excerpt(text, e.column),
+                        e.column,
+                        listing(&self.known),
+                        if self.inputs.iter().any(|u| u == v) {
+                            format!(
+                                "; '{v}' is an input, and inputs ({}) are not variables: G multiplies them",
+                                self.inputs.join(", ")
+                            )
+                        } else {
+                            String::new()
+                        },
+                        RESERVED.join(", ")
+                    ),
+                    _ => format!(
+                        "{what} = \"{}\" does not parse: {e}",
+                        excerpt(text, e.column)
+                    ),
+                },
+            })?;
+        if let Some(name) = name {
+            self.scope.insert(name.to_string(), node);
+            self.known.push(name.to_string());
+        }
+        self.texts.push(text.to_string());
+        Ok(())
+    }
+}
+
+/// `names` joined, at most [`LISTED`] of them.
+fn listing(names: &[String]) -> String {
+    if names.is_empty() {
+        return "(none)".to_string();
+    }
+    let shown = names[..names.len().min(LISTED)].join(", ");
+    match names.len().checked_sub(LISTED) {
+        Some(more) if more > 0 => format!("{shown}, ... and {more} more"),
+        _ => shown,
+    }
+}
+
+/// `text` on one line (control characters escaped); a long text is cut to
+/// the part around 1-based character `column`.
+fn excerpt(text: &str, column: usize) -> String {
+    const HALF: usize = 40;
+    let chars: Vec<char> = text.chars().collect();
+    let (from, to) = if chars.len() <= 2 * HALF + 20 {
+        (0, chars.len())
+    } else {
+        let c = column.saturating_sub(1).min(chars.len());
+        (c.saturating_sub(HALF), (c + HALF).min(chars.len()))
+    };
+    let mut out = String::new();
+    if from > 0 {
+        out.push_str("...");
+    }
+    for ch in &chars[from..to] {
+        if ch.is_control() {
+            out.extend(ch.escape_default());
+        } else {
+            out.push(*ch);
+        }
+    }
+    if to < chars.len() {
+        out.push_str("...");
+    }
+    out
 }
 
 impl ControlAffine for FileModel {
@@ -1167,18 +1020,20 @@ impl ControlAffine for FileModel {
         self.inputs.len()
     }
     fn fields<S: Scalar>(&self, q: &[S], f: &mut [S], g: &mut [S]) {
-        let base = self.n_named;
+        let tape = &self.fields;
+        let mut slots = Vec::new();
+        tape.eval(q, &mut slots);
         let n_f = if self.has_drift { self.nx() } else { 0 };
-        if !self.has_drift {
+        if self.has_drift {
+            for (k, fk) in f.iter_mut().enumerate() {
+                *fk = slots[tape.output(k)];
+            }
+        } else {
             f.iter_mut().for_each(|v| *v = S::from(0.0));
         }
-        self.eval(q, |k, v| {
-            if k >= base + n_f {
-                g[k - base - n_f] = v;
-            } else if k >= base {
-                f[k - base] = v;
-            }
-        });
+        for (k, gk) in g.iter_mut().enumerate() {
+            *gk = slots[tape.output(n_f + k)];
+        }
     }
     fn is_angle(&self, i: usize) -> bool {
         self.angles.get(i).copied().unwrap_or(false)
