@@ -791,7 +791,7 @@ impl FileModel {
         self.driftless = !self.has_drift
             || points.iter().all(|q| {
                 tape.eval(q, &mut slots);
-                (0..n).all(|k| slots[tape.output(k)] == 0.0)
+                (0..n).all(|k| tape.output(&slots, k) == 0.0)
             });
         // A constant entry is a folded one: no algebraic simplification
         // happens, so an entry that reads a state is never constant.
@@ -877,7 +877,7 @@ impl FileModel {
         let mut slots = Vec::new();
         self.all.eval(q, &mut slots);
         (0..self.all.n_outputs())
-            .map(|k| slots[self.all.output(k)])
+            .map(|k| self.all.output(&slots, k))
             .collect()
     }
 }
@@ -1021,18 +1021,33 @@ impl ControlAffine for FileModel {
     }
     fn fields<S: Scalar>(&self, q: &[S], f: &mut [S], g: &mut [S]) {
         let tape = &self.fields;
-        let mut slots = Vec::new();
-        tape.eval(q, &mut slots);
-        let n_f = if self.has_drift { self.nx() } else { 0 };
-        if self.has_drift {
-            for (k, fk) in f.iter_mut().enumerate() {
-                *fk = slots[tape.output(k)];
+        let write = |slots: &[S], f: &mut [S], g: &mut [S]| {
+            let n_f = if self.has_drift { f.len() } else { 0 };
+            for (k, fk) in f.iter_mut().enumerate().take(n_f) {
+                *fk = tape.output(slots, k);
             }
-        } else {
+            for (k, gk) in g.iter_mut().enumerate() {
+                *gk = tape.output(slots, n_f + k);
+            }
+        };
+        if !self.has_drift {
             f.iter_mut().for_each(|v| *v = S::from(0.0));
         }
-        for (k, gk) in g.iter_mut().enumerate() {
-            *gk = slots[tape.output(n_f + k)];
+        // Small tapes of small scalars run on the stack.
+        let small = std::mem::size_of::<S>() <= 64;
+        let len = tape.n_slots();
+        if small && len <= 16 {
+            let mut slots = [S::from(0.0); 16];
+            tape.eval_into(q, &mut slots);
+            write(&slots, f, g);
+        } else if small && len <= 64 {
+            let mut slots = [S::from(0.0); 64];
+            tape.eval_into(q, &mut slots);
+            write(&slots, f, g);
+        } else {
+            let mut slots = Vec::new();
+            tape.eval(q, &mut slots);
+            write(&slots, f, g);
         }
     }
     fn is_angle(&self, i: usize) -> bool {

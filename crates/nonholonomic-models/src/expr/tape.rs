@@ -3,24 +3,57 @@
 use nonholonomic::system::Scalar;
 
 use super::Func;
-use super::graph::{Bin, Graph, Node, bin, pow};
+use super::graph::{Bin, Graph, Node, pow};
 
-/// One instruction; its result is the next slot. Operands are slots;
-/// `f64` operands are constants folded at compile time.
+/// One instruction; its result is the next slot. `u32` operands are slots,
+/// `f64` operands constants folded at compile time. The variants are flat
+/// (one dispatch per instruction).
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Instr {
     Const(f64),
-    Bin(Bin, u32, u32),
-    /// `a op c`.
-    BinC(Bin, u32, f64),
-    /// `c op a` (only `-` and `/`; `+` and `*` commute into [`Instr::BinC`]).
-    CBin(Bin, f64, u32),
+    Add(u32, u32),
+    Sub(u32, u32),
+    Mul(u32, u32),
+    Div(u32, u32),
+    AddC(u32, f64),
+    /// `a - c`.
+    SubC(u32, f64),
+    MulC(u32, f64),
+    /// `a / c`.
+    DivC(u32, f64),
+    /// `c - a`.
+    CSub(f64, u32),
+    /// `c / a`.
+    CDiv(f64, u32),
+    /// `a * c + d` (two roundings, as written).
+    MulAddC(u32, f64, f64),
     Neg(u32),
     PowI(u32, i32),
     PowF(u32, f64),
     /// `a^b` with a variable exponent (taken as a constant: its real part).
     Pow(u32, u32),
-    Func(Func, u32),
+    Sin(u32),
+    Cos(u32),
+    Tan(u32),
+    Exp(u32),
+    Ln(u32),
+    Sqrt(u32),
+    Abs(u32),
+    Sinh(u32),
+    Cosh(u32),
+    Tanh(u32),
+    Asin(u32),
+    Acos(u32),
+    Atan(u32),
+}
+
+/// Where an output is found after [`Tape::eval_into`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Output {
+    /// In this slot.
+    Slot(u32),
+    /// A constant.
+    Const(f64),
 }
 
 /// Instructions computing some outputs from the n state coordinates: slots
@@ -29,8 +62,25 @@ enum Instr {
 pub(crate) struct Tape {
     n_states: usize,
     code: Vec<Instr>,
-    /// The slot of each output.
-    outputs: Vec<u32>,
+    outputs: Vec<Output>,
+}
+
+fn func(f: Func, a: u32) -> Instr {
+    match f {
+        Func::Sin => Instr::Sin(a),
+        Func::Cos => Instr::Cos(a),
+        Func::Tan => Instr::Tan(a),
+        Func::Exp => Instr::Exp(a),
+        Func::Ln => Instr::Ln(a),
+        Func::Sqrt => Instr::Sqrt(a),
+        Func::Abs => Instr::Abs(a),
+        Func::Sinh => Instr::Sinh(a),
+        Func::Cosh => Instr::Cosh(a),
+        Func::Tanh => Instr::Tanh(a),
+        Func::Asin => Instr::Asin(a),
+        Func::Acos => Instr::Acos(a),
+        Func::Atan => Instr::Atan(a),
+    }
 }
 
 impl Tape {
@@ -42,17 +92,19 @@ impl Tape {
             Node::Const(v) => Some(v),
             _ => None,
         };
-        // Liveness; a constant operand of an arithmetic instruction is an
-        // immediate, not a slot.
-        let mut live = vec![false; nodes.len()];
+        // Liveness and uses; a constant operand of an arithmetic instruction
+        // is an immediate, not a slot, and a constant output needs no slot.
+        let mut uses = vec![0u32; nodes.len()];
         for &r in roots {
-            live[r as usize] = true;
+            if konst(r).is_none() {
+                uses[r as usize] += 1;
+            }
         }
         for i in (0..nodes.len()).rev() {
-            if !live[i] {
+            if uses[i] == 0 {
                 continue;
             }
-            let mut mark = |id: u32| live[id as usize] = true;
+            let mut mark = |id: u32| uses[id as usize] += 1;
             match nodes[i] {
                 Node::Bin(_, a, b) => {
                     for o in [a, b] {
@@ -72,10 +124,10 @@ impl Tape {
             }
         }
         let mut slot = vec![u32::MAX; nodes.len()];
-        let mut code = Vec::new();
-        let next = |code: &Vec<Instr>| u32::try_from(n_states + code.len()).unwrap_or(u32::MAX);
+        let mut code: Vec<Instr> = Vec::new();
+        let mut at = vec![usize::MAX; nodes.len()];
         for (i, node) in nodes.iter().enumerate() {
-            if !live[i] {
+            if uses[i] == 0 {
                 continue;
             }
             let s = |id: u32| slot[id as usize];
@@ -88,7 +140,7 @@ impl Tape {
                 Node::Param(_) => Instr::Const(f64::NAN),
                 Node::Const(v) => Instr::Const(v),
                 Node::Neg(a) => Instr::Neg(s(a)),
-                Node::Func(f, a) => Instr::Func(f, s(a)),
+                Node::Func(f, a) => func(f, s(a)),
                 Node::Pow(a, b) => match konst(b) {
                     Some(e) if e.fract() == 0.0 && e.abs() <= f64::from(i32::MAX) => {
                         Instr::PowI(s(a), e as i32)
@@ -96,20 +148,46 @@ impl Tape {
                     Some(e) => Instr::PowF(s(a), e),
                     None => Instr::Pow(s(a), s(b)),
                 },
-                Node::Bin(op, a, b) => match (konst(a), konst(b)) {
-                    (_, Some(c)) => Instr::BinC(op, s(a), c),
-                    (Some(c), _) if matches!(op, Bin::Add | Bin::Mul) => Instr::BinC(op, s(b), c),
-                    (Some(c), _) => Instr::CBin(op, c, s(b)),
-                    (None, None) => Instr::Bin(op, s(a), s(b)),
+                Node::Bin(op, a, b) => match (op, konst(a), konst(b)) {
+                    (Bin::Add, _, Some(c)) | (Bin::Add, Some(c), _) => {
+                        let x = if konst(b).is_some() { a } else { b };
+                        // x * c1 + c2, where x * c1 is used only here.
+                        let k = at[x as usize];
+                        match code.get(k) {
+                            Some(&Instr::MulC(y, c1)) if uses[x as usize] == 1 && k + 1 == code.len() => {
+                                code.pop();
+                                Instr::MulAddC(y, c1, c)
+                            }
+                            _ => Instr::AddC(s(x), c),
+                        }
+                    }
+                    (Bin::Mul, _, Some(c)) => Instr::MulC(s(a), c),
+                    (Bin::Mul, Some(c), _) => Instr::MulC(s(b), c),
+                    (Bin::Sub, _, Some(c)) => Instr::SubC(s(a), c),
+                    (Bin::Sub, Some(c), _) => Instr::CSub(c, s(b)),
+                    (Bin::Div, _, Some(c)) => Instr::DivC(s(a), c),
+                    (Bin::Div, Some(c), _) => Instr::CDiv(c, s(b)),
+                    (Bin::Add, None, None) => Instr::Add(s(a), s(b)),
+                    (Bin::Sub, None, None) => Instr::Sub(s(a), s(b)),
+                    (Bin::Mul, None, None) => Instr::Mul(s(a), s(b)),
+                    (Bin::Div, None, None) => Instr::Div(s(a), s(b)),
                 },
             };
-            slot[i] = next(&code);
+            at[i] = code.len();
+            slot[i] = u32::try_from(n_states + code.len()).unwrap_or(u32::MAX);
             code.push(instr);
         }
+        let outputs = roots
+            .iter()
+            .map(|&r| match konst(r) {
+                Some(c) => Output::Const(c),
+                None => Output::Slot(slot[r as usize]),
+            })
+            .collect();
         Tape {
             n_states,
-            outputs: roots.iter().map(|&r| slot[r as usize]).collect(),
             code,
+            outputs,
         }
     }
 
@@ -125,43 +203,73 @@ impl Tape {
 
     /// The value of output `k` when it is a constant.
     pub(crate) fn constant(&self, k: usize) -> Option<f64> {
-        let s = self.outputs[k] as usize;
-        match s.checked_sub(self.n_states).map(|i| self.code[i]) {
-            Some(Instr::Const(v)) => Some(v),
-            _ => None,
+        match self.outputs[k] {
+            Output::Const(v) => Some(v),
+            Output::Slot(_) => None,
         }
     }
 
-    /// The slot of output `k` (see [`Tape::eval`]).
-    pub(crate) fn output(&self, k: usize) -> usize {
-        self.outputs[k] as usize
+    /// Output `k` of an evaluation into `slots`.
+    #[inline]
+    pub(crate) fn output<S: Scalar>(&self, slots: &[S], k: usize) -> S {
+        match self.outputs[k] {
+            Output::Slot(s) => slots[s as usize],
+            Output::Const(c) => S::from(c),
+        }
     }
 
-    /// Evaluate at the states `q` into `slots` (cleared first): afterwards
-    /// output k is `slots[self.output(k)]`.
+    /// Number of slots an evaluation fills (states and instructions).
+    pub(crate) fn n_slots(&self) -> usize {
+        self.n_states + self.code.len()
+    }
+
+    /// Evaluate at the states `q` into `slots` (resized to [`Tape::n_slots`]).
     pub(crate) fn eval<S: Scalar>(&self, q: &[S], slots: &mut Vec<S>) {
         slots.clear();
-        slots.reserve(self.n_states + self.code.len());
-        slots.extend_from_slice(&q[..self.n_states]);
-        for instr in &self.code {
+        slots.resize(self.n_slots(), S::from(0.0));
+        self.eval_into(q, slots);
+    }
+
+    /// Evaluate at the states `q` into `slots`, which has at least
+    /// [`Tape::n_slots`] entries; read the results with [`Tape::output`].
+    #[inline]
+    pub(crate) fn eval_into<S: Scalar>(&self, q: &[S], slots: &mut [S]) {
+        let n = self.n_states;
+        slots[..n].copy_from_slice(&q[..n]);
+        let slots = &mut slots[..n + self.code.len()];
+        for (k, instr) in self.code.iter().enumerate() {
             let v = |i: u32| slots[i as usize];
-            let value = match *instr {
+            slots[n + k] = match *instr {
                 Instr::Const(c) => S::from(c),
-                Instr::Bin(op, a, b) => bin(op, v(a), v(b)),
-                Instr::BinC(op, a, c) => match op {
-                    Bin::Add => v(a) + c,
-                    Bin::Sub => v(a) - c,
-                    Bin::Mul => v(a) * c,
-                    Bin::Div => v(a) / c,
-                },
-                Instr::CBin(op, c, a) => bin(op, S::from(c), v(a)),
+                Instr::Add(a, b) => v(a) + v(b),
+                Instr::Sub(a, b) => v(a) - v(b),
+                Instr::Mul(a, b) => v(a) * v(b),
+                Instr::Div(a, b) => v(a) / v(b),
+                Instr::AddC(a, c) => v(a) + c,
+                Instr::SubC(a, c) => v(a) - c,
+                Instr::MulC(a, c) => v(a) * c,
+                Instr::DivC(a, c) => v(a) / c,
+                Instr::CSub(c, a) => S::from(c) - v(a),
+                Instr::CDiv(c, a) => S::from(c) / v(a),
+                Instr::MulAddC(a, c, d) => v(a) * c + d,
                 Instr::Neg(a) => -v(a),
                 Instr::PowI(a, n) => v(a).powi(n),
                 Instr::PowF(a, e) => v(a).powf(e),
                 Instr::Pow(a, b) => pow(v(a), v(b).re()),
-                Instr::Func(f, a) => f.apply(v(a)),
+                Instr::Sin(a) => v(a).sin(),
+                Instr::Cos(a) => v(a).cos(),
+                Instr::Tan(a) => v(a).tan(),
+                Instr::Exp(a) => v(a).exp(),
+                Instr::Ln(a) => v(a).ln(),
+                Instr::Sqrt(a) => v(a).sqrt(),
+                Instr::Abs(a) => v(a).abs(),
+                Instr::Sinh(a) => v(a).sinh(),
+                Instr::Cosh(a) => v(a).cosh(),
+                Instr::Tanh(a) => v(a).tanh(),
+                Instr::Asin(a) => v(a).asin(),
+                Instr::Acos(a) => v(a).acos(),
+                Instr::Atan(a) => v(a).atan(),
             };
-            slots.push(value);
         }
     }
 }
