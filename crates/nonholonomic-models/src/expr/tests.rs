@@ -447,13 +447,21 @@ proptest! {
                 .map(|j| Dual64::new(q[j], if i == j { 1.0 } else { 0.0 }))
                 .collect();
             let d = eval(&tape, &qd)[0].eps;
-            let h = 1e-5;
-            let (mut qp, mut qm) = (q, q);
-            qp[i] += h;
-            qm[i] -= h;
-            let fd = (eval(&tape, &qp)[0] - eval(&tape, &qm)[0]) / (2.0 * h);
+            let central = |h: f64| {
+                let (mut qp, mut qm) = (q, q);
+                qp[i] += h;
+                qm[i] -= h;
+                (eval(&tape, &qp)[0] - eval(&tape, &qm)[0]) / (2.0 * h)
+            };
+            // Richardson-extrapolated central differences, with their own
+            // error estimate in the tolerance.
+            let (coarse, fine) = (central(2e-4), central(1e-4));
+            let fd = (4.0 * fine - coarse) / 3.0;
             let scale = eval(&tape, &q)[0].abs().max(d.abs()).max(1.0);
-            prop_assert!((d - fd).abs() <= 1e-5 * scale, "{text}: d/dq{i} {d} vs {fd}");
+            prop_assert!(
+                (d - fd).abs() <= 1e-6 * scale + (fine - coarse).abs(),
+                "{text}: d/dq{i} {d} vs {fd} ({coarse}, {fine})"
+            );
         }
     }
 }
