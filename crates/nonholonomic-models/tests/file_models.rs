@@ -509,3 +509,145 @@ fn chaplygin_files_equal_the_built_in_models() {
     let e = build(&path, &[("J".into(), 3.0)]).expect_err("J is not a file parameter");
     assert!(e.to_string().contains("--param g=VALUE"), "{e}");
 }
+
+/// `GOOD` with `g[1][0]` replaced by `expr`.
+fn with_entry(expr: &str) -> String {
+    GOOD.replace("k*x", expr)
+}
+
+#[test]
+fn expression_errors_are_one_line_naming_entry_column_found_and_expected() {
+    let e = error(&with_entry("cos(x) +* 2"));
+    assert_eq!(
+        e,
+        "bad.toml: fields.g[1][0] = \"cos(x) +* 2\" does not parse: column 9: found '*', \
+         expected a number, a name, a function, '(' or a sign"
+    );
+    let e = error(&with_entry("foo(x)"));
+    assert!(
+        e.contains("fields.g[1][0]")
+            && e.contains("column 1: unknown function 'foo'; the functions are sin, cos, tan"),
+        "{e}"
+    );
+    let e = error(&with_entry("x + (y"));
+    assert!(
+        e.contains("column 5: found '(' without a matching ')'"),
+        "{e}"
+    );
+    let e = error(&with_entry("x + y)"));
+    assert!(
+        e.contains("column 6: found ')' without a matching '('"),
+        "{e}"
+    );
+    let e = error(&with_entry(""));
+    assert!(e.contains("fields.g[1][0]") && e.contains("empty"), "{e}");
+    // An unknown name lists the states, parameters and expressions in scope,
+    // and says that an input is not a variable.
+    let e = error(&with_entry("2*u"));
+    assert!(
+        e.contains("unknown symbol 'u' (column 3); known symbols here: x, y, k")
+            && e.contains("'u' is an input"),
+        "{e}"
+    );
+    let text = GOOD.replace("[fields]", "[expressions]\nr = \"x +* y\"\n[fields]");
+    let e = error(&text);
+    assert!(e.contains("expression 'r' = \"x +* y\""), "{e}");
+    for e in [
+        error(&with_entry("cos(x) +* 2")),
+        error(&with_entry("foo(x)")),
+        error(&with_entry("2*u")),
+    ] {
+        assert!(!e.contains('\n') && !e.contains("0x"), "{e}");
+    }
+}
+
+#[test]
+fn deep_nesting_in_a_file_is_an_error() {
+    let minus = with_entry(&format!("{}x", "-".repeat(100_000)));
+    let e = error(&minus);
+    assert!(e.contains("fields.g[1][0]") && e.contains("nested more than"), "{e}");
+    // A long expression is shown cut around the column.
+    assert!(e.len() < 400, "{}", e.len());
+    let parens = with_entry(&format!("{}x{}", "(".repeat(100_000), ")".repeat(100_000)));
+    assert!(error(&parens).contains("nested 100000 deep"));
+}
+
+/// A model whose `[expressions]` are `count` named expressions, each using
+/// the one before.
+fn chained(count: usize) -> String {
+    let mut text = String::from(
+        "name = \"chain\"\n[[state]]\nname = \"x\"\n[[state]]\nname = \"y\"\n[[input]]\nname = \"u\"\n[expressions]\ne0 = \"x\"\n",
+    );
+    for i in 1..count {
+        text.push_str(&format!("e{i} = \"0.5*e{}+y\"\n", i - 1));
+    }
+    text.push_str(&format!(
+        "[fields]\ng = [[\"1\"], [\"e{}\"]]\n",
+        count - 1
+    ));
+    text
+}
+
+#[test]
+fn a_file_of_40000_chained_expressions_compiles_to_a_linear_tape() {
+    let text = chained(40_000);
+    assert!(text.len() < 1 << 20);
+    let m = FileModel::from_str(&text, "chain.toml").expect("loads");
+    // Two instructions per expression: each is used, not re-expanded.
+    assert_eq!(m.instruction_count(), 2 * 39_999);
+    let small = FileModel::from_str(&chained(4_000), "chain.toml").expect("loads");
+    assert_eq!(small.instruction_count(), 2 * 3_999);
+    let (mut f, mut g) = ([0.0_f64; 2], [0.0_f64; 2]);
+    m.fields(&[1.0, 1.0], &mut f, &mut g);
+    // e_k → 0.5 e + 1 converges to 2.
+    assert!((g[1] - 2.0).abs() < 1e-12, "{}", g[1]);
+    assert!(m.depends_on(0) && m.depends_on(1));
+}
+
+#[test]
+fn an_800_kb_expression_loads_and_evaluates() {
+    let terms: Vec<String> = (0..57_000)
+        .map(|i| format!("sin(x*{})*y", i % 97 + 1))
+        .collect();
+    let expr = terms.join(" + ");
+    assert!(expr.len() > 780_000, "{}", expr.len());
+    let m = FileModel::from_str(&with_entry(&expr), "big.toml").expect("loads");
+    // 97 distinct x*c and sin, then per term one product and one sum.
+    assert!(m.instruction_count() <= 2 * 97 + 2 * 57_000, "{}", m.instruction_count());
+    let (mut f, mut g) = ([0.0_f64; 2], [0.0_f64; 2]);
+    m.fields(&[0.5, 2.0], &mut f, &mut g);
+    let want: f64 = (0..57_000)
+        .map(|i| (0.5 * f64::from(i % 97 + 1)).sin() * 2.0)
+        .sum();
+    assert!((g[1] - want).abs() < 1e-8 * want.abs().max(1.0), "{} vs {want}", g[1]);
+}
+
+#[test]
+fn derived_flags_follow_the_expressions() {
+    // G row 0 is e_1 through a named constant, row 1 reads x only through an
+    // expression; f is 0 at p = 0, so the model is driftless there.
+    let text = "name = \"f\"\n[[state]]\nname = \"x\"\n[[state]]\nname = \"y\"\n[[input]]\nname = \"u\"\n\
+                [params]\np = 0.0\n[expressions]\none = \"2 - 1\"\nr = \"sin(x)\"\n\
+                [fields]\nf = [\"0\", \"p*cos(x)\"]\ng = [[\"one\"], [\"r\"]]\n";
+    let m = FileModel::from_str(text, "f.toml").expect("loads");
+    assert!(m.is_driftless());
+    assert_eq!(m.direct_input(0), Some(0));
+    assert!(m.depends_on(0) && !m.depends_on(1));
+    let m = m.with_params(&[("p".into(), 0.5)]).expect("p");
+    assert!(!m.is_driftless());
+    assert_eq!(m.direct_input(0), Some(0));
+}
+
+#[test]
+fn sqrt_at_zero_is_reported_undefined_by_the_brackets() {
+    let m = FileModel::from_str(&with_entry("sqrt(x)"), "s.toml").expect("loads");
+    let e = eval_field(
+        &m,
+        &Field::bracket(Field::Input(0), Field::Input(0)),
+        &[0.0, 0.0],
+    );
+    assert!(
+        matches!(e, Err(nonholonomic::Error::Undefined { .. })),
+        "{e:?}"
+    );
+}
