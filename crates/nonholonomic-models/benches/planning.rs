@@ -1,7 +1,8 @@
 //! One planning run per SRC task T01–T12 (Fourier, nh = 2, default options),
 //! the minimum-energy plans (`refine/T01..T12`: pseudoinverse plan, then the
 //! SQP refinement of issue 12), plus the end-point map with and without its
-//! Jacobian and with its second-order sensitivities.
+//! Jacobian and with its second-order sensitivities, and the SRC file model
+//! against the compiled one (`model/{compiled,file}/T01..T12`).
 //!
 //! `cargo bench -p nonholonomic-models --bench planning [-- refine/]`
 
@@ -51,18 +52,14 @@ fn refined(c: &mut Criterion) {
     group.finish();
 }
 
-/// T01 with the compiled SRC model and with `examples/models/src-manipulator.toml`
-/// (issue 5's target: the interpreted model within 5× of the compiled one).
+/// T01–T12 with the compiled SRC model and with
+/// `examples/models/src-manipulator.toml` (issue 12's target: the file model
+/// within 1.5× of the compiled one; `-- model/`).
 fn file_model(c: &mut Criterion) {
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../examples/models/src-manipulator.toml"
     );
-    let Ok(file) = build(path, &[]) else {
-        return;
-    };
-    let bt = &src_tasks()[0];
-    let compiled = build(&bt.model, &bt.params).expect("model");
     let p = Parametrization::new(
         BasisSpec::Fourier { harmonics: 2 }
             .build(1.0)
@@ -70,12 +67,21 @@ fn file_model(c: &mut Criterion) {
         2,
     );
     let opts = PlannerOptions::default();
-    c.bench_function("model/compiled/T01", |b| {
-        b.iter(|| plan(black_box(&compiled), &bt.task, &p, &opts).expect("plans"))
-    });
-    c.bench_function("model/file/T01", |b| {
-        b.iter(|| plan(black_box(&file), &bt.task, &p, &opts).expect("plans"))
-    });
+    let mut group = c.benchmark_group("model");
+    for bt in src_tasks() {
+        let Ok(file) = build(path, &bt.params) else {
+            return;
+        };
+        let compiled = build(&bt.model, &bt.params).expect("model");
+        let name = bt.task.name.as_str();
+        group.bench_function(format!("compiled/{name}"), |b| {
+            b.iter(|| plan(black_box(&compiled), &bt.task, &p, &opts).expect("plans"))
+        });
+        group.bench_function(format!("file/{name}"), |b| {
+            b.iter(|| plan(black_box(&file), &bt.task, &p, &opts).expect("plans"))
+        });
+    }
+    group.finish();
 }
 
 fn endpoint_map(c: &mut Criterion) {

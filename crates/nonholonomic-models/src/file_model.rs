@@ -754,10 +754,7 @@ impl FileModel {
                 };
                 return Err(FileModelError::Invalid {
                     origin: self.origin.clone(),
-                    message: format!(
-                        "{what} = \"{}\" evaluates to {v} at {q:?}",
-                        self.texts[k]
-                    ),
+                    message: format!("{what} = \"{}\" evaluates to {v} at {q:?}", self.texts[k]),
                 });
             }
         }

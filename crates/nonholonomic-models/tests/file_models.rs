@@ -565,7 +565,10 @@ fn expression_errors_are_one_line_naming_entry_column_found_and_expected() {
 fn deep_nesting_in_a_file_is_an_error() {
     let minus = with_entry(&format!("{}x", "-".repeat(100_000)));
     let e = error(&minus);
-    assert!(e.contains("fields.g[1][0]") && e.contains("nested more than"), "{e}");
+    assert!(
+        e.contains("fields.g[1][0]") && e.contains("nested more than"),
+        "{e}"
+    );
     // A long expression is shown cut around the column.
     assert!(e.len() < 400, "{}", e.len());
     let parens = with_entry(&format!("{}x{}", "(".repeat(100_000), ")".repeat(100_000)));
@@ -581,10 +584,7 @@ fn chained(count: usize) -> String {
     for i in 1..count {
         text.push_str(&format!("e{i} = \"0.5*e{}+y\"\n", i - 1));
     }
-    text.push_str(&format!(
-        "[fields]\ng = [[\"1\"], [\"e{}\"]]\n",
-        count - 1
-    ));
+    text.push_str(&format!("[fields]\ng = [[\"1\"], [\"e{}\"]]\n", count - 1));
     text
 }
 
@@ -613,13 +613,21 @@ fn an_800_kb_expression_loads_and_evaluates() {
     assert!(expr.len() > 780_000, "{}", expr.len());
     let m = FileModel::from_str(&with_entry(&expr), "big.toml").expect("loads");
     // 97 distinct x*c and sin, then per term one product and one sum.
-    assert!(m.instruction_count() <= 2 * 97 + 2 * 57_000, "{}", m.instruction_count());
+    assert!(
+        m.instruction_count() <= 2 * 97 + 2 * 57_000,
+        "{}",
+        m.instruction_count()
+    );
     let (mut f, mut g) = ([0.0_f64; 2], [0.0_f64; 2]);
     m.fields(&[0.5, 2.0], &mut f, &mut g);
     let want: f64 = (0..57_000)
         .map(|i| (0.5 * f64::from(i % 97 + 1)).sin() * 2.0)
         .sum();
-    assert!((g[1] - want).abs() < 1e-8 * want.abs().max(1.0), "{} vs {want}", g[1]);
+    assert!(
+        (g[1] - want).abs() < 1e-8 * want.abs().max(1.0),
+        "{} vs {want}",
+        g[1]
+    );
 }
 
 #[test]

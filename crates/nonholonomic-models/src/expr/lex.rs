@@ -1,6 +1,6 @@
 //! Tokens of the expression language, with byte spans.
 
-use super::{ExprError, ErrorKind};
+use super::{ErrorKind, ExprError};
 
 /// What a token is.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -96,9 +96,9 @@ pub(super) fn tokens(text: &str) -> Result<Vec<Token>, ExprError> {
                 return Err(ExprError::new(text, i, ErrorKind::Char('.')));
             }
             let lit = &text[i..i + len];
-            let value: f64 = lit.parse().map_err(|_| {
-                ExprError::new(text, i, ErrorKind::Number(lit.to_string()))
-            })?;
+            let value: f64 = lit
+                .parse()
+                .map_err(|_| ExprError::new(text, i, ErrorKind::Number(lit.to_string())))?;
             if !value.is_finite() {
                 return Err(ExprError::new(text, i, ErrorKind::Number(lit.to_string())));
             }

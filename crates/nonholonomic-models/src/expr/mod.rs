@@ -137,14 +137,18 @@ pub enum ErrorKind {
 impl fmt::Display for ErrorKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            ErrorKind::Empty => write!(f, "the expression is empty; expected a number or a formula"),
+            ErrorKind::Empty => {
+                write!(f, "the expression is empty; expected a number or a formula")
+            }
             ErrorKind::Char(c) => write!(
                 f,
                 "found the character '{}', expected a number, a name, + - * / ^ or parentheses",
                 c.escape_default()
             ),
             ErrorKind::Number(s) => write!(f, "the number {s} is out of range (not finite)"),
-            ErrorKind::Unexpected { found, expected } => write!(f, "found {found}, expected {expected}"),
+            ErrorKind::Unexpected { found, expected } => {
+                write!(f, "found {found}, expected {expected}")
+            }
             ErrorKind::UnknownFunction(name) => write!(
                 f,
                 "unknown function '{name}'; the functions are {}",
@@ -240,7 +244,9 @@ impl Program {
     /// Which states the expressions `outputs` read (structurally: `0*x` reads x).
     pub(crate) fn reads(&self, outputs: std::ops::Range<usize>) -> Vec<bool> {
         let live = self.graph.reachable(&self.roots[outputs]);
-        (0..self.n_states).map(|i| live[self.state(i) as usize]).collect()
+        (0..self.n_states)
+            .map(|i| live[self.state(i) as usize])
+            .collect()
     }
 
     /// One tape per range of expressions in `outputs`, at the parameter

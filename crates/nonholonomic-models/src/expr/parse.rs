@@ -203,20 +203,14 @@ impl<R: FnMut(&str) -> Option<u32>> Parser<'_, R> {
                 match close.tok {
                     Tok::Close => {}
                     Tok::End => {
-                        return Err(self.error(
-                            t,
-                            ErrorKind::Unclosed,
-                        ));
+                        return Err(self.error(t, ErrorKind::Unclosed));
                     }
                     _ => return Err(self.unexpected(close, "an operator (+ - * / ^) or ')'")),
                 }
                 self.depth -= 1;
                 Ok(inner)
             }
-            _ => Err(self.unexpected(
-                t,
-                "a number, a name, a function, '(' or a sign",
-            )),
+            _ => Err(self.unexpected(t, "a number, a name, a function, '(' or a sign")),
         }
     }
 }

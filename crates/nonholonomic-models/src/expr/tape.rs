@@ -154,7 +154,9 @@ impl Tape {
                         // x * c1 + c2, where x * c1 is used only here.
                         let k = at[x as usize];
                         match code.get(k) {
-                            Some(&Instr::MulC(y, c1)) if uses[x as usize] == 1 && k + 1 == code.len() => {
+                            Some(&Instr::MulC(y, c1))
+                                if uses[x as usize] == 1 && k + 1 == code.len() =>
+                            {
                                 code.pop();
                                 Instr::MulAddC(y, c1, c)
                             }

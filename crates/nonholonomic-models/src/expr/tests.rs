@@ -38,7 +38,9 @@ fn compile(texts: &[&str]) -> Result<Tape, ExprError> {
 fn eval<S: Scalar>(tape: &Tape, q: &[S]) -> Vec<S> {
     let mut slots = Vec::new();
     tape.eval(q, &mut slots);
-    (0..tape.n_outputs()).map(|k| tape.output(&slots, k)).collect()
+    (0..tape.n_outputs())
+        .map(|k| tape.output(&slots, k))
+        .collect()
 }
 
 fn value(text: &str) -> f64 {
@@ -188,7 +190,11 @@ fn errors_name_the_column_what_was_found_and_what_was_expected() {
     assert!(message("x = 1").contains("'='"));
     assert!(message("1e999").contains("out of range"));
     assert!(message("sin").contains("argument"));
-    assert!(message("x + é").contains("column 5"), "{}", message("x + é"));
+    assert!(
+        message("x + é").contains("column 5"),
+        "{}",
+        message("x + é")
+    );
     // One line, always.
     for text in ["cos(x) +* 2", "foo(x)", "(x", "x\n+", ""] {
         assert!(!message(text).contains('\n'), "{text}");
@@ -206,7 +212,11 @@ fn deep_nesting_is_an_error_not_a_stack_overflow() {
         let e = error(&text);
         assert_eq!(e.kind, ErrorKind::TooDeep, "{e}");
     }
-    let ok = format!("{}x{}", "(".repeat(MAX_DEPTH - 1), ")".repeat(MAX_DEPTH - 1));
+    let ok = format!(
+        "{}x{}",
+        "(".repeat(MAX_DEPTH - 1),
+        ")".repeat(MAX_DEPTH - 1)
+    );
     assert_eq!(value(&ok), 2.0);
     // Long flat expressions are loops, not recursion.
     let long = vec!["x"; 200_000].join("+");
@@ -347,7 +357,10 @@ fn any_tree() -> impl Strategy<Value = E> {
                 inner.clone()
             )
                 .prop_map(|(op, a, b)| E::Bin(op, Box::new(a), Box::new(b))),
-            (inner.clone(), prop::sample::select(vec![2.0, 3.0, -1.0, 0.5, 1.5, 0.0]))
+            (
+                inner.clone(),
+                prop::sample::select(vec![2.0, 3.0, -1.0, 0.5, 1.5, 0.0])
+            )
                 .prop_map(|(a, e)| E::Pow(Box::new(a), e)),
             (0usize..FUNCS.len(), inner).prop_map(|(f, a)| E::Func(FUNCS[f].0, Box::new(a))),
         ]
