@@ -29,8 +29,9 @@ fn compile(texts: &[&str]) -> Result<Tape, ExprError> {
         })?;
     }
     let params: Vec<f64> = PARAMS.iter().map(|p| p.1).collect();
+    let all = 0..texts.len();
     Ok(prog
-        .tapes(&params, &[0..texts.len()])
+        .tapes(&params, std::slice::from_ref(&all))
         .pop()
         .expect("one tape"))
 }
