@@ -652,7 +652,10 @@ impl FileModel {
                 compiler.add(&e.text(), &format!("fields.g[{i}][{j}]"), None)?;
             }
         }
-        let Compiler { program, texts, .. } = compiler;
+        let Compiler {
+            mut program, texts, ..
+        } = compiler;
+        program.freeze();
         // Which states the fields depend on, through the expressions.
         let depends = program.reads(n_named..program.len());
         let task = match spec.task {

@@ -144,6 +144,11 @@ impl Graph {
         id
     }
 
+    /// Drop the index of equal nodes (no more nodes will be added).
+    pub(crate) fn freeze(&mut self) {
+        self.index = HashMap::new();
+    }
+
     /// Copy the nodes of `roots` from `self` into `out` (which may fold the
     /// parameters); returns the new indices of the roots.
     pub(crate) fn rebuild(&self, out: &mut Graph, roots: &[u32]) -> Vec<u32> {

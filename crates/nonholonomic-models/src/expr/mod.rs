@@ -236,6 +236,11 @@ impl Program {
         Ok(root)
     }
 
+    /// Release what only adding expressions needs.
+    pub(crate) fn freeze(&mut self) {
+        self.graph.freeze();
+    }
+
     /// Number of expressions.
     pub(crate) fn len(&self) -> usize {
         self.roots.len()
