@@ -16,7 +16,7 @@
 //! chained named expressions took 0.8 GB to check and 1.6 GB to plan, and
 //! parse errors printed exmex's internal structs with function pointers
 //! ("wlog a number/variable cannot be on the right of a closing
-//! parenthesis" for an unknown function). After: 1.26× (median), 50 MB;
+//! parenthesis" for an unknown function). After: 1.26× (median), 46 MB;
 //! figures and commands in `bench/file-models.md`.
 
 mod graph;
