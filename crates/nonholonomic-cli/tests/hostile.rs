@@ -148,6 +148,48 @@ fn tolerances_that_cannot_be_honoured_are_refused() {
 }
 
 #[test]
+fn converged_means_reached_whatever_the_users_integrator_tolerance() {
+    // A loose working tolerance: the verification still runs at ≤ 1e-12,
+    // and an independent re-simulation at 1e-14 reaches the goal.
+    for task in ["T01", "T05", "T10"] {
+        let o = run(&["plan", "--task", task, "--rtol", "1e-8", "--json"]);
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+        if v["status"] != "converged" {
+            assert_eq!(o.status.code(), Some(1), "{task}: {}", stderr(&o));
+            continue;
+        }
+        let rtol = v["verification"]["rtol"].as_f64().expect("verified");
+        assert!(rtol <= 1e-12, "{task}: verified at {rtol}");
+        let plan = temp(&format!("{task}-loose.json"));
+        std::fs::write(&plan, &o.stdout).expect("write");
+        let s = run(&[
+            "simulate",
+            "--control",
+            plan.to_str().expect("path"),
+            "--rtol",
+            "1e-14",
+            "--json",
+        ]);
+        let sv: serde_json::Value = serde_json::from_slice(&s.stdout).expect("json");
+        let q: Vec<f64> = serde_json::from_value(sv["final_state"].clone()).expect("q");
+        let goal: Vec<f64> = serde_json::from_value(v["goal"].clone()).expect("goal");
+        let err = q
+            .iter()
+            .zip(&goal)
+            .map(|(a, b)| {
+                let d = (a - b).rem_euclid(std::f64::consts::TAU);
+                d.min(std::f64::consts::TAU - d).powi(2)
+            })
+            .sum::<f64>()
+            .sqrt();
+        assert!(
+            err <= 2e-10,
+            "{task}: re-simulated end point misses by {err}"
+        );
+    }
+}
+
+#[test]
 fn a_plan_file_is_simulated_on_its_own_model_and_parameters() {
     let plan = temp("t10.json");
     let o = run(&["plan", "--task", "T10", "--json"]);
@@ -181,6 +223,108 @@ fn a_plan_file_is_simulated_on_its_own_model_and_parameters() {
     // Repeating the file's value is fine.
     let o = run(&["simulate", "--control", p, "-p", "p3=-0.3"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    // The file fixes the basis: a basis option would be ignored, so it is refused.
+    assert_refused(
+        &run(&["simulate", "--control", p, "--harmonics", "5"]),
+        "basis",
+        "fixes the basis",
+    );
+    // A key given twice is ambiguous (plain JSON readers keep the last).
+    let plan_text = std::fs::read_to_string(&plan).expect("read");
+    let dup = temp("dup.json");
+    std::fs::write(
+        &dup,
+        plan_text.replacen("\"basis\"", "\"basis\": \"legendre\", \"basis\"", 1),
+    )
+    .expect("write");
+    assert_refused(
+        &run(&["simulate", "--control", dup.to_str().expect("path")]),
+        "duplicated key",
+        "\"basis\" is given twice",
+    );
+}
+
+#[test]
+fn options_that_do_not_apply_and_malformed_counts_are_refused() {
+    for (args, needle) in [
+        // a negative count is a bad value, not an unknown flag
+        (&["plan", "--harmonics", "-1"][..], "-1 is negative"),
+        (&["plan", "--max-iter", "2.5"], "not a whole number"),
+        (&["analyze", "--depth", "x"], "not a number"),
+        // a size option of another basis
+        (
+            &["plan", "--degree", "3"],
+            "--degree sizes the legendre basis",
+        ),
+        (
+            &["plan", "--basis", "legendre", "--harmonics", "3"],
+            "--harmonics sizes the fourier basis",
+        ),
+        // the perturbative planner has no iterations or tolerance
+        (
+            &[
+                "plan",
+                "--model",
+                "chaplygin-sphere",
+                "--method",
+                "perturbation",
+                "--tol",
+                "1e-3",
+                "--max-iter",
+                "3",
+            ],
+            "--tol, --max-iter are options of the exact planner",
+        ),
+        // a finite grid bound too large for a state
+        (
+            &["singularity", "--grid", "--grid-range", "0:1e308:5"],
+            "--grid-range has the bound 1e308",
+        ),
+    ] {
+        assert_refused(&run(args), &format!("{args:?}"), needle);
+    }
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn an_output_that_cannot_be_written_is_refused_before_the_work_naming_it() {
+    let o = run(&["plan", "--plot", "/proc/nh-plot.png"]);
+    assert_refused(
+        &o,
+        "unwritable folder",
+        "--plot '/proc/nh-plot.png': cannot write",
+    );
+    assert!(!stderr(&o).contains("partial"), "{}", stderr(&o));
+}
+
+#[test]
+fn a_bad_chaplygin_file_is_one_line_with_its_place() {
+    let path = temp("bad-chaplygin.toml");
+    std::fs::write(&path, "[chaplygin]\nradius = 1.0\nmass = \"x\"\n").expect("write");
+    let o = run(&["plan", "--model", path.to_str().expect("path")]);
+    assert_refused(&o, "chaplygin file", "line 3, column 8: invalid type");
+    assert_eq!(stderr(&o).trim_end().lines().count(), 1, "{}", stderr(&o));
+}
+
+#[test]
+fn the_models_table_is_aligned() {
+    let o = run(&["models"]);
+    assert_eq!(o.status.code(), Some(0));
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    // Within each model, the descriptions of its parameters start in one column.
+    for block in text.split("\n\n") {
+        // the column after "--param NAME=VALUE" and its padding
+        let cols: Vec<usize> = block
+            .lines()
+            .filter(|l| l.trim_start().starts_with("--param"))
+            .map(|l| {
+                let setting = l.split_whitespace().nth(1).expect("setting");
+                let end = l.find(setting).expect("in line") + setting.len();
+                end + l[end..].chars().take_while(|c| *c == ' ').count()
+            })
+            .collect();
+        assert!(cols.windows(2).all(|w| w[0] == w[1]), "misaligned: {block}");
+    }
 }
 
 #[test]
@@ -319,6 +463,10 @@ fn work_too_large_to_finish_is_refused_with_its_limit() {
             "ball radii",
         ),
         (
+            &["plan", "--model", "chaplygin-sphere", "--xf", "50,0"],
+            "exact planner's 20 ball radii",
+        ),
+        (
             &["plan", "--model", "chaplygin-sphere", "--horizon", "1000"],
             "at most 200",
         ),
@@ -362,4 +510,47 @@ fn a_model_file_is_checked_where_it_is_used_not_at_its_own_task_start() {
         "huge goal",
         "too large",
     );
+}
+
+#[cfg(unix)]
+#[test]
+fn ctrl_c_stops_long_work_and_keeps_the_users_files() {
+    let out = temp("sigma-keep.csv");
+    std::fs::write(&out, "keep\n").expect("write");
+    let mut child = bin()
+        .args([
+            "singularity",
+            "--grid",
+            "--grid-range",
+            "0:6.28:1000",
+            "--grid-param-range",
+            "-0.5:0.5:1000",
+            "--output",
+            out.to_str().expect("path"),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("runs");
+    std::thread::sleep(Duration::from_millis(700));
+    let sent = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(sent.success());
+    let start = Instant::now();
+    while child.try_wait().expect("waits").is_none() {
+        assert!(start.elapsed() < BUDGET, "did not stop on SIGINT");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let o = child.wait_with_output().expect("output");
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert!(stderr(&o).contains("interrupted"), "{}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(&out).expect("read"), "keep\n");
+    let dir = out.parent().expect("dir");
+    let partial = std::fs::read_dir(dir)
+        .expect("dir")
+        .filter_map(|e| e.ok())
+        .any(|e| e.file_name().to_string_lossy().contains(".partial-"));
+    assert!(!partial, "a partial file was left behind");
 }

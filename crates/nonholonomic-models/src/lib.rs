@@ -6,6 +6,7 @@
 
 pub mod api;
 pub mod chaplygin;
+pub mod expr;
 pub mod file_model;
 pub mod read_limited;
 pub mod reference;
@@ -13,6 +14,7 @@ pub mod registry;
 pub mod scene;
 pub mod src_manipulator;
 pub mod src_normal_forms;
+pub mod toml_error;
 
 pub use file_model::{FileModel, FileModelError};
 pub use registry::{Model, ModelError, build, models};

@@ -363,6 +363,21 @@ fn path_constraint_gradients_are_exact() {
         let fd = (h.value(&qp) - h.value(&qm)) / (2.0 * step);
         assert!((fd - g[k]).abs() < 1e-8, "∂{k}: AD {} vs FD {fd}", g[k]);
     }
+    // The Hessian (hyper-duals) against differences of the exact gradient.
+    let hq = h.hessian(&q);
+    for k in 0..3 {
+        let step = 1e-6;
+        let (mut qp, mut qm) = (q, q);
+        qp[k] += step;
+        qm[k] -= step;
+        let (mut gp, mut gm) = ([0.0; 3], [0.0; 3]);
+        h.value_gradient(&qp, &mut gp);
+        h.value_gradient(&qm, &mut gm);
+        for i in 0..3 {
+            let fd = (gp[i] - gm[i]) / (2.0 * step);
+            assert!((hq[(i, k)] - fd).abs() < 1e-7, "H[{i},{k}] = {} vs {fd}", hq[(i, k)]);
+        }
+    }
     // Exact: against the closed form.
     let (x, y, t) = (q[0], q[1], q[2]);
     let dx = 2.0 * (x - 0.7) + (-(y * y)).exp() * (x * t).sin() * t;

@@ -45,7 +45,7 @@ pub fn request(a: &PlanArgs, task: Option<&nonholonomic::plan::Task>) -> Result<
         start: vector("--start", &a.start, task.map(|t| &t.start))?,
         goal: vector("--goal", &a.goal, task.map(|t| &t.goal))?,
         horizon: a.horizon.or(task.map(|t| t.horizon)),
-        basis: basis_request(&a.basis),
+        basis: basis_request(&a.basis)?,
         method: match a.method {
             MethodArg::Pinv => PlanMethod::Pinv,
             MethodArg::Damped => PlanMethod::Damped,
@@ -122,7 +122,10 @@ pub fn run(a: &PlanArgs) -> Result<Outcome> {
     check_outputs(a.trajectory.as_deref(), a.plot.as_deref())?;
     let (model, task) = resolve(a)?;
     let req = request(a, task.as_ref())?;
-    let outcome = model.plan(&req).cli()?;
+    let outcome = {
+        let _spinner = crate::progress::Spinner::start("planning");
+        model.plan(&req).cli()?
+    };
     if let Some(s) = outcome.sampled() {
         output::write_sampled(s, a.trajectory.as_deref(), a.plot.as_deref())?;
     }

@@ -16,11 +16,12 @@ use serde::{Deserialize, Serialize};
 use super::params::nullable;
 use super::plan::{Guess, PlanMethod, PlanRequest};
 use super::series::{Panel, Sampled};
+use super::simulate::SampleTimes;
 use super::{ApiError, Model, Params, Result, positive};
 use crate::chaplygin::exact::{ExactOptions, InitialControl, plan_exact, torque_basis};
 use crate::chaplygin::perturbation::{
     Family, ManeuverResult, PerturbationOptions, PerturbativePlan, maneuver_result,
-    plan_perturbative, simulate_plan,
+    plan_perturbative, simulate_plan, simulate_plan_at,
 };
 use crate::chaplygin::{ChaplyginRobot, OMEGA, POS, SHAPE};
 
@@ -457,8 +458,10 @@ fn perturbative_message(r: &ManeuverResult, m: &Maneuver) -> String {
     if r.output_error > 0.5 * size {
         format!(
             "warning: the error {:.3e} exceeds half the maneuver's size {size:.3e}: the maneuver is too large \
-             for the perturbative planner (errors O(eps^2)); use --method jacobian",
-            r.output_error
+             for the perturbative planner (errors O(eps^2)); use --method jacobian (up to {} ball radii in one plan), \
+             or plan long rolls in legs",
+            r.output_error,
+            super::MAX_EXACT_MANEUVER_RADII
         )
     } else {
         format!(
@@ -551,10 +554,32 @@ pub(crate) fn plan(
         )
     };
     if req.method == PlanMethod::Perturbation {
-        if req.guess != Guess::Default || req.maneuver.initial.is_some() || req.refine_energy {
-            return Err(ApiError::Request(
-                "`guess`, `initial` and `refine_energy` are options of the exact planner (`method` jacobian); the perturbative planner computes its torques in closed form".into(),
-            ));
+        let d = PlanRequest::default();
+        let exact_only: Vec<&str> = [
+            ("guess", req.guess != Guess::Default),
+            ("initial", req.maneuver.initial.is_some()),
+            ("refine_energy", req.refine_energy),
+            ("tol", req.tol != d.tol),
+            ("max_iter", req.max_iter != d.max_iter),
+            ("gamma", req.gamma != d.gamma),
+            ("perturbation", req.perturbation != d.perturbation),
+            ("basis", req.basis.is_some()),
+            ("lift_angles", req.lift_angles),
+        ]
+        .into_iter()
+        .filter_map(|(name, given)| given.then_some(name))
+        .collect();
+        if !exact_only.is_empty() {
+            let given: Vec<String> = exact_only.iter().map(|n| format!("`{n}`")).collect();
+            return Err(ApiError::Request(format!(
+                "{} {} of the exact planner (`method` jacobian); the perturbative planner computes its torques in closed form, with no iterations or tolerance",
+                given.join(", "),
+                if given.len() == 1 {
+                    "is an option"
+                } else {
+                    "are options"
+                }
+            )));
         }
         let p = perturbative.ok_or_else(|| {
             ApiError::Request(
@@ -639,6 +664,20 @@ pub(crate) fn plan(
             ));
         }
     };
+    let (xn, radius) = (
+        maneuver.xf.iter().map(|v| v * v).sum::<f64>().sqrt(),
+        robot.params().radius,
+    );
+    if xn > super::MAX_EXACT_MANEUVER_RADII * radius {
+        return Err(ApiError::field(
+            "xf",
+            format!(
+                "has |xf| = {xn} m, more than the exact planner's {} ball radii ({} m) in one plan; plan long rolls in legs",
+                super::MAX_EXACT_MANEUVER_RADII,
+                super::MAX_EXACT_MANEUVER_RADII * radius
+            ),
+        ));
+    }
     super::tol_ok(req.tol)?;
     positive("perturbation", req.perturbation)?;
     if !(req.gamma > 0.0 && req.gamma <= 1.0) {
@@ -762,7 +801,7 @@ impl fmt::Display for ManeuverPlan {
                 self.harmonics.unwrap_or(0),
                 self.initial.as_deref().unwrap_or("?")
             )?;
-            writeln!(f, "  status: {:?} — {}", self.status, self.message)?;
+            writeln!(f, "  status: {} — {}", self.status.as_str(), self.message)?;
             writeln!(
                 f,
                 "  iterations = {}, output error = {:.3e}, sigma_min/max = {:.3e}/{:.3e}",
@@ -851,7 +890,6 @@ pub(crate) fn simulate(
     req: &super::SimulateRequest,
 ) -> Result<ManeuverSimulation> {
     let integ = integrator(req.rtol)?;
-    let samples = req.samples.max(1);
     let mut q0 = vec![0.0; robot.nx()];
     q0[0] = 1.0;
     if let Some(s) = &req.start {
@@ -868,7 +906,7 @@ pub(crate) fn simulate(
         q0.clone_from(s);
     }
     let start: [f64; 4] = [q0[0], q0[1], q0[2], q0[3]];
-    let (tr, label, energy) = match &req.control {
+    let (q, tr, t_end, label, energy) = match &req.control {
         None => {
             if req.start.is_some() {
                 return Err(ApiError::Request(
@@ -879,21 +917,42 @@ pub(crate) fn simulate(
             let m = Maneuver::resolve(robot, &req.maneuver)?;
             let mopts = m.perturbation_options();
             let p = plan_perturbative(robot, &mopts)?;
-            let tr = simulate_plan(robot, &p, &mopts.start, samples, &integ)?;
-            let r = maneuver_result(robot, &tr, &start, &mopts.zf, &mopts.xf, &tr.u);
-            (tr, "the perturbative plan".to_string(), r.control_energy)
+            let times = SampleTimes::new(req, p.horizon)?;
+            let tr = simulate_plan_at(robot, &p, &mopts.start, &times.times, &integ)?;
+            // The energy of the whole plan, from its own uniform samples
+            // when the requested ones do not cover [0, T].
+            let r = if req.times.is_some() {
+                let full = simulate_plan(robot, &p, &mopts.start, req.samples.max(200), &integ)?;
+                maneuver_result(robot, &full, &start, &mopts.zf, &mopts.xf, &full.u)
+            } else {
+                maneuver_result(robot, &tr, &start, &mopts.zf, &mopts.xf, &tr.u)
+            };
+            let (q, tr) = times.split(tr);
+            (
+                q,
+                tr,
+                p.horizon,
+                "the perturbative plan".to_string(),
+                r.control_energy,
+            )
         }
         Some(c) => {
             req.maneuver.reject()?;
             let param = c.validate(robot.nu())?;
             let lambda = c.lambda();
-            let tr = sim::simulate(robot, &param, &lambda, &q0, samples, &integ)?;
-            (tr, "the given torques".to_string(), param.energy(&lambda))
+            let times = SampleTimes::new(req, c.horizon)?;
+            let tr = sim::simulate_at(robot, &param, &lambda, &q0, &times.times, &integ)?;
+            let (q, tr) = times.split(tr);
+            (
+                q,
+                tr,
+                c.horizon,
+                "the given torques".to_string(),
+                param.energy(&lambda),
+            )
         }
     };
-    let t_end = tr.t.last().copied().unwrap_or(0.0);
     let name = model.name().to_string();
-    let q = tr.final_state().to_vec();
     let n = robot.actuators();
     let z = robot.exponential_coordinates(&q, &start);
     let inf = |s: &[f64]| s.iter().fold(0.0f64, |m, v| m.max(v.abs()));

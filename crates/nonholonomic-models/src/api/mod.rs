@@ -222,6 +222,30 @@ impl Model {
         })
     }
 
+    /// A model from the text of a model file (the format of
+    /// `examples/models/README.md`; a `[chaplygin]` body too), called `name`
+    /// in outcomes and errors, with parameter overrides: what a model file
+    /// gives without the file (the Python package's SymPy and Pfaffian
+    /// models). Its default task is the text's `[task]`.
+    pub fn from_text(text: &str, name: &str, params: &[(String, f64)]) -> Result<Self> {
+        let system = registry::build_text(text, name, params)?;
+        Ok(Self {
+            name: name.to_string(),
+            params: Params(params.to_vec()),
+            system,
+        })
+    }
+
+    /// The model's own default task: a model file's `[task]`, or the
+    /// registry's default task of a built-in model.
+    pub fn own_default_task(&self) -> Option<Task> {
+        match &self.system {
+            registry::Model::File(fm) => fm.task().cloned(),
+            registry::Model::Chaplygin(_) => None,
+            _ => registry::default_task(&self.name).map(|t| t.task),
+        }
+    }
+
     /// The model with the parameters of its default task (T01's p3 = 0 for
     /// the SRC manipulator), then `user` overrides; what `analyze`,
     /// `simulate` and `singularity` use when no task is named.
@@ -351,7 +375,7 @@ impl Model {
                 .ok()
                 .map(Problem::Maneuver);
         }
-        registry::default_task(&self.name).map(|t| Problem::Task(t.task))
+        self.own_default_task().map(Problem::Task)
     }
 
     /// The Chaplygin robot, if the model is one.
@@ -365,14 +389,12 @@ impl Model {
     /// The start of the model's default task, for requests that give none
     /// (`field` names the request field in the error).
     fn default_start(&self, field: &'static str) -> Result<Vec<f64>> {
-        registry::default_task(&self.name)
-            .map(|t| t.task.start)
-            .ok_or_else(|| {
-                ApiError::field(
-                    field,
-                    format!("is needed: model '{}' has no default start", self.name),
-                )
-            })
+        self.own_default_task().map(|t| t.start).ok_or_else(|| {
+            ApiError::field(
+                field,
+                format!("is needed: model '{}' has no default start", self.name),
+            )
+        })
     }
 
     /// Check a state vector has the model's dimension (`field` names it in the error).
@@ -479,6 +501,11 @@ pub const MAX_MANEUVER_HORIZON: f64 = 200.0;
 
 /// The largest contact displacement of a maneuver, in ball radii.
 pub const MAX_MANEUVER_RADII: f64 = 1_000.0;
+
+/// Largest roll |xf| (in ball radii) of one exact (Jacobian) Chaplygin plan:
+/// its cost grows fast with the distance (sphere, 16 harmonics: 2 radii
+/// 56 ms, 5 radii 0.28 s, 10 radii 3.1 s; 999 radii ran 2 minutes and failed).
+pub const MAX_EXACT_MANEUVER_RADII: f64 = 20.0;
 
 /// Check a count lies in 1 ..= `max`.
 fn count_ok(field: &'static str, v: usize, max: usize) -> Result<()> {

@@ -17,7 +17,6 @@ use super::maneuver::{self, ManeuverPlan, ManeuverSpec};
 use super::params::nullable;
 use super::series::Sampled;
 use super::{ApiError, Model, Params, Result, positive};
-use crate::registry;
 
 /// The planner.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -313,16 +312,12 @@ impl Model {
     /// The task of a request: its start and goal, or the model's default task.
     fn task_of(&self, req: &PlanRequest) -> Result<Task> {
         let default = if req.start.is_none() && req.goal.is_none() {
-            Some(
-                registry::default_task(&self.name)
-                    .ok_or_else(|| {
-                        ApiError::Request(format!(
-                            "model '{}' has no default task; give a start and a goal (or a task)",
-                            self.name
-                        ))
-                    })?
-                    .task,
-            )
+            Some(self.own_default_task().ok_or_else(|| {
+                ApiError::Request(format!(
+                    "model '{}' has no default task; give a start and a goal (or a task)",
+                    self.name
+                ))
+            })?)
         } else {
             None
         };
@@ -623,11 +618,11 @@ impl PlanOutcome {
     /// A short name of the plan for tables of results.
     pub fn label(&self) -> String {
         match self {
-            Self::Task(p) => format!("{} plan ({:?})", p.control.spec.name(), p.status),
+            Self::Task(p) => format!("{} plan ({})", p.control.spec.name(), p.status.as_str()),
             Self::Maneuver(p) if p.plan.is_some() => "perturbative (Sec. 6)".to_string(),
             Self::Maneuver(p) => format!(
-                "exact ({:?}, start: {})",
-                p.status,
+                "exact ({}, start: {})",
+                p.status.as_str(),
                 p.initial.as_deref().unwrap_or("?")
             ),
         }
