@@ -1246,8 +1246,9 @@ impl StateExpression {
             .enumerate()
             .filter_map(|(i, r)| r.then_some(i))
             .collect();
+        let one = std::slice::from_ref(&(0..1));
         let tape = program
-            .tapes(&values, &[0..1])
+            .tapes(&values, one)
             .pop()
             .ok_or_else(|| format!("constraint \"{text}\" compiled to nothing"))?;
         Ok(Self {

@@ -375,7 +375,11 @@ fn path_constraint_gradients_are_exact() {
         h.value_gradient(&qm, &mut gm);
         for i in 0..3 {
             let fd = (gp[i] - gm[i]) / (2.0 * step);
-            assert!((hq[(i, k)] - fd).abs() < 1e-7, "H[{i},{k}] = {} vs {fd}", hq[(i, k)]);
+            assert!(
+                (hq[(i, k)] - fd).abs() < 1e-7,
+                "H[{i},{k}] = {} vs {fd}",
+                hq[(i, k)]
+            );
         }
     }
     // Exact: against the closed form.

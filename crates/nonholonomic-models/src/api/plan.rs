@@ -289,19 +289,17 @@ impl Model {
     /// maneuver from rest for a Chaplygin model. Non-convergence is a status
     /// of the outcome, not an error; bad requests are errors naming the field.
     pub fn plan(&self, req: &PlanRequest) -> Result<PlanOutcome> {
-        if self.robot().is_some() {
-            if let Some(field) = [
-                ("bounds", req.bounds.is_empty()),
-                ("constraints", req.constraints.is_empty()),
-            ]
-            .into_iter()
-            .find_map(|(f, empty)| (!empty).then_some(f))
-            {
-                return Err(ApiError::field(
-                    field,
-                    "is not available for the Chaplygin maneuvers yet (plan limits are for task models)",
-                ));
-            }
+        let limited = [
+            ("bounds", req.bounds.is_empty()),
+            ("constraints", req.constraints.is_empty()),
+        ]
+        .into_iter()
+        .find_map(|(f, empty)| (!empty).then_some(f));
+        if let (Some(field), Some(_)) = (limited, self.robot()) {
+            return Err(ApiError::field(
+                field,
+                "is not available for the Chaplygin maneuvers yet (plan limits are for task models)",
+            ));
         }
         match self.robot() {
             Some(robot) => Ok(PlanOutcome::Maneuver(maneuver::plan(self, robot, req)?)),

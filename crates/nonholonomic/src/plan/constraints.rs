@@ -300,7 +300,7 @@ impl Constraints {
             }
             for c in &self.path {
                 let v = c.h.value(q);
-                if !(v >= 0.0) {
+                if v.is_nan() || v < 0.0 {
                     return Err(bad(
                         format!("constraint '{}'", c.name),
                         format!("the {which} violates {} >= 0 (value {v:.6e})", c.text),
@@ -353,6 +353,7 @@ impl Constraints {
 
     /// γ of `row` at time t and its λ-gradient, from q(t), S(t) = ∂q/∂λ,
     /// u(t) and the basis values φ(t) (p per input).
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn linearize(
         &self,
         row: Row,
@@ -464,7 +465,7 @@ fn golden_minimum(
     best: (f64, f64),
 ) -> Result<(f64, f64)> {
     let mut best = best;
-    if !(b > a) {
+    if b <= a || b.is_nan() || a.is_nan() {
         return Ok(best);
     }
     let r = 0.5 * (5f64.sqrt() - 1.0);
@@ -509,8 +510,10 @@ pub(crate) struct Checked {
 }
 
 /// Check every constraint along u = Φλ on the dense grid: [`CHECK_POINTS`]
-/// + 1 equally spaced times, the basis breakpoints and every step the
-/// integrator takes (at `opts`).
+/// plus one equally spaced times, the basis breakpoints and every step the
+/// integrator takes (at `opts`), with each near-active local minimum
+/// located exactly between its neighbours (golden-section search on the
+/// integrated trajectory).
 pub fn check<M: ControlAffine + ?Sized>(
     sys: &M,
     param: &Parametrization,
