@@ -291,18 +291,37 @@ fn least_squares_step(lin: &Lin) -> DVector<f64> {
 }
 
 /// H = W made positive definite without changing the QP's solution where
-/// possible: W + ρJᵀJ for the smallest ρ of a few that works, else W with
-/// its negative eigenvalues mirrored (and small ones raised).
+/// possible: W + ρP (P the projector on the row space of A, the goal
+/// Jacobian and the active constraint rows, fixed along the QP's feasible
+/// set) for the smallest ρ of a few that works, else W with its negative
+/// eigenvalues mirrored (and small ones raised).
 fn convexify(w: &DMatrix<f64>, j: &DMatrix<f64>) -> DMatrix<f64> {
     if w.clone().cholesky().is_some() {
         return w.clone();
     }
-    let jtj = j.transpose() * j;
-    let scale = w.amax().max(2.0) / jtj.amax().max(1e-300);
-    for f in [1e-2, 1e-1, 1.0, 10.0, 100.0] {
-        let h = w + &jtj * (f * scale);
-        if h.clone().cholesky().is_some() {
-            return h;
+    // P = V Vᵀ, V an orthonormal basis of the row space of A: W + ρP has
+    // the same ZᵀWZ and ZᵀWY (Z ⊥ V), hence the same QP step while the
+    // active set holds, and is positive definite for ρ large enough when
+    // ZᵀWZ is (no matter how nearly dependent the rows of A are).
+    if j.nrows() > 0 && j.iter().all(|v| v.is_finite()) {
+        let svd = j.clone().svd(false, true);
+        if let Some(vt) = svd.v_t {
+            let smax = svd.singular_values.amax();
+            let keep: Vec<usize> = (0..svd.singular_values.len())
+                .filter(|&i| svd.singular_values[i] > 1e-10 * smax)
+                .collect();
+            let mut v = DMatrix::zeros(w.nrows(), keep.len());
+            for (c, &i) in keep.iter().enumerate() {
+                v.set_column(c, &vt.row(i).transpose());
+            }
+            let proj = &v * v.transpose();
+            let scale = w.amax().max(2.0);
+            for f in [1.0, 10.0, 100.0, 1e3, 1e4] {
+                let h = w + &proj * (f * scale);
+                if h.clone().cholesky().is_some() {
+                    return h;
+                }
+            }
         }
     }
     let eig = w.clone().symmetric_eigen();
@@ -521,7 +540,18 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         let mut pi: Vec<f64> = Vec::new();
         for iter in 0..=MAX_SQP_ITER {
             let w = self.lagrangian_hessian(s, &lin, &mu, &pi, hessian_rtol);
-            let h = convexify(&w, &lin.j);
+            // The equality rows and the rows active in the last QP: W is
+            // convexified on their complement only (the QP's solution is
+            // unchanged while that active set holds).
+            let active: Vec<usize> = (0..pi.len().min(lin.g.len()))
+                .filter(|&i| pi[i] > 0.0)
+                .collect();
+            let mut rows = DMatrix::zeros(lin.j.nrows() + active.len(), p);
+            rows.view_mut((0, 0), (lin.j.nrows(), p)).copy_from(&lin.j);
+            for (a, &i) in active.iter().enumerate() {
+                rows.set_row(lin.j.nrows() + a, &lin.gj.row(i));
+            }
+            let h = convexify(&w, &rows);
             let g = DVector::from_iterator(p, lin.lambda.iter().map(|l| 2.0 * l));
             let neg_c = DVector::from_iterator(lin.c.len(), lin.c.iter().map(|v| -v));
             let neg_g = DVector::from_iterator(lin.g.len(), lin.g.iter().map(|v| -v));
