@@ -52,6 +52,27 @@ def _params(params: Mapping[str, float] | None) -> list[tuple[str, float]]:
     return [(str(getattr(k, "name", k)), float(v)) for k, v in params.items()]
 
 
+def _limits(bounds: Any, constraints: Any) -> dict[str, Any]:
+    """The plan limits of a request (issue 13): ``bounds`` maps a state or
+    input name to ``(lo, hi)`` (``None`` for an open side); ``constraints``
+    are expressions h with h(q(t)) >= 0."""
+    out: dict[str, Any] = {}
+    if bounds:
+        b: dict[str, list[float | None]] = {}
+        for name, pair in dict(bounds).items():
+            try:
+                lo, hi = pair
+            except (TypeError, ValueError):
+                raise ValueError(f"bounds {name}: give (lo, hi), None for an open side") from None
+            b[str(name)] = [None if lo is None else float(lo), None if hi is None else float(hi)]
+        out["bounds"] = b
+    if constraints:
+        if isinstance(constraints, str):
+            constraints = [constraints]
+        out["constraints"] = [str(c) for c in constraints]
+    return out
+
+
 def _basis(basis: str, harmonics: int | None, degree: int, segments: int) -> dict[str, Any] | None:
     if basis == "fourier":
         return None if harmonics is None else {"basis": "fourier", "harmonics": int(harmonics)}
@@ -383,6 +404,8 @@ class Model:
         x_tilde_3: float | None = None,
         omega_v: float | None = None,
         omega_tilde: float | None = None,
+        bounds: Any = None,
+        constraints: Any = None,
     ) -> PlanResult:
         """Plan (``nonholonomic plan``): steer from ``start`` to ``goal`` in
         time ``horizon`` by the Jacobian pseudoinverse iteration (``method``
@@ -397,6 +420,13 @@ class Model:
         ``"zero"``, ``"perturbative"``). ``initial`` of a task plan is
         ``"default"``, ``"zero"``, a :class:`Control` or a previous result.
 
+        Limits (issue 13): ``bounds={"theta2": (0.3, 2.8), "s1": (None, 5)}``
+        on states and inputs, ``constraints=["(x-1)^2 + (y-0.4)^2 - 0.3^2"]``
+        (each h(q(t)) >= 0), added to a model file's ``[bounds]`` and
+        ``[[constraint]]``; the result's ``to_dict()`` then has
+        ``constraints`` and ``max_constraint_violation``, and a plan that
+        cannot respect them has status ``"infeasible"``.
+
         Non-convergence is the result's ``status``; bad input raises
         ``ValueError`` with the command line's message."""
         req = self._plan_request(
@@ -405,6 +435,7 @@ class Model:
             {"zf": zf, "xf": xf, "family": family, "k": k, "x_tilde_3": x_tilde_3,
              "omega_v": omega_v, "omega_tilde": omega_tilde},
         )
+        req.update(_limits(bounds, constraints))
         return PlanResult(self._native.plan(req), self, req)
 
     def plan_many(
@@ -428,6 +459,8 @@ class Model:
         perturbation: float = 0.5,
         rtol: float = 1e-12,
         repeat: int = 1,
+        bounds: Any = None,
+        constraints: Any = None,
     ) -> BatchResult:
         """Plan B tasks in parallel in Rust (rayon, the GIL released):
         ``starts``/``goals`` of shape (B, n), or one start (or goal) of shape
@@ -455,6 +488,7 @@ class Model:
             None, None, horizon, basis, harmonics, degree, segments, method, refine_energy, tol,
             initial, max_iter, gamma, lift_angles, perturbation, rtol, 200, repeat, {},
         )
+        req.update(_limits(bounds, constraints))
         if threads is not None:
             threads = int(threads)
             if threads < 1:
