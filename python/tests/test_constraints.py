@@ -19,9 +19,8 @@ def test_bounds_are_respected_and_reported():
     r = m.plan(START, T02_GOAL, refine_energy=True, bounds=LIMITS)
     d = r.to_dict()
     assert d["status"] == "converged"
-    assert [c["name"] for c in d["constraints"]] == ["s1", "s2", "theta2"] or [
-        c["name"] for c in d["constraints"]
-    ] == ["theta2", "s1", "s2"]
+    # State bounds first, then input bounds, then path constraints.
+    assert [c["name"] for c in d["constraints"]] == ["theta2", "s1", "s2"]
     assert d["max_constraint_violation"] <= 1e-6
     free = m.plan(START, T02_GOAL, refine_energy=True).to_dict()
     assert "constraints" not in free
@@ -56,6 +55,6 @@ def test_infeasible_limits_are_a_status():
 )
 def test_bad_limits_raise_value_error(kwargs, needle):
     m = nh.Model("src-manipulator")
-    with pytest.raises(ValueError, match="") as e:
+    with pytest.raises(ValueError) as e:
         m.plan(START, T02_GOAL, **kwargs)
     assert needle in str(e.value)
