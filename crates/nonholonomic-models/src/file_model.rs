@@ -415,14 +415,6 @@ impl fmt::Debug for FileModel {
     }
 }
 
-/// 1-based line and column of byte `offset` in `text`.
-fn line_column(text: &str, offset: usize) -> (usize, usize) {
-    let before = text.get(..offset).unwrap_or(text);
-    let line = before.matches('\n').count() + 1;
-    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-    (line, column)
-}
-
 /// Whether `name` can be used as a variable of an expression.
 fn valid_name(name: &str) -> bool {
     let mut chars = name.chars();
@@ -494,7 +486,7 @@ impl FileModel {
         let spec: Spec = toml::from_str(text).map_err(|e| {
             let (line, column) = e
                 .span()
-                .map_or((1, 1), |span| line_column(text, span.start));
+                .map_or((1, 1), |span| crate::toml_error::line_column(text, span.start));
             FileModelError::Syntax {
                 origin: origin.to_string(),
                 line,
