@@ -484,9 +484,9 @@ impl FileModel {
     pub fn from_str(text: &str, origin: &str) -> Result<FileModel, FileModelError> {
         check_limits(text, origin)?;
         let spec: Spec = toml::from_str(text).map_err(|e| {
-            let (line, column) = e
-                .span()
-                .map_or((1, 1), |span| crate::toml_error::line_column(text, span.start));
+            let (line, column) = e.span().map_or((1, 1), |span| {
+                crate::toml_error::line_column(text, span.start)
+            });
             FileModelError::Syntax {
                 origin: origin.to_string(),
                 line,
