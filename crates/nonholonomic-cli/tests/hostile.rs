@@ -9,8 +9,27 @@ use std::time::{Duration, Instant};
 /// Seconds a hostile case may take (each is refused or done in well under one).
 const BUDGET: Duration = Duration::from_secs(60);
 
+/// Address-space budget of a hostile case (`prlimit --as`, where the tool
+/// exists): a case that tries to allocate its way out fails instead of
+/// taking the machine's memory.
+const MEMORY_BUDGET_BYTES: u64 = 4 << 30;
+
 fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_nonholonomic"))
+    let exe = env!("CARGO_BIN_EXE_nonholonomic");
+    let limited = cfg!(target_os = "linux")
+        && Command::new("prlimit")
+            .arg("--version")
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success());
+    if limited {
+        let mut c = Command::new("prlimit");
+        c.arg(format!("--as={MEMORY_BUDGET_BYTES}")).arg(exe);
+        c
+    } else {
+        Command::new(exe)
+    }
 }
 
 /// Run with a time budget, killing the process when it is exceeded.
