@@ -150,18 +150,7 @@ impl Maneuver {
                 format!("has |zf| = {zn}: exponential coordinates of a rotation need |zf| < π"),
             ));
         }
-        let xn = xf.iter().map(|v| v * v).sum::<f64>().sqrt();
-        let radius = robot.params().radius;
-        if xn > super::MAX_MANEUVER_RADII * radius {
-            return Err(ApiError::field(
-                "xf",
-                format!(
-                    "has |xf| = {xn} m, more than {} ball radii ({} m); plan long rolls in legs",
-                    super::MAX_MANEUVER_RADII,
-                    super::MAX_MANEUVER_RADII * radius
-                ),
-            ));
-        }
+        roll_within(&xf, robot, super::MAX_MANEUVER_RADII, "")?;
         let k = spec.k.unwrap_or([4, 3, 2, 2]);
         if k.iter().any(|&x| !(2..=1_000_000).contains(&x)) {
             return Err(ApiError::field(
@@ -344,6 +333,22 @@ pub struct ManeuverPlan {
     /// The motion in the paper's coordinates (not serialized).
     #[serde(skip)]
     pub sampled: Option<Sampled>,
+}
+
+/// |xf| within `max_radii` ball radii (`whose` names the limit's owner).
+fn roll_within(xf: &[f64; 2], robot: &ChaplyginRobot, max_radii: f64, whose: &str) -> Result<()> {
+    let xn = xf.iter().map(|v| v * v).sum::<f64>().sqrt();
+    let radius = robot.params().radius;
+    if xn > max_radii * radius {
+        return Err(ApiError::field(
+            "xf",
+            format!(
+                "has |xf| = {xn} m, more than {whose}{max_radii} ball radii ({} m) in one plan; plan long rolls in legs",
+                max_radii * radius
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// The integrator options of maneuvers: rtol = atol = `rtol`, 200 000 steps.
@@ -664,20 +669,12 @@ pub(crate) fn plan(
             ));
         }
     };
-    let (xn, radius) = (
-        maneuver.xf.iter().map(|v| v * v).sum::<f64>().sqrt(),
-        robot.params().radius,
-    );
-    if xn > super::MAX_EXACT_MANEUVER_RADII * radius {
-        return Err(ApiError::field(
-            "xf",
-            format!(
-                "has |xf| = {xn} m, more than the exact planner's {} ball radii ({} m) in one plan; plan long rolls in legs",
-                super::MAX_EXACT_MANEUVER_RADII,
-                super::MAX_EXACT_MANEUVER_RADII * radius
-            ),
-        ));
-    }
+    roll_within(
+        &maneuver.xf,
+        robot,
+        super::MAX_EXACT_MANEUVER_RADII,
+        "the exact planner's ",
+    )?;
     super::tol_ok(req.tol)?;
     positive("perturbation", req.perturbation)?;
     if !(req.gamma > 0.0 && req.gamma <= 1.0) {
