@@ -303,7 +303,7 @@ impl fmt::Display for LieAnalysis {
         let params = self.params.describe();
         writeln!(
             f,
-            "nonholonomic analyze: {}{} at ({}) = {:?}",
+            "nonholonomic analyze: {}{} at ({}) = {}",
             self.model,
             if params.is_empty() {
                 String::new()
@@ -311,7 +311,7 @@ impl fmt::Display for LieAnalysis {
                 format!(" ({params})")
             },
             self.state_names.join(", "),
-            self.at
+            super::plan::fmt_vec(&self.at)
         )?;
         writeln!(f, "  brackets (convention [X, Y] = DY·X − DX·Y):")?;
         for b in &self.brackets {
