@@ -1,11 +1,11 @@
 //! Model-file expressions compiled into one flat instruction tape.
 //!
-//! The texts of a model (named expressions, f, G) are lexed ([`lex`]),
-//! parsed by recursive descent with a depth limit ([`parse`]) straight into
-//! one DAG for the whole model ([`graph`]): equal subexpressions are one
+//! The texts of a model (named expressions, f, G) are lexed (`lex`),
+//! parsed by recursive descent with a depth limit (`parse`) straight into
+//! one DAG for the whole model (`graph`): equal subexpressions are one
 //! node across all expressions, and constant subtrees are folded. For each
 //! parameter set the DAG is specialized (parameters folded as constants,
-//! dead nodes dropped) into an SSA tape ([`tape`]) that is evaluated for any
+//! dead nodes dropped) into an SSA tape (`tape`) that is evaluated for any
 //! AD scalar into one buffer: one pass, no parsing or lookup per call.
 //!
 //! Why our own parser instead of the `exmex` crate used before (measured on
