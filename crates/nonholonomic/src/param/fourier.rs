@@ -70,4 +70,15 @@ impl Basis for Fourier {
             out[2 * j] = c * co;
         }
     }
+    fn integral(&self, t: f64, out: &mut [f64]) {
+        out[0] = self.c0 * t;
+        for j in 1..=self.harmonics {
+            let wj = j as f64 * self.omega;
+            let x = wj * t;
+            let half = (0.5 * x).sin();
+            // ∫ sin = (1 − cos x)/ωⱼ = 2 sin²(x/2)/ωⱼ, ∫ cos = sin x/ωⱼ.
+            out[2 * j - 1] = self.c * 2.0 * half * half / wj;
+            out[2 * j] = self.c * x.sin() / wj;
+        }
+    }
 }

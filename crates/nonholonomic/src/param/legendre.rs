@@ -40,4 +40,26 @@ impl Basis for Legendre {
             *o = ((2 * k + 1) as f64 / self.horizon).sqrt() * p;
         }
     }
+    fn integral(&self, t: f64, out: &mut [f64]) {
+        // (T/2)∫₋₁ˣ Pₖ = (T/2)(Pₖ₊₁(x) − Pₖ₋₁(x))/(2k+1), and (T/2)(x + 1) for k = 0.
+        let x = 2.0 * t / self.horizon - 1.0;
+        let mut p = vec![0.0; self.degree + 2];
+        p[0] = 1.0;
+        if self.degree + 2 > 1 {
+            p[1] = x;
+        }
+        for k in 1..=self.degree {
+            let kf = k as f64;
+            p[k + 1] = ((2.0 * kf + 1.0) * x * p[k] - kf * p[k - 1]) / (kf + 1.0);
+        }
+        let half = 0.5 * self.horizon;
+        for (k, o) in out.iter_mut().enumerate().take(self.degree + 1) {
+            let s = if k == 0 {
+                x + 1.0
+            } else {
+                (p[k + 1] - p[k - 1]) / (2 * k + 1) as f64
+            };
+            *o = ((2 * k + 1) as f64 / self.horizon).sqrt() * half * s;
+        }
+    }
 }

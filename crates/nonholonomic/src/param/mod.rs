@@ -45,6 +45,37 @@ pub trait Basis: Send + Sync + std::fmt::Debug {
     fn breakpoints(&self) -> Vec<f64> {
         Vec::new()
     }
+    /// The integrals ∫₀ᵗ φₖ(s) ds, k = 0 … p−1, into `out`: what the
+    /// quadrature end-point map of a cascade needs for the integrator states
+    /// (θ(t) = θ₀ + Σₖ λₖ ∫₀ᵗ φₖ). The built-in bases answer in closed form;
+    /// the default integrates numerically (8-point Gauss–Legendre on 8 cells
+    /// of each smooth piece of [0, t]).
+    fn integral(&self, t: f64, out: &mut [f64]) {
+        out.iter_mut().for_each(|v| *v = 0.0);
+        let mut edges: Vec<f64> = std::iter::once(0.0)
+            .chain(
+                self.breakpoints()
+                    .into_iter()
+                    .filter(|b| *b > 0.0 && *b < t),
+            )
+            .chain(std::iter::once(t))
+            .collect();
+        edges.dedup();
+        let (nodes, weights) = crate::quadrature::gauss_legendre_8();
+        let mut phi = vec![0.0; out.len()];
+        let cells = 8;
+        for w in edges.windows(2) {
+            let h = (w[1] - w[0]) / cells as f64;
+            for c in 0..cells {
+                for (x, wq) in nodes.iter().zip(weights) {
+                    self.eval(w[0] + (c as f64 + 0.5 * (x + 1.0)) * h, &mut phi);
+                    for (o, f) in out.iter_mut().zip(&phi) {
+                        *o += 0.5 * wq * h * f;
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// Which basis, with its size: the user-facing description of a parametrization.
@@ -286,6 +317,54 @@ mod tests {
                 for (j, v) in row.iter().enumerate() {
                     let want = if i == j { 1.0 } else { 0.0 };
                     assert!((v - want).abs() < 1e-9, "{spec:?}: G[{i}][{j}] = {v}");
+                }
+            }
+        }
+    }
+
+    /// The numeric default of `Basis::integral`, for comparison.
+    #[derive(Debug)]
+    struct Numeric<'a>(&'a dyn Basis);
+    impl Basis for Numeric<'_> {
+        fn name(&self) -> &'static str {
+            "numeric"
+        }
+        fn len(&self) -> usize {
+            self.0.len()
+        }
+        fn horizon(&self) -> f64 {
+            self.0.horizon()
+        }
+        fn eval(&self, t: f64, out: &mut [f64]) {
+            self.0.eval(t, out)
+        }
+        fn breakpoints(&self) -> Vec<f64> {
+            self.0.breakpoints()
+        }
+    }
+
+    #[test]
+    fn closed_form_integrals_match_quadrature() {
+        let specs = [
+            BasisSpec::Fourier { harmonics: 4 },
+            BasisSpec::Legendre { degree: 7 },
+            BasisSpec::PiecewiseConstant { segments: 5 },
+            BasisSpec::PiecewiseLinear { segments: 4 },
+        ];
+        for spec in specs {
+            let b = spec.build(1.3).expect("valid basis");
+            let p = b.len();
+            let (mut a, mut n) = (vec![0.0; p], vec![0.0; p]);
+            for t in [0.0, 0.1, 0.37, 0.65, 0.9999, 1.3] {
+                b.integral(t, &mut a);
+                Numeric(&*b).integral(t, &mut n);
+                for k in 0..p {
+                    assert!(
+                        (a[k] - n[k]).abs() < 1e-14,
+                        "{spec:?} t = {t} k = {k}: {} vs {}",
+                        a[k],
+                        n[k]
+                    );
                 }
             }
         }

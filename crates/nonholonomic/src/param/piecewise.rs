@@ -37,6 +37,13 @@ impl Basis for PiecewiseConstant {
         let (k, _) = interval(t, self.horizon, self.segments);
         out[k] = (self.segments as f64 / self.horizon).sqrt();
     }
+    fn integral(&self, t: f64, out: &mut [f64]) {
+        let h = self.horizon / self.segments as f64;
+        let c = (self.segments as f64 / self.horizon).sqrt();
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = c * (t - k as f64 * h).clamp(0.0, h);
+        }
+    }
     fn breakpoints(&self) -> Vec<f64> {
         let h = self.horizon / self.segments as f64;
         (1..self.segments).map(|k| k as f64 * h).collect()
@@ -124,6 +131,29 @@ impl Basis for PiecewiseLinear {
         out.iter_mut().for_each(|v| *v = 0.0);
         out[k] = 1.0 - x;
         out[k + 1] = x;
+        let l = &self.chol;
+        for i in 0..n {
+            let s: f64 = (0..i).map(|j| l[i * n + j] * out[j]).sum();
+            out[i] = (out[i] - s) / l[i * n + i];
+        }
+    }
+    fn integral(&self, t: f64, out: &mut [f64]) {
+        // Integrals of the hats (left half a²/2h, right half b − b²/2h), then
+        // the same orthonormalization L φ̃ = φ as the values.
+        let n = self.segments + 1;
+        let h = self.horizon / self.segments as f64;
+        for (i, o) in out.iter_mut().enumerate().take(n) {
+            let mut v = 0.0;
+            if i > 0 {
+                let a = (t - (i as f64 - 1.0) * h).clamp(0.0, h);
+                v += a * a / (2.0 * h);
+            }
+            if i + 1 < n {
+                let b = (t - i as f64 * h).clamp(0.0, h);
+                v += b - b * b / (2.0 * h);
+            }
+            *o = v;
+        }
         let l = &self.chol;
         for i in 0..n {
             let s: f64 = (0..i).map(|j| l[i * n + j] * out[j]).sum();

@@ -12,8 +12,8 @@ use super::solver::{Iterate, Solver};
 use super::sqp::kkt;
 use super::validate::{validate, validate_goal};
 use super::{
-    EndpointMap, EnergyRefinement, PlanReport, PlanStatus, PlannerOptions, SingularStart, Task,
-    Verification,
+    EndpointMap, EndpointMethod, EnergyRefinement, PlanReport, PlanStatus, PlannerOptions,
+    SingularStart, Task, Verification,
 };
 use crate::error::{Error, Result};
 use crate::param::Parametrization;
@@ -68,6 +68,26 @@ fn run_plan<M: ControlAffine + ?Sized>(
     opts: &PlannerOptions,
 ) -> Result<PlanReport> {
     let lambda = initial_guess(sys, task, param, &opts.guess)?;
+    let map =
+        EndpointMap::new(sys, param, &task.start, opts.integrator)?.with_method(opts.endpoint)?;
+    let quadrature = map.method() == EndpointMethod::Quadrature;
+    let mut solver = Solver {
+        map,
+        goal,
+        opts: opts.clone(),
+        history: Vec::new(),
+        iterations: 0,
+        base: opts.integrator,
+        verification: None,
+    };
+    let report = run(&mut solver, lambda.clone())?;
+    if report.status.is_success() || !quadrature || opts.endpoint != EndpointMethod::Auto {
+        return Ok(report);
+    }
+    // A plan on the quadrature map that failed (possibly after falling back
+    // to the integrator mid-way, where the rule was too coarse for the
+    // fields) is run again on the integrator: `auto` converges wherever the
+    // integrator does.
     let mut solver = Solver {
         map: EndpointMap::new(sys, param, &task.start, opts.integrator)?,
         goal,

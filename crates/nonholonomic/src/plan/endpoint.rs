@@ -2,10 +2,23 @@
 
 use nalgebra::DMatrix;
 
-use crate::error::{Result, check_vector};
+use std::sync::Mutex;
+
+use crate::error::{Error, Result, check_vector};
 use crate::param::Parametrization;
+use crate::sim::cascade::{MAX_TABLE, Order, QuadratureRule, cascade_endpoint};
 use crate::sim::{self, IntegratorOptions, Mode};
-use crate::system::ControlAffine;
+use crate::system::{Cascade, ControlAffine, detect_cascade};
+
+use super::EndpointMethod;
+
+/// The quadrature state of a cascade end-point map: the structure, the
+/// a-priori rule of the basis and the last larger rule a control needed.
+struct Quadrature {
+    cascade: Cascade,
+    base: QuadratureRule,
+    larger: Mutex<Option<QuadratureRule>>,
+}
 
 /// The end-point map of a system from a fixed start under a parametrized
 /// control: the object planners iterate on (seed 001, §3).
@@ -18,6 +31,7 @@ pub struct EndpointMap<'a, M: ?Sized> {
     param: &'a Parametrization,
     q0: Vec<f64>,
     opts: IntegratorOptions,
+    quadrature: Option<Quadrature>,
 }
 
 impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
@@ -34,7 +48,99 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             param,
             q0: q0.to_vec(),
             opts,
+            quadrature: None,
         })
+    }
+    /// Choose how K, J and the Hessians are computed ([`EndpointMethod`]):
+    /// `Auto` uses the quadrature map of a detected cascade
+    /// ([`detect_cascade`]) and the integrator otherwise; `Quadrature` on a
+    /// system without a cascade (or a basis too large to tabulate) is an
+    /// error; `Integrator` always integrates.
+    pub fn with_method(mut self, method: EndpointMethod) -> Result<Self> {
+        self.quadrature = None;
+        if method == EndpointMethod::Integrator {
+            return Ok(self);
+        }
+        let cascade = detect_cascade(self.sys).filter(|c| !c.quadratures.is_empty());
+        let base_panels = QuadratureRule::panels_for(self.param, 0.0);
+        let pieces = self.param.basis().breakpoints().len() + 1;
+        let table = pieces * base_panels * 16 * self.param.basis().len();
+        match cascade {
+            Some(cascade) if table <= MAX_TABLE => {
+                self.quadrature = Some(Quadrature {
+                    cascade,
+                    base: QuadratureRule::new(self.param, base_panels),
+                    larger: Mutex::new(None),
+                });
+                Ok(self)
+            }
+            _ if method == EndpointMethod::Auto => Ok(self),
+            Some(_) => Err(Error::InvalidOption {
+                what: "endpoint".into(),
+                reason: format!(
+                    "the quadrature end-point map would tabulate {table} basis values (at most {MAX_TABLE}); use the integrator"
+                ),
+            }),
+            None => Err(Error::InvalidOption {
+                what: "endpoint".into(),
+                reason:
+                    "the system has no cascade structure (integrator states driven by the inputs, \
+                         the others quadratures of them): use the integrator"
+                        .into(),
+            }),
+        }
+    }
+    /// The method in use: `Quadrature` or `Integrator` (never `Auto`).
+    pub fn method(&self) -> EndpointMethod {
+        if self.quadrature.is_some() {
+            EndpointMethod::Quadrature
+        } else {
+            EndpointMethod::Integrator
+        }
+    }
+    /// The cascade structure the map uses, if it uses quadrature.
+    pub fn cascade(&self) -> Option<&Cascade> {
+        self.quadrature.as_ref().map(|q| &q.cascade)
+    }
+    /// Give up the quadrature map for the integrator (after a verification
+    /// that disagreed with it). Returns whether the method changed.
+    pub fn fall_back_to_integrator(&mut self) -> bool {
+        self.quadrature.take().is_some()
+    }
+    /// The quadrature evaluation at λ, with the rule sized for this control.
+    fn quadrature_eval(
+        &self,
+        lambda: &[f64],
+        order: Order,
+    ) -> Option<Result<sim::SecondOrderFlow>> {
+        let q = self.quadrature.as_ref()?;
+        if lambda.len() != self.param.n_params() {
+            return Some(Err(Error::Dimension {
+                what: "control coefficients".into(),
+                expected: self.param.n_params(),
+                got: lambda.len(),
+            }));
+        }
+        let u_max = q.base.max_input(lambda, self.param.nu());
+        let panels = QuadratureRule::panels_for(self.param, u_max);
+        let run = |rule: &QuadratureRule| {
+            cascade_endpoint(
+                self.sys, &q.cascade, self.param, rule, lambda, &self.q0, order,
+            )
+        };
+        if panels <= q.base.panels {
+            return Some(run(&q.base));
+        }
+        let mut larger = q.larger.lock().unwrap_or_else(|e| e.into_inner());
+        if larger.as_ref().is_none_or(|r| r.panels != panels) {
+            *larger = Some(QuadratureRule::new(self.param, panels));
+        }
+        larger.as_ref().map(run)
+    }
+    /// K(λ) by the adaptive integrator at the current options, whatever the
+    /// method: the independent check of a quadrature end point.
+    pub fn eval_integrated(&self, lambda: &[f64]) -> Result<Vec<f64>> {
+        sim::endpoint(self.sys, self.param, lambda, &self.q0, &self.opts)
     }
     /// The system.
     pub fn system(&self) -> &'a M {
@@ -56,12 +162,19 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
     pub fn set_options(&mut self, opts: IntegratorOptions) {
         self.opts = opts;
     }
-    /// K(λ).
+    /// K(λ) (by quadrature when the map uses it; [`EndpointMap::eval_integrated`]
+    /// always integrates).
     pub fn eval(&self, lambda: &[f64]) -> Result<Vec<f64>> {
+        if let Some(r) = self.quadrature_eval(lambda, Order::Value) {
+            return r.map(|f| f.state);
+        }
         sim::endpoint(self.sys, self.param, lambda, &self.q0, &self.opts)
     }
     /// K(λ) and J(λ) = ∂K/∂λ (n × m·p).
     pub fn eval_jacobian(&self, lambda: &[f64]) -> Result<(Vec<f64>, DMatrix<f64>)> {
+        if let Some(r) = self.quadrature_eval(lambda, Order::Jacobian) {
+            return r.map(|f| (f.state, f.jacobian));
+        }
         let f = sim::flow(
             self.sys,
             self.param,
@@ -79,6 +192,9 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
     /// forward sensitivities ([`sim::second_order`]): what the SQP
     /// minimum-energy planner needs for its exact Lagrangian Hessian.
     pub fn eval_second_order(&self, lambda: &[f64]) -> Result<sim::SecondOrderFlow> {
+        if let Some(r) = self.quadrature_eval(lambda, Order::Hessian) {
+            return r;
+        }
         sim::second_order(self.sys, self.param, lambda, &self.q0, &self.opts)
     }
     /// The function-space controllability Gramian M of eq. (7) along u = Φλ.

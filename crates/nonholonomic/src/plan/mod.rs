@@ -123,6 +123,36 @@ pub struct PlannerOptions {
     pub integrator: IntegratorOptions,
     /// Initial control.
     pub guess: InitialGuess,
+    /// How the end-point map and its derivatives are computed (default
+    /// `auto`: quadrature for a detected cascade, the integrator otherwise).
+    pub endpoint: EndpointMethod,
+}
+
+/// How the end-point map K(λ), J(λ) and the Hessians are computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EndpointMethod {
+    /// The quadrature map where the system is a cascade
+    /// ([`crate::system::detect_cascade`]), the integrator otherwise.
+    #[default]
+    Auto,
+    /// Adaptive DOP853 on the state with its (first- or second-order)
+    /// sensitivities.
+    Integrator,
+    /// Composite Gauss–Legendre quadrature of a cascade system
+    /// ([`crate::sim::cascade`]); an error for a system without one.
+    Quadrature,
+}
+
+impl EndpointMethod {
+    /// The serialized name: `auto`, `integrator` or `quadrature`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Auto => "auto",
+            Self::Integrator => "integrator",
+            Self::Quadrature => "quadrature",
+        }
+    }
 }
 
 impl Default for PlannerOptions {
@@ -141,6 +171,7 @@ impl Default for PlannerOptions {
             guess: InitialGuess::Default {
                 loop_amplitude: 2.0,
             },
+            endpoint: EndpointMethod::Auto,
         }
     }
 }

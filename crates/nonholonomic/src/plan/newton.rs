@@ -126,6 +126,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             let work = self.working_options(en);
             self.map.set_options(work);
             self.iterations += 1;
+            let method = self.map.method();
             let smax = it.svd.max();
             let ratio = it.sigma_ratio();
             if smax == 0.0 {
@@ -195,6 +196,21 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                         damping,
                     });
                     it = t;
+                }
+                None if self.map.method() != method => {
+                    // A trial found the quadrature map too coarse and the map
+                    // fell back to the integrator: `it` was evaluated by the
+                    // quadrature, so re-evaluate it and go on.
+                    let full = self.base_integrator();
+                    match self.reevaluate(it.clone(), full) {
+                        Ok(t) => {
+                            it = t;
+                            mu = 0.0;
+                        }
+                        Err(e) => {
+                            return Outcome::Failed(IterationFailure::FullAccuracy(e), Some(it));
+                        }
+                    }
                 }
                 None => {
                     return Outcome::Failed(

@@ -15,8 +15,8 @@ use super::failure::IterationFailure;
 use super::goal::Goal;
 use super::linalg::{Svd, norm};
 use super::{
-    EndpointMap, EnergyRefinement, IterationRecord, PlanReport, PlanStatus, PlannerOptions,
-    SingularStart, Verification,
+    EndpointMap, EndpointMethod, EnergyRefinement, IterationRecord, PlanReport, PlanStatus,
+    PlannerOptions, SingularStart, Verification,
 };
 use crate::error::{Error, Result};
 use crate::sim::{self, IntegratorOptions};
@@ -106,6 +106,17 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         Ok((k, e))
     }
 
+    /// The error at `lambda` from the adaptive integrator (not the
+    /// quadrature map) at the current options.
+    fn integrated_error_at(&self, lambda: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
+        let k = self.map.eval_integrated(lambda)?;
+        let e = self.goal.error(&k);
+        if e.iter().any(|v| !v.is_finite()) {
+            return Err(self.non_finite_endpoint());
+        }
+        Ok((k, e))
+    }
+
     /// Evaluate a trial that is expected to reach the goal: its end point by a
     /// state-only integration at the verification tolerance first (several
     /// times cheaper than with sensitivities). If it meets `tol`, it is
@@ -124,9 +135,31 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             work
         };
         self.map.set_options(check);
-        let state = self.state_error_at(&lambda);
+        // With verification on, the check is the independent integration
+        // whatever the end-point method (a quadrature end point is never
+        // marked verified by itself).
+        let state = if self.opts.verify {
+            self.integrated_error_at(&lambda)
+        } else {
+            self.state_error_at(&lambda)
+        };
         self.map.set_options(work);
         let (endpoint, error) = state.ok()?;
+        if self.opts.verify && self.map.method() == EndpointMethod::Quadrature {
+            // The quadrature end point must agree with the integrator's to
+            // well within the goal tolerance, or the rule is too coarse for
+            // this control: go on with the integrator.
+            let quadrature = self.map.eval(&lambda).ok()?;
+            if norm(&state_error(
+                self.map.system(),
+                &quadrature,
+                &endpoint,
+                true,
+            )) > 0.1 * self.opts.tol
+            {
+                self.map.fall_back_to_integrator();
+            }
+        }
         let en = norm(&error);
         if en >= accept_below {
             return None;
@@ -217,6 +250,17 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             it.endpoint = k;
             it.error = e;
             return Ok(true);
+        }
+        if self.map.fall_back_to_integrator() {
+            // The quadrature rule was not accurate enough for this control
+            // (the contract of `sim::cascade`): go on with the integrator,
+            // at full accuracy (the working options of the quadrature
+            // iterates may be loose: they did not matter to it).
+            self.map.set_options(self.base);
+            *it = self
+                .evaluate(it.lambda.clone())
+                .map_err(IterationFailure::Tightened)?;
+            return Ok(false);
         }
         if work.rtol <= 1e-14 {
             return Err(IterationFailure::Unverifiable {

@@ -41,7 +41,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::linalg::{Svd, norm};
 use super::solver::{Iterate, Solver};
-use super::{EnergyRefinement, RefinementMethod, SqpIteration};
+use super::{EndpointMethod, EnergyRefinement, RefinementMethod, SqpIteration};
 use crate::sim::second_order_dim;
 use crate::system::ControlAffine;
 
@@ -155,16 +155,25 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
     /// relative error ε in W makes the local rate ε instead of quadratic).
     fn sqp_point(&mut self, lambda: Vec<f64>, hessian_rtol: f64) -> Result<Point, String> {
         let full = self.base_integrator();
-        let (endpoint, jk) = self.map.eval_jacobian(&lambda).map_err(|e| e.to_string())?;
-        let loose = crate::sim::IntegratorOptions {
-            rtol: full.rtol.max(hessian_rtol),
-            atol: full.atol.max(hessian_rtol),
-            ..full
+        let (endpoint, jk, so) = if self.map.method() == EndpointMethod::Quadrature {
+            // One quadrature pass gives K, J and the Hessians at full accuracy.
+            let so = self
+                .map
+                .eval_second_order(&lambda)
+                .map_err(|e| e.to_string())?;
+            (so.state.clone(), so.jacobian.clone(), so)
+        } else {
+            let (endpoint, jk) = self.map.eval_jacobian(&lambda).map_err(|e| e.to_string())?;
+            let loose = crate::sim::IntegratorOptions {
+                rtol: full.rtol.max(hessian_rtol),
+                atol: full.atol.max(hessian_rtol),
+                ..full
+            };
+            self.map.set_options(loose);
+            let so = self.map.eval_second_order(&lambda);
+            self.map.set_options(full);
+            (endpoint, jk, so.map_err(|e| e.to_string())?)
         };
-        self.map.set_options(loose);
-        let so = self.map.eval_second_order(&lambda);
-        self.map.set_options(full);
-        let so = so.map_err(|e| e.to_string())?;
         let c = self.goal.error(&endpoint);
         if c.iter().any(|v| !v.is_finite()) {
             return Err("the end point is not finite".into());
@@ -226,7 +235,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         let n = self.map.system().nx();
         let k = start.error.len();
         let dim = second_order_dim(n, p);
-        if dim > MAX_SECOND_ORDER_DIM {
+        if dim > MAX_SECOND_ORDER_DIM && self.map.method() == EndpointMethod::Integrator {
             return Err(format!(
                 "the second-order sensitivities would have {dim} states (limit {MAX_SECOND_ORDER_DIM})"
             ));

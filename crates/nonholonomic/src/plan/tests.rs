@@ -323,3 +323,81 @@ fn refinement_reports_round_trip_and_old_ones_still_parse() {
     assert_eq!(old.method, RefinementMethod::FeasiblePath);
     assert!(old.kkt_residual.is_nan() && old.reduced_hessian_pd.is_none());
 }
+
+/// θ' = u₁, φ' = cos(kθ) u₂: a cascade whose quadrature integrand
+/// oscillates faster than the a-priori rule (sized from |u| and the basis,
+/// assuming fields of moderate frequency in θ) is made for.
+struct FastCascade(f64);
+impl ControlAffine for FastCascade {
+    fn nx(&self) -> usize {
+        2
+    }
+    fn nu(&self) -> usize {
+        2
+    }
+    fn fields<S: Scalar>(&self, q: &[S], f: &mut [S], g: &mut [S]) {
+        let zero = S::from(0.0);
+        f[0] = zero;
+        f[1] = zero;
+        g[0] = S::from(1.0);
+        g[1] = zero;
+        g[2] = zero;
+        g[3] = (q[0] * self.0).cos();
+    }
+}
+
+#[test]
+fn a_wrong_quadrature_is_never_reported_converged() {
+    let p = fourier(2);
+    let t = task(&[0.0, 0.0], &[0.5, 0.3]);
+    for k in [6.0, 10.0, 14.0, 20.0, 30.0, 40.0] {
+        let sys = FastCascade(k);
+        let map = EndpointMap::new(
+            &sys,
+            &p,
+            &[0.0, 0.0],
+            crate::sim::IntegratorOptions::default(),
+        )
+        .expect("map")
+        .with_method(EndpointMethod::Auto)
+        .expect("auto");
+        assert_eq!(map.method(), EndpointMethod::Quadrature);
+        let guess = vec![3.0, 1.0, -2.0, 0.5, 1.0, 0.2];
+        let kq = map.eval(&guess).expect("quadrature");
+        let kd = map.eval_integrated(&guess).expect("integrator");
+        let opts = PlannerOptions {
+            guess: InitialGuess::Given(guess),
+            ..PlannerOptions::default()
+        };
+        let r = plan(&sys, &t, &p, &opts).expect("valid");
+        let ri = plan(
+            &sys,
+            &t,
+            &p,
+            &PlannerOptions {
+                endpoint: EndpointMethod::Integrator,
+                ..opts.clone()
+            },
+        )
+        .expect("valid");
+        // The rule is too coarse from k ≈ 20 on (3.6e-4 at k = 30, 4e-2 at 40).
+        if k >= 30.0 {
+            assert!((kq[1] - kd[1]).abs() > 1e-6, "k {k}");
+        }
+        // `auto` converges wherever the integrator does (on k = 40 by a rerun
+        // on the integrator after the quadrature plan failed).
+        assert_eq!(r.status, ri.status, "k {k}");
+        if r.status == PlanStatus::Converged {
+            let check = crate::sim::endpoint(
+                &sys,
+                &p,
+                &r.lambda,
+                &[0.0, 0.0],
+                &crate::sim::IntegratorOptions::default().tightened(1e-2),
+            )
+            .expect("integrated");
+            let err = ((check[0] - 0.5).powi(2) + (check[1] - 0.3).powi(2)).sqrt();
+            assert!(err <= 1e-10, "k {k}: {err:e}");
+        }
+    }
+}

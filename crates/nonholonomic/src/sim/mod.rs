@@ -10,6 +10,7 @@
 //! singular controls).
 
 mod augmented;
+pub mod cascade;
 mod dop853;
 mod dop853_tableau;
 mod second_order;

@@ -4,9 +4,11 @@
 //! [`Scalar`]; the same code then gives values (`f64`), exact Jacobians
 //! (`Dual64`) and, nested, the higher derivatives needed by Lie brackets.
 
+mod cascade;
 mod eval;
 mod state_space;
 
+pub use cascade::{Cascade, detect_cascade};
 pub use eval::{
     Evaluator, velocity_jacobian_fd, velocity_jacobian_tangent, velocity_jacobian_tangent_fd,
 };

@@ -1,0 +1,329 @@
+//! The quadrature end-point map of cascade systems (issue 12) against the
+//! adaptive integrator: detection, K, J and ∇²K, and whole plans.
+
+use nonholonomic::param::{BasisSpec, Parametrization};
+use nonholonomic::plan::{EndpointMap, EndpointMethod, PlanStatus, PlannerOptions, plan};
+use nonholonomic::sim::IntegratorOptions;
+use nonholonomic::system::{ControlAffine, detect_cascade};
+use nonholonomic_models::reference::{Brockett, ChainedForm, KinematicCar, Unicycle};
+use nonholonomic_models::registry::{build, src_tasks};
+use proptest::prelude::*;
+
+fn param(spec: BasisSpec, nu: usize) -> Parametrization {
+    Parametrization::new(spec.build(1.0).expect("basis"), nu)
+}
+
+const BASES: [BasisSpec; 4] = [
+    BasisSpec::Fourier { harmonics: 2 },
+    BasisSpec::Legendre { degree: 4 },
+    BasisSpec::PiecewiseConstant { segments: 4 },
+    BasisSpec::PiecewiseLinear { segments: 4 },
+];
+
+fn tight() -> IntegratorOptions {
+    IntegratorOptions {
+        rtol: 1e-14,
+        atol: 1e-14,
+        ..IntegratorOptions::default()
+    }
+}
+
+/// Largest |a − b| / max(1, |b|) entry by entry.
+fn rel(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs() / y.abs().max(1.0))
+        .fold(0.0, f64::max)
+}
+
+/// K and J by quadrature and by DOP853 at 1e-14 at `lambda`: the largest
+/// relative differences.
+fn compare<M: ControlAffine>(m: &M, p: &Parametrization, q0: &[f64], lambda: &[f64]) -> (f64, f64) {
+    let quad = EndpointMap::new(m, p, q0, IntegratorOptions::default())
+        .expect("map")
+        .with_method(EndpointMethod::Quadrature)
+        .expect("a cascade");
+    let dop = EndpointMap::new(m, p, q0, tight()).expect("map");
+    let (kq, jq) = quad.eval_jacobian(lambda).expect("quadrature");
+    let (kd, jd) = dop.eval_jacobian(lambda).expect("integrator");
+    assert_eq!(quad.eval(lambda).expect("value"), kq);
+    (rel(&kq, &kd), rel(jq.as_slice(), jd.as_slice()))
+}
+
+#[test]
+fn detection_finds_single_level_cascades_only() {
+    let src = build("src-manipulator", &[]).expect("model");
+    let c = detect_cascade(&src).expect("SRC (27) is a cascade");
+    assert_eq!(c.integrators, vec![(0, 0), (1, 1)]);
+    assert_eq!(c.quadratures, vec![2]);
+    assert_eq!(c.active, vec![1]);
+    let drift = build("src-manipulator", &[("p3".into(), 0.2)]).expect("model");
+    assert_eq!(detect_cascade(&drift).map(|c| c.quadratures), Some(vec![2]));
+    let u = detect_cascade(&Unicycle).expect("the unicycle is a cascade");
+    assert_eq!((u.integrators, u.quadratures), (vec![(2, 1)], vec![0, 1]));
+    assert!(detect_cascade(&Brockett).is_some());
+    // Two levels (θ depends on the steering angle, x on θ): not handled.
+    assert!(detect_cascade(&KinematicCar::default()).is_none());
+    assert!(detect_cascade(&ChainedForm).is_none());
+    // Form (29) reads both integrators; form (30) has p3 as drift on γ only.
+    assert!(detect_cascade(&build("src-manipulator-29", &[]).expect("model")).is_some());
+    for name in [
+        "chaplygin-sphere",
+        "chaplygin-top",
+        "chaplygin-sphere-2rotors",
+    ] {
+        let m = build(name, &[]).expect("model");
+        assert!(detect_cascade(&m).is_none(), "{name}");
+        let p = param(BasisSpec::Fourier { harmonics: 1 }, m.nu());
+        let q0 = vec![0.0; m.nx()];
+        let map = EndpointMap::new(&m, &p, &q0, IntegratorOptions::default()).expect("map");
+        // Quaternion states: the map cannot be built, whatever q0.
+        let auto = EndpointMap::new(&m, &p, &q0, IntegratorOptions::default())
+            .expect("map")
+            .with_method(EndpointMethod::Auto)
+            .expect("auto falls back");
+        assert_eq!(auto.method(), EndpointMethod::Integrator);
+        assert!(
+            map.with_method(EndpointMethod::Quadrature).is_err(),
+            "{name}"
+        );
+    }
+}
+
+/// The converged controls of T01–T12 (integrator path).
+fn solutions() -> Vec<(nonholonomic_models::registry::BuiltinTask, Vec<f64>)> {
+    let opts = PlannerOptions {
+        endpoint: EndpointMethod::Integrator,
+        ..PlannerOptions::default()
+    };
+    src_tasks()
+        .into_iter()
+        .map(|bt| {
+            let m = build(&bt.model, &bt.params).expect("model");
+            let r = plan(&m, &bt.task, &param(BASES[0], 2), &opts).expect("valid");
+            assert_eq!(r.status, PlanStatus::Converged, "{}", bt.task.name);
+            (bt, r.lambda)
+        })
+        .collect()
+}
+
+#[test]
+fn quadrature_matches_the_integrator_at_the_task_solutions() {
+    for (bt, lambda) in solutions() {
+        let m = build(&bt.model, &bt.params).expect("model");
+        let (ek, ej) = compare(&m, &param(BASES[0], 2), &bt.task.start, &lambda);
+        assert!(
+            ek < 1e-13 && ej < 1e-12,
+            "{}: K {ek:.1e}, J {ej:.1e}",
+            bt.task.name
+        );
+    }
+}
+
+#[test]
+fn jacobian_and_hessians_match_finite_differences() {
+    let m = build("src-manipulator", &[("p3".into(), 0.2)]).expect("model");
+    let q0 = [0.3, 1.2, -0.4];
+    for spec in BASES {
+        let p = param(spec, 2);
+        let lambda: Vec<f64> = (0..p.n_params())
+            .map(|k| 0.7 * ((k as f64) * 1.3).sin())
+            .collect();
+        let map = EndpointMap::new(&m, &p, &q0, IntegratorOptions::default())
+            .expect("map")
+            .with_method(EndpointMethod::Quadrature)
+            .expect("cascade");
+        let (_, j) = map.eval_jacobian(&lambda).expect("jacobian");
+        let fd = map.jacobian_fd(&lambda, 1e-6).expect("fd");
+        assert!(rel(j.as_slice(), fd.as_slice()) < 1e-8, "{spec:?}");
+        let so = map.eval_second_order(&lambda).expect("second order");
+        assert!(rel(so.jacobian.as_slice(), j.as_slice()) < 1e-15);
+        // Hessian of K₃ by central differences of J.
+        let h = 1e-5;
+        let mut l = lambda.clone();
+        for a in 0..p.n_params() {
+            l[a] = lambda[a] + h;
+            let (_, jp) = map.eval_jacobian(&l).expect("jacobian");
+            l[a] = lambda[a] - h;
+            let (_, jm) = map.eval_jacobian(&l).expect("jacobian");
+            l[a] = lambda[a];
+            for c in 0..p.n_params() {
+                let want = (jp[(2, c)] - jm[(2, c)]) / (2.0 * h);
+                let got = so.hessians[2][(a, c)];
+                assert!(
+                    (got - want).abs() < 1e-7 * want.abs().max(1.0),
+                    "{spec:?} H[{a},{c}]: {got} vs {want}"
+                );
+            }
+        }
+        // …and against the integrator's second-order sensitivities.
+        let dop = EndpointMap::new(&m, &p, &q0, tight()).expect("map");
+        let sd = dop.eval_second_order(&lambda).expect("second order");
+        assert!(
+            rel(so.hessians[2].as_slice(), sd.hessians[2].as_slice()) < 1e-10,
+            "{spec:?}"
+        );
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+    #[test]
+    fn quadrature_matches_the_integrator_at_random_controls(
+        basis in 0usize..4,
+        p3 in prop_oneof![Just(0.0), -0.5..0.5f64],
+        seed in proptest::collection::vec(-2.0..2.0f64, 10),
+        q0 in proptest::collection::vec(-3.0..3.0f64, 3),
+    ) {
+        let m = build("src-manipulator", &[("p3".into(), p3)]).expect("model");
+        let p = param(BASES[basis], 2);
+        let lambda: Vec<f64> = (0..p.n_params()).map(|k| seed[k % 10] * (1.0 + 0.1 * (k / 10) as f64)).collect();
+        let (ek, ej) = compare(&m, &p, &q0, &lambda);
+        prop_assert!(ek < 1e-13 && ej < 1e-12, "{:?}: K {:.1e}, J {:.1e}", BASES[basis], ek, ej);
+    }
+
+    #[test]
+    fn unicycle_quadrature_matches_the_integrator(
+        seed in proptest::collection::vec(-2.0..2.0f64, 10),
+    ) {
+        let p = param(BASES[0], 2);
+        let (ek, ej) = compare(&Unicycle, &p, &[0.1, -0.2, 0.3], &seed);
+        prop_assert!(ek < 1e-13 && ej < 1e-12, "K {:.1e}, J {:.1e}", ek, ej);
+    }
+}
+
+#[test]
+fn plans_by_quadrature_equal_plans_by_integration() {
+    for refine in [false, true] {
+        for (i, bt) in src_tasks().into_iter().enumerate() {
+            let m = build(&bt.model, &bt.params).expect("model");
+            let p = param(BASES[0], 2);
+            let run = |endpoint| {
+                let opts = PlannerOptions {
+                    endpoint,
+                    refine_energy: refine,
+                    ..PlannerOptions::default()
+                };
+                plan(&m, &bt.task, &p, &opts).expect("valid")
+            };
+            let (a, b) = (run(EndpointMethod::Integrator), run(EndpointMethod::Auto));
+            let name = &bt.task.name;
+            assert_eq!(a.status, b.status, "{name} refine {refine}");
+            // The integrator path integrates its first iterates loosely
+            // (inexact Newton), the quadrature is exact at every iterate: it
+            // never needs more iterations (one fewer on T02, T03), and its
+            // pseudoinverse plan is another point of the goal manifold
+            // nearby. The minimum-energy plan is the same point.
+            assert!(
+                b.iterations <= a.iterations,
+                "{name}: {} vs {}",
+                b.iterations,
+                a.iterations
+            );
+            let dl = rel(&b.lambda, &a.lambda);
+            if refine {
+                assert!(dl < 1e-8, "{name} Δλ {dl:.1e}");
+                let de = (b.control_energy - a.control_energy).abs() / a.control_energy;
+                assert!(
+                    de < 1e-9,
+                    "{name} energy {} vs {}",
+                    b.control_energy,
+                    a.control_energy
+                );
+            } else {
+                assert!(dl < 1e-3, "{name} Δλ {dl:.1e}");
+            }
+            let _ = i;
+            assert!(b.endpoint_error <= 1e-10);
+        }
+    }
+}
+
+#[test]
+fn a_wrong_quadrature_is_never_reported_converged() {
+    // A huge-amplitude control: the a-priori rule is sized from |u| at its
+    // nodes, so it still agrees with DOP853 …
+    let m = build("src-manipulator", &[]).expect("model");
+    let p = param(BASES[0], 2);
+    let q0 = [0.0, 1.0, 0.0];
+    let lambda: Vec<f64> = (0..10).map(|k| 40.0 * ((k as f64) * 0.7).cos()).collect();
+    let (ek, _) = compare(&m, &p, &q0, &lambda);
+    assert!(ek < 1e-12, "K {ek:.1e}");
+    // … and a plan to that end point, started there, is verified by the
+    // integrator (the iterate is not marked verified by the quadrature).
+    let goal = EndpointMap::new(&m, &p, &q0, tight())
+        .expect("map")
+        .eval(&lambda)
+        .expect("goal");
+    let task = nonholonomic::plan::Task {
+        name: "huge".into(),
+        start: q0.to_vec(),
+        goal,
+        horizon: 1.0,
+    };
+    let opts = PlannerOptions {
+        guess: nonholonomic::plan::InitialGuess::Given(lambda.clone()),
+        ..PlannerOptions::default()
+    };
+    let r = plan(&m, &task, &p, &opts).expect("valid");
+    assert_eq!(r.status, PlanStatus::Converged, "{}", r.message);
+    let v = r.verification.expect("verified");
+    assert!(v.rtol <= 1e-12);
+    let check = EndpointMap::new(&m, &p, &q0, tight())
+        .expect("map")
+        .eval(&r.lambda)
+        .expect("k");
+    assert!(rel(&check, &task.goal) < 1e-10);
+}
+
+/// Calibration (not a check): K by the a-priori rule against a 4× finer
+/// rule and DOP853 at 1e-14 / 1e-15 at the task solutions.
+#[test]
+#[ignore]
+fn calibration() {
+    use nonholonomic::sim::cascade::{Order, QuadratureRule, cascade_endpoint};
+    for (bt, lambda) in solutions() {
+        let m = build(&bt.model, &bt.params).expect("model");
+        let p = param(BASES[0], 2);
+        let c = detect_cascade(&m).expect("cascade");
+        let base = QuadratureRule::new(&p, QuadratureRule::panels_for(&p, 0.0));
+        let umax = base.max_input(&lambda, 2);
+        let panels = QuadratureRule::panels_for(&p, umax);
+        let k = |pn: usize| {
+            cascade_endpoint(
+                &m,
+                &c,
+                &p,
+                &QuadratureRule::new(&p, pn),
+                &lambda,
+                &bt.task.start,
+                Order::Value,
+            )
+            .expect("k")
+            .state
+        };
+        let fine = k(4 * panels);
+        let d = |r: f64| {
+            nonholonomic::sim::endpoint(
+                &m,
+                &p,
+                &lambda,
+                &bt.task.start,
+                &IntegratorOptions {
+                    rtol: r,
+                    atol: r,
+                    ..IntegratorOptions::default()
+                },
+            )
+            .expect("d")
+        };
+        eprintln!(
+            "{}: |u| {umax:.1} panels {panels}: vs fine {:.1e}, 1 panel less {:.1e}, dop14 vs fine {:.1e}, dop15 vs fine {:.1e}",
+            bt.task.name,
+            rel(&k(panels), &fine),
+            rel(&k(panels.max(2) - 1), &fine),
+            rel(&d(1e-14), &fine),
+            rel(&d(1e-15), &fine)
+        );
+    }
+}

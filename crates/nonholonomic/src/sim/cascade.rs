@@ -1,0 +1,432 @@
+//! The quadrature end-point map of a cascade system (issue 12): K(λ), its
+//! Jacobian and its Hessians without a stepping ODE solver.
+//!
+//! For a [`Cascade`] the integrator states are θᵢ(t) = θ₀ᵢ + Σₖ λ_{j(i)k}
+//! ∫₀ᵗφₖ, known in closed form ([`Basis::integral`](crate::param::Basis::integral)),
+//! and each quadrature state is
+//!
+//! ```text
+//! φ(T) = φ₀ + ∫₀ᵀ v(θ(t), u(t)) dt,   v = f(θ) + G(θ) u,
+//! ```
+//!
+//! computed by composite Gauss–Legendre on panels inside each smooth piece of
+//! the basis (between its breakpoints). The Jacobian and the Hessians are
+//! those of the discrete sum, differentiated under the integral with
+//! forward-mode duals seeded on the integrator states the fields read (one
+//! `Dual64` pass per such state, one `HyperDual64` pass per pair for the
+//! second order); θ and u are linear in λ, so
+//!
+//! ```text
+//! ∂v/∂λ₍ⱼₖ₎        = G₍:ⱼ₎ φₖ + cⱼ Φₖ,                    cⱼ = Σ_{i: j(i)=j} ∂v/∂θᵢ,
+//! ∂²v/∂λ₍ⱼₖ₎∂λ₍ⱼ'ₖ'₎ = Hⱼⱼ' Φₖ Φₖ' + Eⱼⱼ' φₖ Φₖ' + Eⱼ'ⱼ Φₖ φₖ',
+//! ```
+//!
+//! with Φₖ(t) = ∫₀ᵗφₖ, Hⱼⱼ' = Σ ∂²v/∂θᵢ∂θₗ over i, l driven by j, j' and
+//! Eⱼⱼ' = Σ_{l: j(l)=j'} ∂G₍:ⱼ₎/∂θₗ.
+//!
+//! **Accuracy.** The rule is sized per call from the basis and the control:
+//! each smooth piece of length L gets ⌈L(ω + U)/κ⌉ panels of 16 nodes, with ω
+//! the basis' bandwidth (π·p/T for a smooth basis of p functions, 0 inside the
+//! pieces of a piecewise basis) and U the largest |uⱼ| at the nodes of the
+//! a-priori rule. A fixed rule can still be wrong where the integrand is far
+//! from what it was sized for; the planners therefore verify every converged
+//! end point with the adaptive integrator ([`crate::sim::endpoint`]) and fall
+//! back to it when the two disagree.
+
+use nalgebra::DMatrix;
+use num_dual::{Dual64, HyperDual64};
+
+use super::SecondOrderFlow;
+use crate::error::{Error, Result, check_finite};
+use crate::param::Parametrization;
+use crate::system::{Cascade, ControlAffine};
+
+/// Gauss–Legendre nodes per panel.
+const NODES_PER_PANEL: usize = 16;
+/// Phase L(ω + U) one panel of 16 nodes may carry (calibrated on T01–T12
+/// against a 4× finer rule: see `bench/cascade.md`).
+const PHASE_PER_PANEL: f64 = 5.0;
+/// The largest table (nodes × basis functions) the quadrature map builds;
+/// bigger problems (thousands of piecewise segments) use the integrator.
+pub const MAX_TABLE: usize = 1 << 20;
+
+/// A composite Gauss–Legendre rule on [0, T] aligned with the basis'
+/// breakpoints, with the basis values φₖ(tₙ) and integrals Φₖ(tₙ) tabulated.
+#[derive(Debug, Clone)]
+pub struct QuadratureRule {
+    /// Panels per smooth piece of the basis.
+    pub panels: usize,
+    weights: Vec<f64>,
+    /// φₖ(tₙ), row n.
+    phi: Vec<f64>,
+    /// ∫₀^{tₙ} φₖ, row n.
+    int: Vec<f64>,
+    /// ∫₀ᵀ φₖ.
+    int_end: Vec<f64>,
+}
+
+impl QuadratureRule {
+    /// The rule with `panels` panels of 16 nodes on each smooth piece of the
+    /// basis of `param`.
+    pub fn new(param: &Parametrization, panels: usize) -> Self {
+        let basis = param.basis();
+        let p = basis.len();
+        let t_end = param.horizon();
+        let mut edges: Vec<f64> = std::iter::once(0.0)
+            .chain(basis.breakpoints())
+            .chain(std::iter::once(t_end))
+            .collect();
+        edges.dedup();
+        let (x, w) = crate::quadrature::gauss_legendre(NODES_PER_PANEL);
+        let nodes = (edges.len() - 1) * panels * NODES_PER_PANEL;
+        let mut rule = Self {
+            panels,
+            weights: Vec::with_capacity(nodes),
+            phi: vec![0.0; nodes * p],
+            int: vec![0.0; nodes * p],
+            int_end: vec![0.0; p],
+        };
+        let mut n = 0;
+        for e in edges.windows(2) {
+            let h = (e[1] - e[0]) / panels as f64;
+            for c in 0..panels {
+                let a = e[0] + c as f64 * h;
+                for (xi, wi) in x.iter().zip(&w) {
+                    let t = a + 0.5 * (xi + 1.0) * h;
+                    rule.weights.push(0.5 * wi * h);
+                    basis.eval(t, &mut rule.phi[n * p..(n + 1) * p]);
+                    basis.integral(t, &mut rule.int[n * p..(n + 1) * p]);
+                    n += 1;
+                }
+            }
+        }
+        basis.integral(t_end, &mut rule.int_end);
+        rule
+    }
+
+    /// The a-priori number of panels per smooth piece for a control whose
+    /// inputs stay below `u_max` in magnitude.
+    pub fn panels_for(param: &Parametrization, u_max: f64) -> usize {
+        let basis = param.basis();
+        let t_end = param.horizon();
+        let pieces = basis.breakpoints().len() + 1;
+        let piece = t_end / pieces as f64;
+        let omega = if pieces == 1 {
+            std::f64::consts::PI * basis.len() as f64 / t_end
+        } else {
+            0.0
+        };
+        let phase = piece * (omega + u_max.min(1e6));
+        ((phase / PHASE_PER_PANEL).ceil() as usize).clamp(1, 4096)
+    }
+
+    /// Number of nodes.
+    pub fn len(&self) -> usize {
+        self.weights.len()
+    }
+
+    /// Whether the rule has no nodes (never).
+    pub fn is_empty(&self) -> bool {
+        self.weights.is_empty()
+    }
+
+    /// The largest |uⱼ(tₙ)| over the nodes for coefficients `lambda`.
+    pub fn max_input(&self, lambda: &[f64], nu: usize) -> f64 {
+        let p = self.int_end.len();
+        let mut umax: f64 = 0.0;
+        for n in 0..self.len() {
+            let phi = &self.phi[n * p..(n + 1) * p];
+            for j in 0..nu {
+                let u: f64 = lambda[j * p..(j + 1) * p]
+                    .iter()
+                    .zip(phi)
+                    .map(|(l, f)| l * f)
+                    .sum();
+                umax = umax.max(u.abs());
+            }
+        }
+        umax
+    }
+}
+
+/// What [`cascade_endpoint`] computes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Order {
+    /// K(λ) only.
+    Value,
+    /// K and J.
+    Jacobian,
+    /// K, J and the Hessians ∇²Kᵢ.
+    Hessian,
+}
+
+/// Rule-independent per-node evaluation of the fields with duals.
+struct Fields<'a, M: ?Sized> {
+    sys: &'a M,
+    n: usize,
+    m: usize,
+    f: Vec<f64>,
+    g: Vec<f64>,
+    qd: Vec<Dual64>,
+    fd: Vec<Dual64>,
+    gd: Vec<Dual64>,
+    qh: Vec<HyperDual64>,
+    fh: Vec<HyperDual64>,
+    gh: Vec<HyperDual64>,
+}
+
+/// K(λ) (and J, ∇²K as asked by `order`) of a cascade system from `q0`
+/// under u = Φλ by the quadrature `rule` (see the module docs). The
+/// `evaluations` of the result count field evaluations (one per pass and
+/// node).
+pub fn cascade_endpoint<M: ControlAffine + ?Sized>(
+    sys: &M,
+    cascade: &Cascade,
+    param: &Parametrization,
+    rule: &QuadratureRule,
+    lambda: &[f64],
+    q0: &[f64],
+    order: Order,
+) -> Result<SecondOrderFlow> {
+    super::validate(sys, param, lambda, q0)?;
+    let (n, m) = (sys.nx(), sys.nu());
+    let p = param.basis().len();
+    let np = m * p;
+    let active = &cascade.active;
+    let na = active.len();
+    // Input driving each active integrator.
+    let input_of: Vec<usize> = active
+        .iter()
+        .map(|k| {
+            cascade
+                .integrators
+                .iter()
+                .find(|(i, _)| i == k)
+                .map_or(0, |(_, j)| *j)
+        })
+        .collect();
+    let mut fl = Fields {
+        sys,
+        n,
+        m,
+        f: vec![0.0; n],
+        g: vec![0.0; n * m],
+        qd: vec![Dual64::from(0.0); n],
+        fd: vec![Dual64::from(0.0); n],
+        gd: vec![Dual64::from(0.0); n * m],
+        qh: vec![HyperDual64::from(0.0); n],
+        fh: vec![HyperDual64::from(0.0); n],
+        gh: vec![HyperDual64::from(0.0); n * m],
+    };
+    let quads = &cascade.quadratures;
+    let nq = quads.len();
+    let mut state = q0.to_vec();
+    let mut jac = DMatrix::zeros(n, np);
+    let mut hess: Vec<DMatrix<f64>> = if order == Order::Hessian {
+        vec![DMatrix::zeros(np, np); n]
+    } else {
+        Vec::new()
+    };
+    // Integrator states at T.
+    for &(i, j) in &cascade.integrators {
+        let lj = &lambda[j * p..(j + 1) * p];
+        state[i] = q0[i]
+            + lj.iter()
+                .zip(&rule.int_end)
+                .map(|(l, c)| l * c)
+                .sum::<f64>();
+        if order >= Order::Jacobian {
+            for k in 0..p {
+                jac[(i, j * p + k)] = rule.int_end[k];
+            }
+        }
+    }
+    let mut q = q0.to_vec();
+    let mut u = vec![0.0; m];
+    // Per node: v (nq), D = ∂v/∂θ_a (nq × na), ∂G/∂θ_a (nq × m × na),
+    // ∂²v/∂θ_a∂θ_b (nq × na × na).
+    let mut v = vec![0.0; nq];
+    let mut dv = vec![0.0; nq * na];
+    let mut dg = vec![0.0; nq * m * na];
+    let mut d2v = vec![0.0; nq * na * na];
+    // Per node and quadrature state: c_j (m), E_{jj'} (m × m), H_{jj'} (m × m).
+    let mut cj = vec![0.0; m];
+    let mut ejj = vec![0.0; m * m];
+    let mut hjj = vec![0.0; m * m];
+    let mut evaluations = 0u64;
+    for nn in 0..rule.len() {
+        let w = rule.weights[nn];
+        let phi = &rule.phi[nn * p..(nn + 1) * p];
+        let int = &rule.int[nn * p..(nn + 1) * p];
+        for (j, uj) in u.iter_mut().enumerate() {
+            *uj = lambda[j * p..(j + 1) * p]
+                .iter()
+                .zip(phi)
+                .map(|(l, f)| l * f)
+                .sum();
+        }
+        for &(i, j) in &cascade.integrators {
+            q[i] = q0[i]
+                + lambda[j * p..(j + 1) * p]
+                    .iter()
+                    .zip(int)
+                    .map(|(l, c)| l * c)
+                    .sum::<f64>();
+        }
+        evaluations += fl.node(
+            &q, &u, quads, active, order, &mut v, &mut dv, &mut dg, &mut d2v,
+        );
+        for (r, &qi) in quads.iter().enumerate() {
+            state[qi] += w * v[r];
+            if order == Order::Value {
+                continue;
+            }
+            cj.iter_mut().for_each(|c| *c = 0.0);
+            for (a, &j) in input_of.iter().enumerate() {
+                cj[j] += dv[r * na + a];
+            }
+            for j in 0..m {
+                let gw = w * fl.g[qi * m + j];
+                let cw = w * cj[j];
+                let row = j * p;
+                for k in 0..p {
+                    jac[(qi, row + k)] += gw * phi[k] + cw * int[k];
+                }
+            }
+            if order != Order::Hessian {
+                continue;
+            }
+            ejj.iter_mut().for_each(|c| *c = 0.0);
+            hjj.iter_mut().for_each(|c| *c = 0.0);
+            for (b, &jb) in input_of.iter().enumerate() {
+                for j in 0..m {
+                    ejj[j * m + jb] += dg[(r * m + j) * na + b];
+                }
+                for (a, &ja) in input_of.iter().enumerate() {
+                    hjj[ja * m + jb] += d2v[(r * na + a) * na + b];
+                }
+            }
+            let h = &mut hess[qi];
+            for j in 0..m {
+                for j2 in 0..m {
+                    let (hh, e1, e2) = (
+                        w * hjj[j * m + j2],
+                        w * ejj[j * m + j2],
+                        w * ejj[j2 * m + j],
+                    );
+                    if hh == 0.0 && e1 == 0.0 && e2 == 0.0 {
+                        continue;
+                    }
+                    for k in 0..p {
+                        let (ik, pk) = (int[k], phi[k]);
+                        for k2 in 0..p {
+                            h[(j * p + k, j2 * p + k2)] +=
+                                hh * ik * int[k2] + e1 * pk * int[k2] + e2 * ik * phi[k2];
+                        }
+                    }
+                }
+            }
+        }
+    }
+    check_finite("integrated state", &state).map_err(|_| Error::Integration {
+        t: param.horizon(),
+        reason: "the state became non-finite".into(),
+    })?;
+    Ok(SecondOrderFlow {
+        state,
+        jacobian: jac,
+        hessians: hess,
+        evaluations,
+    })
+}
+
+impl<M: ControlAffine + ?Sized> Fields<'_, M> {
+    /// v, ∂v/∂θ, ∂G/∂θ and ∂²v/∂θ² of the quadrature rows at one node;
+    /// returns the number of field evaluations. `self.g` holds G(q) after.
+    #[allow(clippy::too_many_arguments)]
+    fn node(
+        &mut self,
+        q: &[f64],
+        u: &[f64],
+        quads: &[usize],
+        active: &[usize],
+        order: Order,
+        v: &mut [f64],
+        dv: &mut [f64],
+        dg: &mut [f64],
+        d2v: &mut [f64],
+    ) -> u64 {
+        let (n, m, na) = (self.n, self.m, active.len());
+        let velocity = |f: f64, g: &[f64]| f + g.iter().zip(u).map(|(g, u)| g * u).sum::<f64>();
+        if order == Order::Value || na == 0 {
+            self.sys.fields(q, &mut self.f, &mut self.g);
+            for (r, &i) in quads.iter().enumerate() {
+                v[r] = velocity(self.f[i], &self.g[i * m..(i + 1) * m]);
+            }
+            return 1;
+        }
+        if order == Order::Jacobian {
+            for (a, &k) in active.iter().enumerate() {
+                for (i, x) in self.qd.iter_mut().enumerate() {
+                    *x = Dual64::new(q[i], if i == k { 1.0 } else { 0.0 });
+                }
+                self.sys.fields(&self.qd, &mut self.fd, &mut self.gd);
+                for (r, &i) in quads.iter().enumerate() {
+                    let row = &self.gd[i * m..(i + 1) * m];
+                    dv[r * na + a] =
+                        self.fd[i].eps + row.iter().zip(u).map(|(g, u)| g.eps * u).sum::<f64>();
+                }
+            }
+            for i in 0..n {
+                self.f[i] = self.fd[i].re;
+            }
+            for (g, gd) in self.g.iter_mut().zip(&self.gd) {
+                *g = gd.re;
+            }
+            for (r, &i) in quads.iter().enumerate() {
+                v[r] = velocity(self.f[i], &self.g[i * m..(i + 1) * m]);
+            }
+            return na as u64;
+        }
+        let mut passes = 0;
+        for a in 0..na {
+            for b in a..na {
+                let (ka, kb) = (active[a], active[b]);
+                for (i, x) in self.qh.iter_mut().enumerate() {
+                    *x = HyperDual64::new(
+                        q[i],
+                        if i == ka { 1.0 } else { 0.0 },
+                        if i == kb { 1.0 } else { 0.0 },
+                        0.0,
+                    );
+                }
+                self.sys.fields(&self.qh, &mut self.fh, &mut self.gh);
+                passes += 1;
+                for (r, &i) in quads.iter().enumerate() {
+                    let row = &self.gh[i * m..(i + 1) * m];
+                    let second = self.fh[i].eps1eps2
+                        + row.iter().zip(u).map(|(g, u)| g.eps1eps2 * u).sum::<f64>();
+                    d2v[(r * na + a) * na + b] = second;
+                    d2v[(r * na + b) * na + a] = second;
+                    if a == b {
+                        dv[r * na + a] = self.fh[i].eps1
+                            + row.iter().zip(u).map(|(g, u)| g.eps1 * u).sum::<f64>();
+                        for (j, gj) in row.iter().enumerate() {
+                            dg[(r * m + j) * na + a] = gj.eps1;
+                        }
+                    }
+                }
+            }
+        }
+        for i in 0..n {
+            self.f[i] = self.fh[i].re;
+        }
+        for (g, gh) in self.g.iter_mut().zip(&self.gh) {
+            *g = gh.re;
+        }
+        for (r, &i) in quads.iter().enumerate() {
+            v[r] = velocity(self.f[i], &self.g[i * m..(i + 1) * m]);
+        }
+        passes
+    }
+}
