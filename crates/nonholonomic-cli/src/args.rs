@@ -400,6 +400,18 @@ pub struct PlanArgs {
     pub repeat: usize,
     #[command(flatten)]
     pub maneuver: ManeuverArgs,
+    /// End-point map: auto (quadrature for a cascade system such as the SRC
+    /// manipulator, the integrator otherwise), integrator, or quadrature.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub endpoint: EndpointArg,
+}
+
+/// How the planner computes the end point and its derivatives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum EndpointArg {
+    Auto,
+    Integrator,
+    Quadrature,
 }
 
 #[derive(Debug, Args)]

@@ -327,3 +327,56 @@ fn calibration() {
         );
     }
 }
+
+/// Timing of the pieces (not a check).
+#[test]
+#[ignore]
+fn timing() {
+    let (bt, lambda) = solutions().remove(0);
+    let m = build(&bt.model, &bt.params).expect("model");
+    let p = param(BASES[0], 2);
+    let quad = EndpointMap::new(&m, &p, &bt.task.start, IntegratorOptions::default())
+        .expect("map")
+        .with_method(EndpointMethod::Quadrature)
+        .expect("a cascade");
+    let time = |what: &str, f: &dyn Fn()| {
+        let n = 2000;
+        let t = std::time::Instant::now();
+        for _ in 0..n {
+            f();
+        }
+        eprintln!("{what}: {:.2} µs", t.elapsed().as_secs_f64() / n as f64 * 1e6);
+    };
+    time("quadrature K", &|| {
+        quad.eval(&lambda).expect("k");
+    });
+    time("quadrature K+J", &|| {
+        quad.eval_jacobian(&lambda).expect("k");
+    });
+    time("quadrature K+J+H", &|| {
+        quad.eval_second_order(&lambda).expect("k");
+    });
+    for r in [1e-12, 1e-14] {
+        let o = IntegratorOptions { rtol: r, atol: r, ..IntegratorOptions::default() };
+        time(&format!("DOP853 K at {r:e}"), &|| {
+            nonholonomic::sim::endpoint(&m, &p, &lambda, &bt.task.start, &o).expect("k");
+        });
+        let map = EndpointMap::new(&m, &p, &bt.task.start, o).expect("map");
+        time(&format!("DOP853 K+J at {r:e}"), &|| {
+            map.eval_jacobian(&lambda).expect("k");
+        });
+    }
+    time("map construction (auto)", &|| {
+        let _ = EndpointMap::new(&m, &p, &bt.task.start, IntegratorOptions::default())
+            .expect("map")
+            .with_method(EndpointMethod::Auto)
+            .expect("auto");
+    });
+    time("plan auto", &|| {
+        plan(&m, &bt.task, &p, &PlannerOptions::default()).expect("plan");
+    });
+    let nv = PlannerOptions { verify: false, ..PlannerOptions::default() };
+    time("plan auto, no verification", &|| {
+        plan(&m, &bt.task, &p, &nv).expect("plan");
+    });
+}

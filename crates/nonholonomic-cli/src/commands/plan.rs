@@ -3,12 +3,13 @@
 use std::path::Path;
 
 use anyhow::Result;
+use nonholonomic::plan::EndpointMethod;
 use nonholonomic_models::api::{self, Guess, PlanMethod, PlanRequest};
 use nonholonomic_viz::Format;
 
 use super::{CliResult, basis_request, maneuver_spec, print};
 use crate::Outcome;
-use crate::args::{MethodArg, PlanArgs};
+use crate::args::{EndpointArg, MethodArg, PlanArgs};
 use crate::input;
 use crate::output;
 
@@ -68,6 +69,11 @@ pub fn request(a: &PlanArgs, task: Option<&nonholonomic::plan::Task>) -> Result<
         samples: a.samples,
         trajectory: a.trajectory.is_some() || a.plot.is_some(),
         repeat: a.repeat,
+        endpoint: match a.endpoint {
+            EndpointArg::Auto => EndpointMethod::Auto,
+            EndpointArg::Integrator => EndpointMethod::Integrator,
+            EndpointArg::Quadrature => EndpointMethod::Quadrature,
+        },
     })
 }
 

@@ -7,8 +7,8 @@ use std::time::Instant;
 
 use nonholonomic::param::{BasisSpec, Control};
 use nonholonomic::plan::{
-    self, EnergyRefinement, InitialGuess, IterationRecord, Method, PlanReport, PlanStatus,
-    PlannerOptions, SingularStart, Task, Verification,
+    self, EndpointMethod, EnergyRefinement, InitialGuess, IterationRecord, Method, PlanReport,
+    PlanStatus, PlannerOptions, SingularStart, Task, Verification,
 };
 use nonholonomic::sim::{self, IntegratorOptions};
 use serde::{Deserialize, Serialize};
@@ -93,6 +93,10 @@ pub struct PlanRequest {
     pub trajectory: bool,
     /// Plan this many times and report the median wall time.
     pub repeat: usize,
+    /// How the end-point map is computed: `auto` (quadrature for a cascade
+    /// system such as the SRC manipulator, the integrator otherwise),
+    /// `integrator` or `quadrature`.
+    pub endpoint: EndpointMethod,
 }
 
 impl Default for PlanRequest {
@@ -116,6 +120,7 @@ impl Default for PlanRequest {
             samples: 200,
             trajectory: false,
             repeat: 1,
+            endpoint: EndpointMethod::Auto,
         }
     }
 }
@@ -385,6 +390,7 @@ impl Model {
                 ..IntegratorOptions::default()
             },
             guess,
+            endpoint: req.endpoint,
             ..PlannerOptions::default()
         };
         let mut times = Vec::with_capacity(req.repeat);
