@@ -276,25 +276,25 @@ fn a_wrong_quadrature_is_never_reported_converged() {
     assert!(rel(&check, &task.goal) < 1e-10);
 }
 
-/// Calibration (not a check): K by the a-priori rule against a 4× finer
-/// rule and DOP853 at 1e-14 / 1e-15 at the task solutions.
+/// Calibration (not a check): K by the a-priori rule against a much finer
+/// rule and DOP853 at 1e-14, and the smallest single panel reaching 2e-15.
 #[test]
 #[ignore]
 fn calibration() {
-    use nonholonomic::sim::cascade::{Order, QuadratureRule, cascade_endpoint};
+    use nonholonomic::sim::cascade::{Order, QuadratureRule, RuleSize, cascade_endpoint};
     for (bt, lambda) in solutions() {
         let m = build(&bt.model, &bt.params).expect("model");
         let p = param(BASES[0], 2);
         let c = detect_cascade(&m).expect("cascade");
-        let base = QuadratureRule::new(&p, QuadratureRule::panels_for(&p, 0.0));
+        let base = QuadratureRule::new(&p, QuadratureRule::size_for(&p, 0.0));
         let umax = base.max_input(&lambda, 2);
-        let panels = QuadratureRule::panels_for(&p, umax);
-        let k = |pn: usize| {
+        let size = QuadratureRule::size_for(&p, umax);
+        let k = |size: RuleSize| {
             cascade_endpoint(
                 &m,
                 &c,
                 &p,
-                &QuadratureRule::new(&p, pn),
+                &QuadratureRule::new(&p, size),
                 &lambda,
                 &bt.task.start,
                 Order::Value,
@@ -302,28 +302,27 @@ fn calibration() {
             .expect("k")
             .state
         };
-        let fine = k(4 * panels);
-        let d = |r: f64| {
-            nonholonomic::sim::endpoint(
-                &m,
-                &p,
-                &lambda,
-                &bt.task.start,
-                &IntegratorOptions {
-                    rtol: r,
-                    atol: r,
-                    ..IntegratorOptions::default()
-                },
-            )
-            .expect("d")
-        };
+        let fine = k(RuleSize {
+            panels: 8,
+            nodes: 64,
+        });
+        let smallest = (8..=96)
+            .find(|&nodes| rel(&k(RuleSize { panels: 1, nodes }), &fine) < 2e-15)
+            .unwrap_or(0);
+        let d = nonholonomic::sim::endpoint(&m, &p, &lambda, &bt.task.start, &tight()).expect("d");
         eprintln!(
-            "{}: |u| {umax:.1} panels {panels}: vs fine {:.1e}, 1 panel less {:.1e}, dop14 vs fine {:.1e}, dop15 vs fine {:.1e}",
+            "{}: |u| {umax:.1} phase {:.1} rule {size:?}: vs fine {:.1e}, 8 nodes fewer {:.1e}, DOP853 1e-14 vs fine {:.1e}; smallest single panel {smallest}",
             bt.task.name,
-            rel(&k(panels), &fine),
-            rel(&k(panels.max(2) - 1), &fine),
-            rel(&d(1e-14), &fine),
-            rel(&d(1e-15), &fine)
+            std::f64::consts::PI * 5.0 + umax,
+            rel(&k(size), &fine),
+            rel(
+                &k(RuleSize {
+                    nodes: size.nodes - 8,
+                    ..size
+                }),
+                &fine
+            ),
+            rel(&d, &fine),
         );
     }
 }
@@ -345,7 +344,10 @@ fn timing() {
         for _ in 0..n {
             f();
         }
-        eprintln!("{what}: {:.2} µs", t.elapsed().as_secs_f64() / n as f64 * 1e6);
+        eprintln!(
+            "{what}: {:.2} µs",
+            t.elapsed().as_secs_f64() / n as f64 * 1e6
+        );
     };
     time("quadrature K", &|| {
         quad.eval(&lambda).expect("k");
@@ -357,7 +359,11 @@ fn timing() {
         quad.eval_second_order(&lambda).expect("k");
     });
     for r in [1e-12, 1e-14] {
-        let o = IntegratorOptions { rtol: r, atol: r, ..IntegratorOptions::default() };
+        let o = IntegratorOptions {
+            rtol: r,
+            atol: r,
+            ..IntegratorOptions::default()
+        };
         time(&format!("DOP853 K at {r:e}"), &|| {
             nonholonomic::sim::endpoint(&m, &p, &lambda, &bt.task.start, &o).expect("k");
         });
@@ -375,7 +381,10 @@ fn timing() {
     time("plan auto", &|| {
         plan(&m, &bt.task, &p, &PlannerOptions::default()).expect("plan");
     });
-    let nv = PlannerOptions { verify: false, ..PlannerOptions::default() };
+    let nv = PlannerOptions {
+        verify: false,
+        ..PlannerOptions::default()
+    };
     time("plan auto, no verification", &|| {
         plan(&m, &bt.task, &p, &nv).expect("plan");
     });

@@ -17,7 +17,8 @@ use super::EndpointMethod;
 struct Quadrature {
     cascade: Cascade,
     base: QuadratureRule,
-    larger: Mutex<Option<QuadratureRule>>,
+    /// The last few larger rules controls needed, newest last.
+    larger: Mutex<Vec<std::sync::Arc<QuadratureRule>>>,
 }
 
 /// The end-point map of a system from a fixed start under a parametrized
@@ -62,15 +63,15 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             return Ok(self);
         }
         let cascade = detect_cascade(self.sys).filter(|c| !c.quadratures.is_empty());
-        let base_panels = QuadratureRule::panels_for(self.param, 0.0);
+        let base = QuadratureRule::size_for(self.param, 0.0);
         let pieces = self.param.basis().breakpoints().len() + 1;
-        let table = pieces * base_panels * 16 * self.param.basis().len();
+        let table = pieces * base.panels * base.nodes * self.param.basis().len();
         match cascade {
             Some(cascade) if table <= MAX_TABLE => {
                 self.quadrature = Some(Quadrature {
                     cascade,
-                    base: QuadratureRule::new(self.param, base_panels),
-                    larger: Mutex::new(None),
+                    base: QuadratureRule::new(self.param, base),
+                    larger: Mutex::new(Vec::new()),
                 });
                 Ok(self)
             }
@@ -122,20 +123,30 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             }));
         }
         let u_max = q.base.max_input(lambda, self.param.nu());
-        let panels = QuadratureRule::panels_for(self.param, u_max);
+        let size = QuadratureRule::size_for(self.param, u_max);
         let run = |rule: &QuadratureRule| {
             cascade_endpoint(
                 self.sys, &q.cascade, self.param, rule, lambda, &self.q0, order,
             )
         };
-        if panels <= q.base.panels {
+        if q.base.size.covers(&size) {
             return Some(run(&q.base));
         }
-        let mut larger = q.larger.lock().unwrap_or_else(|e| e.into_inner());
-        if larger.as_ref().is_none_or(|r| r.panels != panels) {
-            *larger = Some(QuadratureRule::new(self.param, panels));
-        }
-        larger.as_ref().map(run)
+        let rule = {
+            let mut larger = q.larger.lock().unwrap_or_else(|e| e.into_inner());
+            match larger.iter().find(|r| r.size == size) {
+                Some(r) => r.clone(),
+                None => {
+                    let r = std::sync::Arc::new(QuadratureRule::new(self.param, size));
+                    if larger.len() >= 4 {
+                        larger.remove(0);
+                    }
+                    larger.push(r.clone());
+                    r
+                }
+            }
+        };
+        Some(run(&rule))
     }
     /// K(λ) by the adaptive integrator at the current options, whatever the
     /// method: the independent check of a quadrature end point.

@@ -130,7 +130,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
     ) -> Option<Iterate> {
         let work = *self.map.options();
         let check = if self.opts.verify {
-            verification_options(&work)
+            self.check_options(&work)
         } else {
             work
         };
@@ -191,6 +191,22 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         })
     }
 
+    /// The options of the independent check of a converged end point: 100×
+    /// tighter than the working tolerance of the integrator, or, for a
+    /// quadrature map (whose end point does not depend on the working
+    /// tolerance), [`REFERENCE_RTOL`] (never looser than the user's).
+    fn check_options(&self, work: &IntegratorOptions) -> IntegratorOptions {
+        if self.map.method() == EndpointMethod::Quadrature {
+            IntegratorOptions {
+                rtol: REFERENCE_RTOL.min(self.base.rtol),
+                atol: REFERENCE_RTOL.min(self.base.atol),
+                ..*work
+            }
+        } else {
+            verification_options(work)
+        }
+    }
+
     /// Integrator tolerances for an iterate with error `err` (inexact Newton,
     /// in the spirit of Dembo–Eisenstat–Steihaug): while the error is large
     /// the end point and Jacobian need not be accurate to 1e-12, so the
@@ -237,7 +253,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             return Ok(true);
         }
         let work = *self.map.options();
-        let tight = verification_options(&work);
+        let tight = self.check_options(&work);
         let sys = self.map.system();
         let k = sim::endpoint(sys, self.map.param(), &it.lambda, self.map.start(), &tight)
             .map_err(IterationFailure::VerificationIntegration)?;

@@ -25,7 +25,8 @@
 //! Eⱼⱼ' = Σ_{l: j(l)=j'} ∂G₍:ⱼ₎/∂θₗ.
 //!
 //! **Accuracy.** The rule is sized per call from the basis and the control:
-//! each smooth piece of length L gets ⌈L(ω + U)/κ⌉ panels of 16 nodes, with ω
+//! each smooth piece of length L carries the phase L(ω + U), split into
+//! panels of Gauss–Legendre rules with ≈ 2.3 nodes per unit of phase, with ω
 //! the basis' bandwidth (π·p/T for a smooth basis of p functions, 0 inside the
 //! pieces of a piecewise basis) and U the largest |uⱼ| at the nodes of the
 //! a-priori rule. A fixed rule can still be wrong where the integrand is far
@@ -41,21 +42,59 @@ use crate::error::{Error, Result, check_finite};
 use crate::param::Parametrization;
 use crate::system::{Cascade, ControlAffine};
 
-/// Gauss–Legendre nodes per panel.
-const NODES_PER_PANEL: usize = 16;
-/// Phase L(ω + U) one panel of 16 nodes may carry (calibrated on T01–T12
-/// against a 4× finer rule: see `bench/cascade.md`).
-const PHASE_PER_PANEL: f64 = 5.0;
+/// Gauss–Legendre nodes per panel: the fewest and the most.
+const MIN_NODES: usize = 16;
+const MAX_NODES: usize = 96;
+/// Nodes per unit of the basis' phase Lω and per radian of the
+/// integrators' travel L·U (calibrated on T01–T12 against a much finer
+/// rule: the smallest single panel reaching 2e-15 needed about 2.3 nodes
+/// per unit of Lω plus 1.5–1.8 per unit of L·U; the travel gets more margin
+/// because the fields' singularities in the complex θ-plane, not the basis,
+/// set the rate there; see `bench/cascade.md`).
+const NODES_PER_PHASE: f64 = 2.3;
+const NODES_PER_RADIAN: f64 = 3.0;
 /// The largest table (nodes × basis functions) the quadrature map builds;
 /// bigger problems (thousands of piecewise segments) use the integrator.
 pub const MAX_TABLE: usize = 1 << 20;
+
+/// The n-point Gauss–Legendre rule, computed once per n.
+fn gauss_legendre(n: usize) -> std::sync::Arc<(Vec<f64>, Vec<f64>)> {
+    use std::sync::{Arc, Mutex, OnceLock};
+    static RULES: OnceLock<Mutex<Vec<Option<Arc<(Vec<f64>, Vec<f64>)>>>>> = OnceLock::new();
+    let rules = RULES.get_or_init(|| Mutex::new(vec![None; MAX_NODES + 1]));
+    let mut rules = rules.lock().unwrap_or_else(|e| e.into_inner());
+    if n >= rules.len() {
+        rules.resize(n + 1, None);
+    }
+    rules[n]
+        .get_or_insert_with(|| Arc::new(crate::quadrature::gauss_legendre(n)))
+        .clone()
+}
+
+/// The size of a composite rule: panels per smooth piece of the basis and
+/// Gauss–Legendre nodes per panel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RuleSize {
+    /// Panels per smooth piece.
+    pub panels: usize,
+    /// Nodes per panel.
+    pub nodes: usize,
+}
+
+impl RuleSize {
+    /// Whether a rule of this size has at least the resolution of `other`.
+    pub fn covers(&self, other: &RuleSize) -> bool {
+        self.panels * self.nodes >= other.panels * other.nodes
+            && self.nodes >= other.nodes.min(MAX_NODES)
+    }
+}
 
 /// A composite Gauss–Legendre rule on [0, T] aligned with the basis'
 /// breakpoints, with the basis values φₖ(tₙ) and integrals Φₖ(tₙ) tabulated.
 #[derive(Debug, Clone)]
 pub struct QuadratureRule {
-    /// Panels per smooth piece of the basis.
-    pub panels: usize,
+    /// Its size.
+    pub size: RuleSize,
     weights: Vec<f64>,
     /// φₖ(tₙ), row n.
     phi: Vec<f64>,
@@ -66,9 +105,12 @@ pub struct QuadratureRule {
 }
 
 impl QuadratureRule {
-    /// The rule with `panels` panels of 16 nodes on each smooth piece of the
-    /// basis of `param`.
-    pub fn new(param: &Parametrization, panels: usize) -> Self {
+    /// The rule of `size` on each smooth piece of the basis of `param`.
+    pub fn new(param: &Parametrization, size: RuleSize) -> Self {
+        let RuleSize {
+            panels,
+            nodes: nodes_per_panel,
+        } = size;
         let basis = param.basis();
         let p = basis.len();
         let t_end = param.horizon();
@@ -77,10 +119,11 @@ impl QuadratureRule {
             .chain(std::iter::once(t_end))
             .collect();
         edges.dedup();
-        let (x, w) = crate::quadrature::gauss_legendre(NODES_PER_PANEL);
-        let nodes = (edges.len() - 1) * panels * NODES_PER_PANEL;
+        let gl = gauss_legendre(nodes_per_panel);
+        let (x, w) = (&gl.0, &gl.1);
+        let nodes = (edges.len() - 1) * panels * nodes_per_panel;
         let mut rule = Self {
-            panels,
+            size,
             weights: Vec::with_capacity(nodes),
             phi: vec![0.0; nodes * p],
             int: vec![0.0; nodes * p],
@@ -91,7 +134,7 @@ impl QuadratureRule {
             let h = (e[1] - e[0]) / panels as f64;
             for c in 0..panels {
                 let a = e[0] + c as f64 * h;
-                for (xi, wi) in x.iter().zip(&w) {
+                for (xi, wi) in x.iter().zip(w) {
                     let t = a + 0.5 * (xi + 1.0) * h;
                     rule.weights.push(0.5 * wi * h);
                     basis.eval(t, &mut rule.phi[n * p..(n + 1) * p]);
@@ -104,9 +147,12 @@ impl QuadratureRule {
         rule
     }
 
-    /// The a-priori number of panels per smooth piece for a control whose
-    /// inputs stay below `u_max` in magnitude.
-    pub fn panels_for(param: &Parametrization, u_max: f64) -> usize {
+    /// The a-priori size of the rule for a control whose inputs stay below
+    /// `u_max` in magnitude: each smooth piece of length L gets
+    /// 2.3·Lω + 3·L·U nodes (ω the basis' bandwidth), split into panels of
+    /// at most 96 (+4 each, rounded up to a multiple of 8 so that nearby
+    /// controls share a rule; at least 16).
+    pub fn size_for(param: &Parametrization, u_max: f64) -> RuleSize {
         let basis = param.basis();
         let t_end = param.horizon();
         let pieces = basis.breakpoints().len() + 1;
@@ -116,8 +162,13 @@ impl QuadratureRule {
         } else {
             0.0
         };
-        let phase = piece * (omega + u_max.min(1e6));
-        ((phase / PHASE_PER_PANEL).ceil() as usize).clamp(1, 4096)
+        let need = piece * (NODES_PER_PHASE * omega + NODES_PER_RADIAN * u_max.min(1e6));
+        let panels = ((need / (MAX_NODES - 8) as f64).ceil() as usize).clamp(1, 4096);
+        let nodes = ((need / panels as f64 + 4.0).ceil() as usize)
+            .div_ceil(8)
+            .saturating_mul(8)
+            .clamp(MIN_NODES, MAX_NODES);
+        RuleSize { panels, nodes }
     }
 
     /// Number of nodes.
