@@ -107,6 +107,23 @@ fn endpoint_map(c: &mut Criterion) {
                 .expect("integrates")
         })
     });
+    // The same map by cascade quadrature (issue 12; bench/cascade.md).
+    let quad = EndpointMap::new(&m, &p, &bt.task.start, IntegratorOptions::default())
+        .expect("map")
+        .with_method(nonholonomic::plan::EndpointMethod::Quadrature)
+        .expect("SRC (27) is a cascade");
+    c.bench_function("endpoint-quadrature/state", |b| {
+        b.iter(|| quad.eval(black_box(&lambda)).expect("quadrature"))
+    });
+    c.bench_function("endpoint-quadrature/jacobian", |b| {
+        b.iter(|| quad.eval_jacobian(black_box(&lambda)).expect("quadrature"))
+    });
+    c.bench_function("endpoint-quadrature/second-order", |b| {
+        b.iter(|| {
+            quad.eval_second_order(black_box(&lambda))
+                .expect("quadrature")
+        })
+    });
 }
 
 criterion_group!(benches, planning, refined, endpoint_map, file_model);

@@ -389,3 +389,29 @@ fn timing() {
         plan(&m, &bt.task, &p, &nv).expect("plan");
     });
 }
+
+#[test]
+fn second_order_quadrature_with_two_active_integrators() {
+    // Brockett: z' = x u₂ − y u₁ reads both integrators.
+    let p = param(BASES[0], 2);
+    let q0 = [0.2, -0.1, 0.3];
+    let lambda: Vec<f64> = (0..10).map(|k| 0.9 * ((k as f64) * 0.77).sin()).collect();
+    let quad = EndpointMap::new(&Brockett, &p, &q0, IntegratorOptions::default())
+        .expect("map")
+        .with_method(EndpointMethod::Quadrature)
+        .expect("cascade");
+    let so = quad.eval_second_order(&lambda).expect("second order");
+    let (k, j) = quad.eval_jacobian(&lambda).expect("jacobian");
+    assert!(rel(&so.state, &k) < 1e-15 && rel(so.jacobian.as_slice(), j.as_slice()) < 1e-15);
+    let sd = EndpointMap::new(&Brockett, &p, &q0, tight())
+        .expect("map")
+        .eval_second_order(&lambda)
+        .expect("second order");
+    assert!(rel(so.jacobian.as_slice(), sd.jacobian.as_slice()) < 1e-12);
+    for i in 0..3 {
+        assert!(
+            rel(so.hessians[i].as_slice(), sd.hessians[i].as_slice()) < 1e-10,
+            "H{i}"
+        );
+    }
+}

@@ -75,7 +75,13 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             svd: Svd::new(&jacobian),
             jacobian,
             error,
-            rtol: self.map.options().rtol,
+            // A quadrature end point does not depend on the working
+            // tolerance: it is as accurate as at the full one.
+            rtol: if self.map.method() == EndpointMethod::Quadrature {
+                self.base.rtol.min(self.map.options().rtol)
+            } else {
+                self.map.options().rtol
+            },
             verified: false,
         })
     }

@@ -80,10 +80,32 @@ fn inf_norm(v: &[f64]) -> f64 {
 /// The least-squares multiplier and the KKT residual at an iterate:
 /// μ = argmin ‖2λ + Jᵀμ‖ (singular values below `cutoff`·σ_max dropped).
 pub(super) fn kkt(it: &Iterate, cutoff: f64) -> (Vec<f64>, f64) {
-    // μ = −(Jᵀ)⁺ 2λ = −2 U Σ⁻¹ Vᵀ λ.
-    let svd_t = Svd::new(&it.jacobian.transpose());
     let g: Vec<f64> = it.lambda.iter().map(|l| 2.0 * l).collect();
-    let mu: Vec<f64> = svd_t.solve(&g, 0.0, cutoff).iter().map(|v| -v).collect();
+    // μ = −(Jᵀ)⁺ 2λ by Householder QR of Jᵀ where it has full column rank
+    // (as accurate as the SQP's own multiplier: nalgebra's SVD left 2e-9 on
+    // the Brockett lift where QR gives 4e-13), else by the SVD with the
+    // singular values below `cutoff`·σ_max dropped.
+    let jt = it.jacobian.transpose();
+    let by_qr = (jt.nrows() >= jt.ncols()).then(|| {
+        let qr = jt.clone().qr();
+        let r = qr.r();
+        let d: Vec<f64> = (0..r.nrows()).map(|i| r[(i, i)].abs()).collect();
+        let dmax = d.iter().copied().fold(0.0, f64::max);
+        if dmax == 0.0 || d.iter().any(|v| *v <= cutoff * dmax) {
+            return None;
+        }
+        let qtg = qr.q().transpose() * DVector::from_column_slice(&g);
+        r.solve_upper_triangular(&qtg)
+            .map(|m| m.iter().map(|v| -v).collect::<Vec<f64>>())
+    });
+    let mu: Vec<f64> = match by_qr.flatten() {
+        Some(mu) => mu,
+        None => {
+            // μ = −(Jᵀ)⁺ 2λ = −2 U Σ⁻¹ Vᵀ λ.
+            let svd_t = Svd::new(&jt);
+            svd_t.solve(&g, 0.0, cutoff).iter().map(|v| -v).collect()
+        }
+    };
     let r =
         DVector::from_column_slice(&g) + it.jacobian.transpose() * DVector::from_column_slice(&mu);
     (mu, inf_norm(r.as_slice()))
