@@ -357,9 +357,12 @@ pub fn cascade_endpoint<M: ControlAffine + ?Sized>(
                     hjj[ja * m + jb] += d2v[(r * na + a) * na + b];
                 }
             }
-            let h = &mut hess[qi];
+            // Blocks (j, j2) with j ≤ j2 only (∇²K is symmetric; the lower
+            // blocks are mirrored after the sum), on the raw column-major
+            // storage.
+            let h = hess[qi].as_mut_slice();
             for j in 0..m {
-                for j2 in 0..m {
+                for j2 in j..m {
                     let (hh, e1, e2) = (
                         w * hjj[j * m + j2],
                         w * ejj[j * m + j2],
@@ -368,11 +371,27 @@ pub fn cascade_endpoint<M: ControlAffine + ?Sized>(
                     if hh == 0.0 && e1 == 0.0 && e2 == 0.0 {
                         continue;
                     }
+                    for k2 in 0..p {
+                        // Column (j2, k2): rows (j, k) get
+                        // hh Φₖ Φₖ₂ + e1 φₖ Φₖ₂ + e2 Φₖ φₖ₂.
+                        let (a, b) = (hh * int[k2] + e2 * phi[k2], e1 * int[k2]);
+                        let col =
+                            &mut h[(j2 * p + k2) * np + j * p..(j2 * p + k2) * np + j * p + p];
+                        for ((hv, ik), pk) in col.iter_mut().zip(int).zip(phi) {
+                            *hv += a * ik + b * pk;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    if order == Order::Hessian {
+        for h in &mut hess {
+            for j in 0..m {
+                for j2 in j + 1..m {
                     for k in 0..p {
-                        let (ik, pk) = (int[k], phi[k]);
                         for k2 in 0..p {
-                            h[(j * p + k, j2 * p + k2)] +=
-                                hh * ik * int[k2] + e1 * pk * int[k2] + e2 * ik * phi[k2];
+                            h[(j2 * p + k2, j * p + k)] = h[(j * p + k, j2 * p + k2)];
                         }
                     }
                 }
