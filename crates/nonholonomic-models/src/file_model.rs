@@ -81,8 +81,9 @@ use std::fmt;
 use std::path::Path;
 use std::sync::Arc;
 
-use nonholonomic::plan::Task;
+use nonholonomic::plan::{PathConstraint, Task};
 use nonholonomic::system::{ControlAffine, Scalar};
+use num_dual::{Dual64, HyperDual64};
 use serde::Deserialize;
 use thiserror::Error;
 
@@ -200,6 +201,12 @@ struct Spec {
     fields: Option<FieldsSpec>,
     constraints: Option<ConstraintsSpec>,
     task: Option<TaskSpec>,
+    /// Plan limits (issue 13): `name = [lo, hi]` on states and inputs.
+    #[serde(default)]
+    bounds: toml::Table,
+    /// Plan limits (issue 13): path constraints `expr >= 0`.
+    #[serde(default)]
+    constraint: Vec<PathConstraintSpec>,
 }
 
 /// Affine Pfaffian constraints A(q) q' = b(q) with named control velocities.
@@ -380,6 +387,8 @@ pub struct FileModel {
     /// f (if any) and G at the current parameters (for [`ControlAffine::fields`]).
     fields: Arc<Tape>,
     task: Option<Task>,
+    /// The plan limits of `[bounds]` and `[[constraint]]` (issue 13).
+    limits: FileLimits,
 }
 
 impl PartialEq for FileModel {
@@ -650,6 +659,7 @@ impl FileModel {
         program.freeze();
         // Which states the fields depend on, through the expressions.
         let depends = program.reads(n_named..program.len());
+        let limits = FileLimits::parse(&spec, &param_names, origin)?;
         let task = match spec.task {
             None => None,
             Some(t) => {
@@ -698,6 +708,7 @@ impl FileModel {
             all: Arc::default(),
             fields: Arc::default(),
             task,
+            limits,
         };
         model.derive_flags();
         model.check_finite_at_start()?;
@@ -1059,5 +1070,237 @@ impl ControlAffine for FileModel {
     }
     fn direct_input(&self, j: usize) -> Option<usize> {
         self.direct.get(j).copied().flatten()
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Plan limits (issue 13): `[bounds]`, `[[constraint]]` and path-constraint
+// expressions h(q) ≥ 0 on the file model's expression machinery.
+// ---------------------------------------------------------------------------
+
+/// One `[[constraint]]` table: `expr >= 0` along the whole plan.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PathConstraintSpec {
+    /// Its name in reports (default `constraint <k>`).
+    name: Option<String>,
+    /// h(q), in the expression language, over states and params.
+    expr: String,
+}
+
+/// The limits a model file declares for its plans.
+#[derive(Debug, Clone, Default, PartialEq)]
+struct FileLimits {
+    /// (state or input name, lower, upper); an infinite side is absent.
+    bounds: Vec<(String, Option<f64>, Option<f64>)>,
+    /// (name, expression text).
+    constraints: Vec<(String, String)>,
+}
+
+impl FileLimits {
+    /// Read `[bounds]` (`name = [lo, hi]`, `-inf`/`inf` for an open side)
+    /// and `[[constraint]]` (`name`, `expr`), checking names, lo ≤ hi and
+    /// that each expression parses over the states and params.
+    fn parse(spec: &Spec, params: &[String], origin: &str) -> Result<Self, FileModelError> {
+        let invalid = |message: String| FileModelError::Invalid {
+            origin: origin.to_string(),
+            message,
+        };
+        let names: Vec<&str> = spec
+            .state
+            .iter()
+            .map(|s| s.name.as_str())
+            .chain(spec.input.iter().map(|s| s.name.as_str()))
+            .collect();
+        let mut bounds = Vec::new();
+        for (name, value) in &spec.bounds {
+            if !names.contains(&name.as_str()) {
+                return Err(invalid(format!(
+                    "[bounds] {name}: not a state or input; known: {}",
+                    names.join(", ")
+                )));
+            }
+            let pair = value
+                .as_array()
+                .filter(|a| a.len() == 2)
+                .and_then(|a| {
+                    let num = |v: &toml::Value| v.as_float().or(v.as_integer().map(|i| i as f64));
+                    Some((num(&a[0])?, num(&a[1])?))
+                })
+                .ok_or_else(|| {
+                    invalid(format!(
+                        "[bounds] {name} = {value}: give [lo, hi] (numbers; -inf or inf for an open side)"
+                    ))
+                })?;
+            let (lo, hi) = pair;
+            if lo.is_nan()
+                || hi.is_nan()
+                || lo > hi
+                || lo == f64::INFINITY
+                || hi == f64::NEG_INFINITY
+            {
+                return Err(invalid(format!(
+                    "[bounds] {name} = [{lo}, {hi}]: needs lo <= hi"
+                )));
+            }
+            bounds.push((
+                name.clone(),
+                lo.is_finite().then_some(lo),
+                hi.is_finite().then_some(hi),
+            ));
+        }
+        let mut constraints = Vec::new();
+        for (k, c) in spec.constraint.iter().enumerate() {
+            let name = c
+                .name
+                .clone()
+                .unwrap_or_else(|| format!("constraint {}", k + 1));
+            // Checked here (parse, names); compiled per parameter set by
+            // `FileModel::state_expression`.
+            let mut compiler = Compiler::new(
+                spec.state.iter().map(|s| s.name.as_str()),
+                params,
+                spec.input.iter().map(|s| s.name.clone()).collect(),
+                origin,
+            );
+            compiler.add(&c.expr, &format!("[[constraint]] '{name}' expr"), None)?;
+            constraints.push((name, c.expr.clone()));
+        }
+        Ok(Self {
+            bounds,
+            constraints,
+        })
+    }
+}
+
+impl FileModel {
+    /// The `[bounds]` of the file: (state or input name, lower, upper).
+    pub fn bounds(&self) -> &[(String, Option<f64>, Option<f64>)] {
+        &self.limits.bounds
+    }
+
+    /// The `[[constraint]]` tables of the file: (name, expression h with
+    /// h(q) ≥ 0).
+    pub fn path_constraints(&self) -> &[(String, String)] {
+        &self.limits.constraints
+    }
+
+    /// A path constraint over this model's states with its params at their
+    /// current values.
+    pub fn state_expression(&self, text: &str) -> Result<StateExpression, String> {
+        let consts: Vec<(String, f64)> = self
+            .param_names
+            .iter()
+            .cloned()
+            .zip(self.params.iter().copied())
+            .collect();
+        StateExpression::new(text, &self.states, &consts)
+    }
+}
+
+/// An expression h(q) over named states (and named constants) in the
+/// model-file language, as a [`PathConstraint`]: compiled once into a tape
+/// (constants folded), h(q) by `f64`, ∇h(q) exactly by forward-mode AD (one
+/// `Dual64` pass per state it reads), ∇²h(q) by hyper-duals.
+#[derive(Clone)]
+pub struct StateExpression {
+    text: String,
+    n: usize,
+    /// The states the expression reads.
+    reads: Vec<usize>,
+    tape: Arc<Tape>,
+}
+
+impl fmt::Debug for StateExpression {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "StateExpression({})", self.text)
+    }
+}
+
+impl StateExpression {
+    /// Parse `text` over `states` and `constants`; the error is one line
+    /// (where it does not parse, or an unknown symbol with the known ones).
+    pub fn new(text: &str, states: &[String], constants: &[(String, f64)]) -> Result<Self, String> {
+        let names: Vec<String> = constants.iter().map(|(n, _)| n.clone()).collect();
+        let values: Vec<f64> = constants.iter().map(|(_, v)| *v).collect();
+        let mut compiler = Compiler::new(states.iter().map(String::as_str), &names, Vec::new(), "");
+        compiler
+            .add(text, "constraint", None)
+            .map_err(|e| match e {
+                FileModelError::Invalid { message, .. } => message,
+                other => other.to_string(),
+            })?;
+        let Compiler { mut program, .. } = compiler;
+        program.freeze();
+        let reads = program
+            .reads(0..1)
+            .iter()
+            .enumerate()
+            .filter_map(|(i, r)| r.then_some(i))
+            .collect();
+        let one = std::slice::from_ref(&(0..1));
+        let tape = program
+            .tapes(&values, one)
+            .pop()
+            .ok_or_else(|| format!("constraint \"{text}\" compiled to nothing"))?;
+        Ok(Self {
+            text: text.to_string(),
+            n: states.len(),
+            reads,
+            tape: Arc::new(tape),
+        })
+    }
+
+    /// The expression's text.
+    pub fn text(&self) -> &str {
+        &self.text
+    }
+
+    fn eval<S: Scalar>(&self, q: &[S]) -> S {
+        let mut slots = Vec::new();
+        self.tape.eval(q, &mut slots);
+        self.tape.output(&slots, 0)
+    }
+}
+
+impl PathConstraint for StateExpression {
+    fn value(&self, q: &[f64]) -> f64 {
+        self.eval(&q[..self.n])
+    }
+
+    fn value_gradient(&self, q: &[f64], grad: &mut [f64]) -> f64 {
+        grad.fill(0.0);
+        if self.reads.is_empty() {
+            return self.value(q);
+        }
+        let mut qd: Vec<Dual64> = q[..self.n].iter().map(|&v| Dual64::from(v)).collect();
+        let mut value = f64::NAN;
+        for &i in &self.reads {
+            qd[i] = Dual64::new(q[i], 1.0);
+            let v = self.eval(&qd);
+            qd[i] = Dual64::from(q[i]);
+            value = v.re;
+            grad[i] = v.eps;
+        }
+        value
+    }
+
+    /// Exact: one hyper-dual pass per pair of states the expression reads.
+    fn hessian(&self, q: &[f64]) -> nalgebra::DMatrix<f64> {
+        let n = q.len();
+        let mut h = nalgebra::DMatrix::zeros(n, n);
+        let mut qh: Vec<HyperDual64> = q[..self.n].iter().map(|&v| HyperDual64::from(v)).collect();
+        for (a, &k) in self.reads.iter().enumerate() {
+            for &l in &self.reads[a..] {
+                qh[k].eps1 = 1.0;
+                qh[l].eps2 = 1.0;
+                let v = self.eval(&qh);
+                qh[k].eps1 = 0.0;
+                qh[l].eps2 = 0.0;
+                h[(k, l)] = v.eps1eps2;
+                h[(l, k)] = v.eps1eps2;
+            }
+        }
+        h
     }
 }

@@ -336,6 +336,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             refinement,
             verification,
             history: self.history.clone(),
+            constraints: None,
         }
     }
 }

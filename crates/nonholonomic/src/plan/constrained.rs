@@ -1,0 +1,939 @@
+//! Plans that respect limits (issue 13): state bounds, input bounds and path
+//! constraints γ(t, λ) ≥ 0 ([`super::constraints`]) on top of the
+//! pseudoinverse and minimum-energy planners.
+//!
+//! # Method
+//!
+//! The unconstrained pseudoinverse plan is computed first; if it satisfies
+//! every constraint on the dense check grid, the pseudoinverse planner
+//! returns it. Otherwise (and always for the minimum-energy planner, which
+//! then minimises on the constrained problem from the constrained
+//! pseudoinverse plan) the constraints are *sampled* at times
+//! t₁ < … < t_N (N = [`PLAN_SAMPLES`] + 1 equally spaced times plus
+//! clusters of samples around the minima of violated constraints found by
+//! the check) and the planner works on the finite problem
+//!
+//! ```text
+//! c(λ) = e(K(λ)) = 0,    γᵣ(tₖ, λ) ≥ 0 (all rows r, samples k),
+//! ```
+//!
+//! with exact first derivatives: ∂K/∂λ and ∂q(tₖ)/∂λ from one integration
+//! of the forward sensitivities stopped at the samples, ∇h by AD, ∂u/∂λ = φ.
+//!
+//! - **Feasibility (the pseudoinverse planner)**: the Newton method for
+//!   systems of equations and inequalities (Robinson 1972, Daniel 1973) —
+//!   the minimum-norm step
+//!   d = argmin |d|² s.t. c + J d = 0, γ + G d ≥ 0 (for no inequality this
+//!   is exactly the pseudoinverse step −J⁺c of eq. (14)), with a
+//!   backtracking line search on the ℓ1 infeasibility
+//!   θ(λ) = ‖c‖₁ + Σ max(0, −γ). Near a regular feasible point it converges
+//!   quadratically.
+//! - **Minimum energy**: SQP from that feasible plan on
+//!   min |λ|² s.t. the same constraints, the QP
+//!   min ½dᵀHd + 2λᵀd s.t. c + Jd = 0, γ + Gd ≥ 0 with H the Lagrangian
+//!   Hessian of the goal part, W = 2I + Σ μᵢ∇²cᵢ (exact second-order
+//!   sensitivities, as in [`super::sqp`]), made positive definite by adding
+//!   ρJᵀJ (which leaves the QP's solution unchanged, J d being fixed) or,
+//!   failing that, by mirroring negative eigenvalues; the path-constraint
+//!   curvature is left out (quadratic convergence when no state constraint
+//!   is active, linear otherwise). Steps are accepted by an Armijo line
+//!   search on the exact ℓ1 merit |λ|² + ρθ(λ) (ρ > the largest multiplier);
+//!   the result is polished by the feasibility iteration.
+//! - Each QP is solved exactly by [`super::qp`] (Lawson–Hanson LDP/NNLS).
+//! - **Semi-infinite check (exchange)**: the result is checked on the dense
+//!   grid ([`super::constraints::check`]: ≥ 1000 points and every integrator
+//!   step, each near-active local minimum located exactly between its
+//!   neighbours by golden-section search on the integrated trajectory;
+//!   screened first on 250 points); clusters of samples around the minima
+//!   of violated constraints are added and the iteration resumes (the SQP
+//!   from where it stopped), up to [`MAX_ROUNDS`] times.
+//!
+//! # Guarantees
+//!
+//! A plan is `Converged` only if its end point meets `tol` in the 100×
+//! tighter verification integration and the worst violation on the dense
+//! grid is at most [`super::constraints::VIOLATION_TOL`]; anything else is
+//! `Infeasible`, with the worst violation, its constraint and its time. The
+//! method is local: an `Infeasible` status says that no plan was found from
+//! the unconstrained one, not that none exists (a different horizon, basis
+//! or guess may succeed). The minimum-energy plan is a KKT point of the
+//! sampled problem (its KKT residual is reported), not certified globally.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::constraints::{CHECK_POINTS, ConstraintReport, Constraints, Row, check_grid};
+use super::linalg::{Svd, norm};
+use super::qp;
+use super::solver::{Iterate, Solver};
+use super::sqp::MAX_SECOND_ORDER_DIM;
+use super::{
+    EnergyRefinement, IterationRecord, PlanReport, PlanStatus, RefinementMethod, SqpIteration,
+    Verification,
+};
+use crate::sim::{self, second_order_dim};
+use crate::system::ControlAffine;
+
+/// Equally spaced intervals of the planner's initial sample grid.
+pub const PLAN_SAMPLES: usize = 20;
+/// Largest number of check-and-resample rounds.
+pub const MAX_ROUNDS: usize = 8;
+/// Largest number of feasibility (Newton) iterations per round.
+const MAX_FEASIBILITY_ITER: usize = 80;
+/// Largest number of SQP iterations per round.
+const MAX_SQP_ITER: usize = 60;
+/// Sampled constraints count as satisfied at γ ≥ −SAMPLE_TOL.
+const SAMPLE_TOL: f64 = 1e-9;
+/// Iterations over which the feasibility iteration must make 1% progress.
+const STALL_WINDOW: usize = 8;
+/// Intervals of the coarse check that screens candidates before the full
+/// one.
+const COARSE_POINTS: usize = 250;
+/// Half-width (in samples) of the cluster added around a violated minimum.
+const CLUSTER: i32 = 2;
+/// Armijo constant.
+const ARMIJO: f64 = 1e-4;
+/// Step halvings per line search.
+const MAX_HALVINGS: usize = 30;
+
+/// The sampled problem at one λ: the goal error with J, the sampled
+/// constraints γ with G = ∂γ/∂λ.
+#[derive(Clone)]
+struct Lin {
+    lambda: Vec<f64>,
+    endpoint: Vec<f64>,
+    c: Vec<f64>,
+    jk: DMatrix<f64>,
+    j: DMatrix<f64>,
+    g: Vec<f64>,
+    gj: DMatrix<f64>,
+}
+
+fn theta(c: &[f64], g: &[f64]) -> f64 {
+    c.iter().map(|v| v.abs()).sum::<f64>() + g.iter().map(|v| (-v).max(0.0)).sum::<f64>()
+}
+
+fn worst(g: &[f64]) -> f64 {
+    g.iter().fold(f64::INFINITY, |a, v| a.min(*v))
+}
+
+fn energy(l: &[f64]) -> f64 {
+    l.iter().map(|v| v * v).sum()
+}
+
+/// The sample grid and the rows of the constraints.
+struct Sampler<'c> {
+    constraints: &'c Constraints,
+    rows: Vec<(Row, usize)>,
+    /// Sample times, sorted, the last one T.
+    times: Vec<f64>,
+    horizon: f64,
+}
+
+impl<'c> Sampler<'c> {
+    fn new(constraints: &'c Constraints, horizon: f64) -> Self {
+        let times = (0..=PLAN_SAMPLES)
+            .map(|k| (horizon * k as f64 / PLAN_SAMPLES as f64).min(horizon))
+            .collect();
+        Self {
+            constraints,
+            rows: constraints.rows(),
+            times,
+            horizon,
+        }
+    }
+
+    /// Add a cluster of samples around each time where the dense check found
+    /// a violated local minimum, t + kδ for k = −CLUSTER..=CLUSTER and
+    /// δ = T/(2·CHECK_POINTS), so that a touching point that moves a little
+    /// in the next solve stays resolved; returns how many were added.
+    fn add_clusters(&mut self, ts: &[f64]) -> usize {
+        let delta = self.horizon / (2.0 * CHECK_POINTS as f64);
+        let around: Vec<f64> = ts
+            .iter()
+            .flat_map(|t| (-CLUSTER..=CLUSTER).map(move |k| t + k as f64 * delta))
+            .collect();
+        self.add(&around)
+    }
+
+    /// Add sample times (those within 1e-9·T of one present are skipped);
+    /// returns how many were added.
+    fn add(&mut self, ts: &[f64]) -> usize {
+        let before = self.times.len();
+        for &t in ts {
+            let t = t.clamp(0.0, self.horizon);
+            if self
+                .times
+                .iter()
+                .all(|s| (s - t).abs() > 1e-9 * self.horizon)
+            {
+                self.times.push(t);
+            }
+        }
+        self.times.sort_by(f64::total_cmp);
+        self.times.len() - before
+    }
+
+    fn m(&self) -> usize {
+        self.rows.len() * self.times.len()
+    }
+
+    /// (e, γ) at λ from a state-only integration; `None` on failure.
+    fn values<M: ControlAffine + ?Sized>(
+        &self,
+        solver: &Solver<'_, M>,
+        lambda: &[f64],
+    ) -> Option<(Vec<f64>, Vec<f64>)> {
+        let map = &solver.map;
+        let qs = sim::states_at(
+            map.system(),
+            map.param(),
+            lambda,
+            map.start(),
+            &self.times,
+            &solver.base_integrator(),
+        )
+        .ok()?;
+        let c = solver.goal.error(qs.last()?);
+        let param = map.param();
+        let mut phi = vec![0.0; param.basis().len()];
+        let mut u = vec![0.0; param.nu()];
+        let mut g = Vec::with_capacity(self.m());
+        for (t, q) in self.times.iter().zip(&qs) {
+            param.eval(*t, lambda, &mut phi, &mut u);
+            for (row, _) in &self.rows {
+                g.push(self.constraints.value(*row, q, &u));
+            }
+        }
+        (c.iter().chain(&g).all(|v| v.is_finite())).then_some((c, g))
+    }
+
+    /// The linearization at λ (one sensitivity integration).
+    fn linearize<M: ControlAffine + ?Sized>(
+        &self,
+        solver: &Solver<'_, M>,
+        lambda: Vec<f64>,
+    ) -> Result<Lin, String> {
+        let map = &solver.map;
+        let param = map.param();
+        let sens = sim::sensitivities_at(
+            map.system(),
+            param,
+            &lambda,
+            map.start(),
+            &self.times,
+            &solver.base_integrator(),
+        )
+        .map_err(|e| e.to_string())?;
+        let (endpoint, jk) = sens.last().cloned().ok_or("no samples")?;
+        let c = solver.goal.error(&endpoint);
+        let j = match solver.goal.jacobian(&endpoint) {
+            Some(d) => d * &jk,
+            None => jk.clone(),
+        };
+        let p = lambda.len();
+        let n = endpoint.len();
+        let mut phi = vec![0.0; param.basis().len()];
+        let mut u = vec![0.0; param.nu()];
+        let mut grad = vec![0.0; p];
+        let mut scratch = vec![0.0; n];
+        let mut g = Vec::with_capacity(self.m());
+        let mut gj = DMatrix::zeros(self.m(), p);
+        let mut r = 0;
+        for (t, (q, s)) in self.times.iter().zip(&sens) {
+            param.eval(*t, &lambda, &mut phi, &mut u);
+            for (row, _) in &self.rows {
+                let v = self
+                    .constraints
+                    .linearize(*row, q, s, &u, &phi, &mut grad, &mut scratch);
+                g.push(v);
+                for (k, gv) in grad.iter().enumerate() {
+                    gj[(r, k)] = *gv;
+                }
+                r += 1;
+            }
+        }
+        if c.iter().chain(&g).any(|v| !v.is_finite()) || j.iter().any(|v| !v.is_finite()) {
+            return Err("the trajectory or a constraint is not finite".into());
+        }
+        Ok(Lin {
+            lambda,
+            endpoint,
+            c,
+            jk,
+            j,
+            g,
+            gj,
+        })
+    }
+}
+
+/// A step when the linearized constraints are inconsistent: damped
+/// Gauss–Newton on the violated rows and the goal,
+/// d = −Bᵀ(BBᵀ + ν²I)⁻¹r, B = [J; G_violated], r = [c; γ_violated].
+fn least_squares_step(lin: &Lin) -> DVector<f64> {
+    let p = lin.lambda.len();
+    let viol: Vec<usize> = (0..lin.g.len()).filter(|&i| lin.g[i] < 0.0).collect();
+    let k = lin.c.len();
+    let mut b = DMatrix::zeros(k + viol.len(), p);
+    let mut r = DVector::zeros(k + viol.len());
+    b.view_mut((0, 0), (k, p)).copy_from(&lin.j);
+    for i in 0..k {
+        r[i] = lin.c[i];
+    }
+    for (a, &i) in viol.iter().enumerate() {
+        b.set_row(k + a, &lin.gj.row(i));
+        r[k + a] = lin.g[i];
+    }
+    let svd = Svd::new(&b);
+    let nu = 1e-3 * svd.max();
+    let d = svd.solve(r.as_slice(), nu, 1e-12);
+    DVector::from_iterator(p, d.iter().map(|v| -v))
+}
+
+/// H = W made positive definite without changing the QP's solution where
+/// possible: W + ρP (P the projector on the row space of A, the goal
+/// Jacobian and the active constraint rows, fixed along the QP's feasible
+/// set) for the smallest ρ of a few that works, else W with its negative
+/// eigenvalues mirrored (and small ones raised).
+fn convexify(w: &DMatrix<f64>, j: &DMatrix<f64>) -> DMatrix<f64> {
+    if w.clone().cholesky().is_some() {
+        return w.clone();
+    }
+    // P = V Vᵀ, V an orthonormal basis of the row space of A: W + ρP has
+    // the same ZᵀWZ and ZᵀWY (Z ⊥ V), hence the same QP step while the
+    // active set holds, and is positive definite for ρ large enough when
+    // ZᵀWZ is (no matter how nearly dependent the rows of A are).
+    if j.nrows() > 0 && j.iter().all(|v| v.is_finite()) {
+        let svd = j.clone().svd(false, true);
+        if let Some(vt) = svd.v_t {
+            let smax = svd.singular_values.amax();
+            let keep: Vec<usize> = (0..svd.singular_values.len())
+                .filter(|&i| svd.singular_values[i] > 1e-10 * smax)
+                .collect();
+            let mut v = DMatrix::zeros(w.nrows(), keep.len());
+            for (c, &i) in keep.iter().enumerate() {
+                v.set_column(c, &vt.row(i).transpose());
+            }
+            let proj = &v * v.transpose();
+            let scale = w.amax().max(2.0);
+            for f in [1.0, 10.0, 100.0, 1e3, 1e4] {
+                let h = w + &proj * (f * scale);
+                if h.clone().cholesky().is_some() {
+                    return h;
+                }
+            }
+        }
+    }
+    let eig = w.clone().symmetric_eigen();
+    let lmax = eig.eigenvalues.amax().max(2.0);
+    let d = eig.eigenvalues.map(|v| v.abs().max(1e-4 * lmax));
+    &eig.eigenvectors * DMatrix::from_diagonal(&d) * eig.eigenvectors.transpose()
+}
+
+/// Minimum-energy data of a run.
+struct SqpOutcome {
+    /// False when the first QP already failed (inconsistent linearization).
+    qp_ok: bool,
+    lin: Lin,
+    iterations: usize,
+    kkt_residual: f64,
+    mu: Vec<f64>,
+    message: String,
+    log: Vec<SqpIteration>,
+}
+
+impl<M: ControlAffine + ?Sized> Solver<'_, M> {
+    /// The feasibility iteration from λ (module docs): a point of the
+    /// sampled problem with ‖c‖ ≤ tol and γ ≥ −SAMPLE_TOL.
+    fn restore(&mut self, s: &Sampler<'_>, lambda: Vec<f64>) -> Result<Lin, (String, Vec<f64>)> {
+        let tol = self.opts.tol;
+        let mut lin = s.linearize(self, lambda.clone()).map_err(|e| (e, lambda))?;
+        let mut thetas: Vec<f64> = Vec::new();
+        for _ in 0..MAX_FEASIBILITY_ITER {
+            let cn = norm(&lin.c);
+            let th = theta(&lin.c, &lin.g);
+            if cn <= tol && worst(&lin.g) >= -SAMPLE_TOL {
+                return Ok(lin);
+            }
+            // Stagnation: less than 1% progress in the infeasibility over
+            // STALL_WINDOW iterations (a locally infeasible problem).
+            thetas.push(th);
+            if thetas.len() > STALL_WINDOW && th > 0.99 * thetas[thetas.len() - 1 - STALL_WINDOW] {
+                return Err((
+                    format!(
+                        "the feasibility iteration stagnated (error {cn:.2e}, worst sampled margin {:.2e}): the limits may be incompatible with the goal in this horizon and basis",
+                        worst(&lin.g)
+                    ),
+                    lin.lambda,
+                ));
+            }
+            let p = lin.lambda.len();
+            let neg_c = DVector::from_iterator(lin.c.len(), lin.c.iter().map(|v| -v));
+            // The minimum-norm step to the linearized constraints, or, when
+            // they are inconsistent, to a fraction τ of the way
+            // (c + Jd = (1 − τ)c, γ + Gd ≥ (1 − τ)min(γ, 0), feasible at
+            // τ = 0 with d = 0): the largest τ = 2⁻ᵏ that works; failing
+            // all, a least-squares step on the violations.
+            let mut step = None;
+            let mut tau = 1.0;
+            for _ in 0..8 {
+                let rc = &neg_c * tau;
+                let rg = DVector::from_iterator(
+                    lin.g.len(),
+                    lin.g.iter().map(|v| -v + (1.0 - tau) * v.min(0.0)),
+                );
+                if let Ok(sol) = qp::solve(
+                    &DMatrix::identity(p, p),
+                    &DVector::zeros(p),
+                    &lin.j,
+                    &rc,
+                    &lin.gj,
+                    &rg,
+                ) {
+                    step = Some(sol.d);
+                    break;
+                }
+                tau *= 0.5;
+            }
+            let (d, damping, tau) = match step {
+                Some(d) => (d, 1.0 - tau, tau),
+                None => (least_squares_step(&lin), 1.0, 1.0),
+            };
+            let mut alpha = 1.0;
+            let mut accepted = None;
+            for _ in 0..MAX_HALVINGS {
+                let trial: Vec<f64> = lin
+                    .lambda
+                    .iter()
+                    .zip(d.iter())
+                    .map(|(l, dv)| l + alpha * dv)
+                    .collect();
+                if let Some((c, g)) = s.values(self, &trial)
+                    && theta(&c, &g) <= (1.0 - ARMIJO * alpha * tau) * th
+                {
+                    accepted = Some(trial);
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            let Some(trial) = accepted else {
+                // At the limit of the arithmetic (nearly dependent rows of
+                // close samples): a point within 100·SAMPLE_TOL is kept.
+                if cn <= tol && worst(&lin.g) >= -100.0 * SAMPLE_TOL {
+                    return Ok(lin);
+                }
+                return Err((
+                    format!(
+                        "the feasibility iteration stalled (error {cn:.2e}, worst sampled margin {:.2e})",
+                        worst(&lin.g)
+                    ),
+                    lin.lambda,
+                ));
+            };
+            self.iterations += 1;
+            self.history.push(IterationRecord {
+                error: cn,
+                sigma_ratio: Svd::new(&lin.j).ratio(),
+                step_norm: alpha * d.norm(),
+                damping,
+            });
+            let keep = lin.lambda.clone();
+            lin = s.linearize(self, trial).map_err(|e| (e, keep))?;
+        }
+        Err((
+            format!(
+                "no plan meeting the goal and the sampled constraints within {MAX_FEASIBILITY_ITER} iterations (error {:.2e}, worst sampled margin {:.2e})",
+                norm(&lin.c),
+                worst(&lin.g)
+            ),
+            lin.lambda,
+        ))
+    }
+
+    /// W = 2I + Σ μᵢ∇²cᵢ − Σ πₖ∇²γₖ at `lin`, the curvature of the active
+    /// sampled constraints (πₖ > 0) from one second-order integration
+    /// stopped at their times; 2I when the second-order sensitivities would
+    /// be too large or fail.
+    fn lagrangian_hessian(
+        &mut self,
+        s: &Sampler<'_>,
+        lin: &Lin,
+        mu: &[f64],
+        pi: &[f64],
+        hessian_rtol: f64,
+    ) -> DMatrix<f64> {
+        let p = lin.lambda.len();
+        let n = lin.endpoint.len();
+        let identity = DMatrix::identity(p, p) * 2.0;
+        let active: Vec<usize> = (0..pi.len()).filter(|&i| pi[i] > 0.0).collect();
+        if second_order_dim(n, p) > MAX_SECOND_ORDER_DIM
+            || (mu.iter().all(|v| *v == 0.0) && active.is_empty())
+        {
+            return identity;
+        }
+        let r = s.rows.len().max(1);
+        let mut times: Vec<f64> = active.iter().map(|&i| s.times[i / r]).collect();
+        times.dedup();
+        let full = self.base_integrator();
+        let loose = crate::sim::IntegratorOptions {
+            rtol: full.rtol.max(hessian_rtol),
+            atol: full.atol.max(hessian_rtol),
+            ..full
+        };
+        let map = &self.map;
+        let flows = sim::second_order_at(
+            map.system(),
+            map.param(),
+            &lin.lambda,
+            map.start(),
+            &times,
+            &loose,
+        );
+        let Ok(flows) = flows else { return identity };
+        let Some(end) = flows.last() else {
+            return identity;
+        };
+        let mut w = identity.clone();
+        let de = self.goal.jacobian(&lin.endpoint);
+        let wk: Vec<f64> = match &de {
+            Some(d) => (d.transpose() * DVector::from_column_slice(mu))
+                .as_slice()
+                .to_vec(),
+            None => mu.to_vec(),
+        };
+        w += end.contract(&wk);
+        if let Some(he) = self.goal.weighted_hessian(&lin.endpoint, mu) {
+            w += lin.jk.transpose() * he * &lin.jk;
+        }
+        for &i in &active {
+            let t = s.times[i / r];
+            let Some(k) = times.iter().position(|x| *x == t) else {
+                continue;
+            };
+            if let Some(c) = s.constraints.curvature(s.rows[i % r].0, &flows[k]) {
+                w -= c * pi[i];
+            }
+        }
+        let w = (&w + w.transpose()) * 0.5;
+        if w.iter().all(|v| v.is_finite()) {
+            w
+        } else {
+            identity
+        }
+    }
+
+    /// SQP on min |λ|² over the sampled problem from the feasible `lin`.
+    fn minimize(&mut self, s: &Sampler<'_>, start: Lin) -> SqpOutcome {
+        let p = start.lambda.len();
+        let mut lin = start;
+        // Least-squares goal multipliers to start with.
+        let g0 = DVector::from_iterator(p, lin.lambda.iter().map(|l| 2.0 * l));
+        let mut mu: Vec<f64> = Svd::new(&lin.j.transpose())
+            .solve(g0.as_slice(), 0.0, 1e-10)
+            .iter()
+            .map(|v| -v)
+            .collect();
+        let mut rho = 0.0_f64;
+        let mut log = Vec::new();
+        let mut kkt_res = f64::NAN;
+        let mut hessian_rtol = 1e-5;
+        let mut pi: Vec<f64> = Vec::new();
+        for iter in 0..=MAX_SQP_ITER {
+            let w = self.lagrangian_hessian(s, &lin, &mu, &pi, hessian_rtol);
+            // The equality rows and the rows active in the last QP: W is
+            // convexified on their complement only (the QP's solution is
+            // unchanged while that active set holds).
+            let active: Vec<usize> = (0..pi.len().min(lin.g.len()))
+                .filter(|&i| pi[i] > 0.0)
+                .collect();
+            let mut rows = DMatrix::zeros(lin.j.nrows() + active.len(), p);
+            rows.view_mut((0, 0), (lin.j.nrows(), p)).copy_from(&lin.j);
+            for (a, &i) in active.iter().enumerate() {
+                rows.set_row(lin.j.nrows() + a, &lin.gj.row(i));
+            }
+            let h = convexify(&w, &rows);
+            let g = DVector::from_iterator(p, lin.lambda.iter().map(|l| 2.0 * l));
+            let neg_c = DVector::from_iterator(lin.c.len(), lin.c.iter().map(|v| -v));
+            let neg_g = DVector::from_iterator(lin.g.len(), lin.g.iter().map(|v| -v));
+            let sol = match qp::solve(&h, &g, &lin.j, &neg_c, &lin.gj, &neg_g) {
+                Ok(sol) => sol,
+                Err(e) => {
+                    return SqpOutcome {
+                        qp_ok: iter > 0,
+                        lin,
+                        iterations: iter,
+                        kkt_residual: kkt_res,
+                        mu,
+                        message: format!("constrained SQP stopped: the QP failed ({e:?})"),
+                        log,
+                    };
+                }
+            };
+            let stationarity = &g + lin.j.transpose() * &sol.mu - lin.gj.transpose() * &sol.pi;
+            kkt_res = stationarity.amax();
+            mu = sol.mu.as_slice().to_vec();
+            pi = sol.pi.as_slice().to_vec();
+            let gnorm = g.amax().max(1.0);
+            let th = theta(&lin.c, &lin.g);
+            let dnorm = sol.d.amax();
+            if dnorm <= 1e-12 * gnorm || (kkt_res <= 1e-9 * gnorm && dnorm <= 1e-8 * gnorm) {
+                return SqpOutcome {
+                    qp_ok: true,
+                    lin,
+                    iterations: iter,
+                    kkt_residual: kkt_res,
+                    mu,
+                    message: format!(
+                        "constrained SQP: KKT point of the sampled problem (residual {kkt_res:.1e}, {} sampled constraints active)",
+                        sol.pi.iter().filter(|v| **v > 0.0).count()
+                    ),
+                    log,
+                };
+            }
+            if iter == MAX_SQP_ITER {
+                break;
+            }
+            rho = rho.max(1.1 * sol.mu.amax().max(sol.pi.amax()) + 1e-8);
+            let e0 = energy(&lin.lambda);
+            let merit0 = e0 + rho * th;
+            let slope = g.dot(&sol.d) - rho * th;
+            let mut alpha = 1.0;
+            let mut accepted = None;
+            // A predicted decrease below the rounding level of the merit
+            // (and of the integration) cannot be measured: stop there.
+            let measurable = -slope > 1e-13 * merit0.abs().max(1.0);
+            if slope < 0.0 && measurable {
+                for _ in 0..MAX_HALVINGS {
+                    if alpha * dnorm <= 1e-12 * gnorm {
+                        break;
+                    }
+                    let trial: Vec<f64> = lin
+                        .lambda
+                        .iter()
+                        .zip(sol.d.iter())
+                        .map(|(l, dv)| l + alpha * dv)
+                        .collect();
+                    let Some((c, gv)) = s.values(self, &trial) else {
+                        alpha *= 0.5;
+                        continue;
+                    };
+                    if energy(&trial) + rho * theta(&c, &gv) <= merit0 + ARMIJO * alpha * slope {
+                        accepted = Some((trial, false));
+                        break;
+                    }
+                    // Second-order correction of a rejected full step (the
+                    // Maratos effect): the minimum-norm d̂ with
+                    // c(λ+d) + J d̂ = 0, γ(λ+d) + G d̂ ≥ 0.
+                    if alpha == 1.0 {
+                        let rc = DVector::from_iterator(c.len(), c.iter().map(|v| -v));
+                        let rg = DVector::from_iterator(gv.len(), gv.iter().map(|v| -v));
+                        if let Ok(corr) = qp::solve(
+                            &DMatrix::identity(p, p),
+                            &DVector::zeros(p),
+                            &lin.j,
+                            &rc,
+                            &lin.gj,
+                            &rg,
+                        ) {
+                            let soc: Vec<f64> = trial
+                                .iter()
+                                .zip(corr.d.iter())
+                                .map(|(l, v)| l + v)
+                                .collect();
+                            if let Some((c2, g2)) = s.values(self, &soc)
+                                && energy(&soc) + rho * theta(&c2, &g2) <= merit0 + ARMIJO * slope
+                            {
+                                accepted = Some((soc, true));
+                                break;
+                            }
+                        }
+                    }
+                    alpha *= 0.5;
+                }
+            }
+            let Some((trial, soc)) = accepted else {
+                return SqpOutcome {
+                    qp_ok: true,
+                    lin,
+                    iterations: iter,
+                    kkt_residual: kkt_res,
+                    mu,
+                    message: format!(
+                        "constrained SQP: no further descent at KKT residual {kkt_res:.1e} (the limit of the integration accuracy)"
+                    ),
+                    log,
+                };
+            };
+            log.push(SqpIteration {
+                energy: e0,
+                constraint_violation: norm(&lin.c),
+                kkt_residual: kkt_res,
+                reduced_hessian_min_eigenvalue: f64::NAN,
+                hessian_shift: 0.0,
+                penalty: rho,
+                step_norm: alpha * sol.d.norm(),
+                step_length: alpha,
+                second_order_correction: soc,
+            });
+            hessian_rtol = (1e-3 * kkt_res / gnorm).clamp(1e-8, 1e-5);
+            let lz = s.linearize(self, trial);
+            match lz {
+                Ok(l) => lin = l,
+                Err(e) => {
+                    return SqpOutcome {
+                        qp_ok: iter > 0,
+                        lin,
+                        iterations: iter,
+                        kkt_residual: kkt_res,
+                        mu,
+                        message: format!("constrained SQP stopped: {e}"),
+                        log,
+                    };
+                }
+            }
+        }
+        SqpOutcome {
+            qp_ok: true,
+            lin,
+            iterations: MAX_SQP_ITER,
+            kkt_residual: kkt_res,
+            mu,
+            message: format!(
+                "constrained SQP: stopped after {MAX_SQP_ITER} iterations at KKT residual {kkt_res:.1e}"
+            ),
+            log,
+        }
+    }
+
+    fn iterate_of(&self, lin: &Lin) -> Iterate {
+        Iterate {
+            lambda: lin.lambda.clone(),
+            endpoint: lin.endpoint.clone(),
+            svd: Svd::new(&lin.j),
+            jacobian: lin.j.clone(),
+            error: lin.c.clone(),
+            rtol: self.map.options().rtol,
+            verified: false,
+        }
+    }
+
+    /// The check on `points` + 1 equally spaced times and the integrator's
+    /// steps, at the working tolerance (its error, ~1e-12, is far below
+    /// the constraint tolerance 1e-6).
+    fn dense_check(
+        &self,
+        constraints: &Constraints,
+        lambda: &[f64],
+        points: usize,
+    ) -> crate::error::Result<super::constraints::Checked> {
+        let map = &self.map;
+        check_grid(
+            map.system(),
+            map.param(),
+            lambda,
+            map.start(),
+            constraints,
+            &self.base_integrator(),
+            0.0,
+            points,
+        )
+    }
+
+    /// The coarse check ([`COARSE_POINTS`]) and, if it passes, the full one
+    /// ([`CHECK_POINTS`]): the full grid's cost is paid only by a candidate.
+    fn staged_check(
+        &self,
+        constraints: &Constraints,
+        lambda: &[f64],
+    ) -> crate::error::Result<super::constraints::Checked> {
+        let coarse = self.dense_check(constraints, lambda, COARSE_POINTS)?;
+        if !coarse.report.satisfied() {
+            return Ok(coarse);
+        }
+        self.dense_check(constraints, lambda, CHECK_POINTS)
+    }
+}
+
+/// Enforce `constraints` on the result of the unconstrained run `report`
+/// (see the module docs); the returned report carries the dense check.
+pub(super) fn enforce<M: ControlAffine + ?Sized>(
+    solver: &mut Solver<'_, M>,
+    report: PlanReport,
+    constraints: &Constraints,
+) -> PlanReport {
+    let initial = report.lambda.clone();
+    let with_check = |mut r: PlanReport, c: ConstraintReport| {
+        r.constraints = Some(c);
+        r
+    };
+    let first = match solver.staged_check(constraints, &report.lambda) {
+        Ok(c) => c,
+        Err(_) => {
+            // The unconstrained plan cannot even be integrated densely; its
+            // own status stands.
+            return report;
+        }
+    };
+    if report.status == PlanStatus::Converged
+        && first.report.satisfied()
+        && !solver.opts.refine_energy
+    {
+        return with_check(report, first.report);
+    }
+    let mut s = Sampler::new(constraints, solver.map.param().horizon());
+    s.add_clusters(&first.low_times);
+    s.add(&[solver.map.param().horizon()]);
+    let mut lambda = report.lambda.clone();
+    let mut last_check = first;
+    let mut refinement: Option<EnergyRefinement> = None;
+    let mut failure: Option<String> = None;
+    let mut energy_before = None;
+    for round in 0..MAX_ROUNDS {
+        // After the first round the minimum-energy SQP resumes from the
+        // previous plan directly (its merit function handles the small
+        // violations at the new samples); the feasibility iteration comes
+        // first where the QP is infeasible there, and always in round 0.
+        let resumed = if solver.opts.refine_energy && round > 0 {
+            s.linearize(solver, lambda.clone())
+                .ok()
+                .map(|l| solver.minimize(&s, l))
+                .filter(|out| out.qp_ok)
+        } else {
+            None
+        };
+        // Ok: a minimum-energy result; Err: a feasible plan (pseudoinverse).
+        let out: Result<SqpOutcome, Lin> = match resumed {
+            Some(out) => Ok(out),
+            None => {
+                let lin = match solver.restore(&s, lambda.clone()) {
+                    Ok(l) => l,
+                    Err((why, best)) => {
+                        lambda = best;
+                        failure = Some(why);
+                        break;
+                    }
+                };
+                let feasible_energy = energy(&lin.lambda);
+                energy_before.get_or_insert(feasible_energy);
+                if solver.opts.refine_energy {
+                    Ok(solver.minimize(&s, lin))
+                } else {
+                    Err(lin)
+                }
+            }
+        };
+        let lin = match out {
+            Ok(out) => {
+                let feasible_energy = energy_before.unwrap_or(f64::NAN);
+                let polished = match solver.restore(&s, out.lin.lambda.clone()) {
+                    Ok(l) => l,
+                    Err((why, best)) => {
+                        lambda = best;
+                        failure = Some(why);
+                        break;
+                    }
+                };
+                refinement = Some(EnergyRefinement {
+                    energy_before: energy_before.unwrap_or(feasible_energy),
+                    energy_after: energy(&polished.lambda),
+                    iterations: refinement.as_ref().map_or(0, |r| r.iterations) + out.iterations,
+                    null_space_residual: f64::NAN,
+                    kept_original: false,
+                    method: RefinementMethod::ConstrainedSqp,
+                    kkt_residual: out.kkt_residual,
+                    reduced_hessian_pd: None,
+                    reduced_hessian_min_eigenvalue: None,
+                    multipliers: out.mu,
+                    message: out.message,
+                    log: out.log,
+                });
+                polished
+            }
+            Err(lin) => lin,
+        };
+        lambda = lin.lambda.clone();
+        let mut it = solver.iterate_of(&lin);
+        match solver.verify(&mut it) {
+            Ok(true) => {}
+            Ok(false) => continue,
+            Err(f) => {
+                failure = Some(f.to_string());
+                break;
+            }
+        }
+        let checked = match solver.staged_check(constraints, &lambda) {
+            Ok(c) => c,
+            Err(e) => {
+                failure = Some(e.to_string());
+                break;
+            }
+        };
+        if checked.report.satisfied() {
+            let mut c = checked.report;
+            c.planner_samples = s.times.len();
+            let verification = Verification {
+                rtol: 0.0,
+                discrepancy: None,
+            };
+            let r = solver.report(
+                PlanStatus::Converged,
+                format!(
+                    "reached the goal within {:e}, every constraint within {:.0e} on {} points",
+                    solver.opts.tol, c.tolerance, c.checked_points
+                ),
+                Some(&it),
+                &initial,
+                report.singular_start.clone(),
+                refinement,
+                solver.opts.verify.then_some(verification),
+            );
+            return with_check(r, c);
+        }
+        let added = s.add_clusters(&checked.low_times);
+        last_check = checked;
+        if added == 0 {
+            failure = Some("resampling the constraints added no new times".into());
+            break;
+        }
+    }
+    // Infeasible: report the last λ with its dense check.
+    let checked = solver
+        .dense_check(constraints, &lambda, CHECK_POINTS)
+        .map(|c| c.report)
+        .unwrap_or_else(|_| last_check.report.clone());
+    let mut c = checked;
+    c.planner_samples = s.times.len();
+    let why = failure.unwrap_or_else(|| {
+        format!("the constraints still failed the dense check after {MAX_ROUNDS} resampling rounds")
+    });
+    let status = PlanStatus::Infeasible;
+    let it = s.linearize(solver, lambda.clone()).ok();
+    let it = it.as_ref().map(|l| solver.iterate_of(l));
+    let violation = if c.satisfied() {
+        format!(
+            "the constraints hold but the goal is missed by {:.2e}",
+            it.as_ref().map_or(f64::NAN, Iterate::error_norm)
+        )
+    } else {
+        c.violation_sentence()
+    };
+    let message = if report.status == PlanStatus::Converged {
+        format!("no plan satisfying every constraint was found: {violation}; {why}")
+    } else {
+        format!(
+            "no plan satisfying every constraint was found (the unconstrained planner: {}, {}): {violation}; {why}",
+            report.status.as_str(),
+            report.message,
+        )
+    };
+    let r = solver.report(
+        status,
+        message,
+        it.as_ref(),
+        &initial,
+        report.singular_start.clone(),
+        refinement,
+        None,
+    );
+    with_check(r, c)
+}
