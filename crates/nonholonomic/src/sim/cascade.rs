@@ -57,10 +57,13 @@ const NODES_PER_RADIAN: f64 = 3.0;
 /// bigger problems (thousands of piecewise segments) use the integrator.
 pub const MAX_TABLE: usize = 1 << 20;
 
+/// Nodes and weights of a Gauss–Legendre rule.
+type Rule = std::sync::Arc<(Vec<f64>, Vec<f64>)>;
+
 /// The n-point Gauss–Legendre rule, computed once per n.
-fn gauss_legendre(n: usize) -> std::sync::Arc<(Vec<f64>, Vec<f64>)> {
+fn gauss_legendre(n: usize) -> Rule {
     use std::sync::{Arc, Mutex, OnceLock};
-    static RULES: OnceLock<Mutex<Vec<Option<Arc<(Vec<f64>, Vec<f64>)>>>>> = OnceLock::new();
+    static RULES: OnceLock<Mutex<Vec<Option<Rule>>>> = OnceLock::new();
     let rules = RULES.get_or_init(|| Mutex::new(vec![None; MAX_NODES + 1]));
     let mut rules = rules.lock().unwrap_or_else(|e| e.into_inner());
     if n >= rules.len() {
@@ -336,9 +339,9 @@ pub fn cascade_endpoint<M: ControlAffine + ?Sized>(
             for (a, &j) in input_of.iter().enumerate() {
                 cj[j] += dv[r * na + a];
             }
-            for j in 0..m {
+            for (j, c) in cj.iter().enumerate() {
                 let gw = w * fl.g[qi * m + j];
-                let cw = w * cj[j];
+                let cw = w * c;
                 let row = j * p;
                 for k in 0..p {
                     jac[(qi, row + k)] += gw * phi[k] + cw * int[k];

@@ -33,9 +33,9 @@ pub struct Cascade {
 /// integer multiples of π/2 or other special points) so that a structural
 /// dependence does not vanish by coincidence at all of them.
 const SAMPLES: [[f64; 4]; 3] = [
-    [0.3183, -0.7071, 1.2345, 0.5772],
-    [-1.1412, 0.4142, -0.2718, 1.0472],
-    [0.8660, 1.3029, 0.1618, -0.6931],
+    [0.2917, -0.6183, 1.1759, 0.4726],
+    [-1.0391, 0.3562, -0.2249, 0.9137],
+    [0.7813, 1.2291, 0.1372, -0.5564],
 ];
 
 fn sample(s: usize, i: usize) -> f64 {
