@@ -7,8 +7,8 @@ use std::time::Instant;
 
 use nonholonomic::param::{BasisSpec, Control};
 use nonholonomic::plan::{
-    self, ConstraintMargin, EnergyRefinement, InitialGuess, IterationRecord, Method, PlanReport,
-    PlanStatus, PlannerOptions, SingularStart, Task, Verification,
+    self, ConstraintMargin, EndpointMethod, EnergyRefinement, InitialGuess, IterationRecord,
+    Method, PlanReport, PlanStatus, PlannerOptions, SingularStart, Task, Verification,
 };
 use nonholonomic::sim::{self, IntegratorOptions};
 use serde::{Deserialize, Serialize};
@@ -101,6 +101,10 @@ pub struct PlanRequest {
     /// language), meaning h(q(t)) ≥ 0 on all of [0, T]; added to a model
     /// file's `[[constraint]]`.
     pub constraints: Vec<String>,
+    /// How the end-point map is computed: `auto` (quadrature for a cascade
+    /// system such as the SRC manipulator, the integrator otherwise),
+    /// `integrator` or `quadrature`.
+    pub endpoint: EndpointMethod,
 }
 
 impl Default for PlanRequest {
@@ -126,6 +130,7 @@ impl Default for PlanRequest {
             repeat: 1,
             bounds: super::BoundsSpec::new(),
             constraints: Vec::new(),
+            endpoint: EndpointMethod::Auto,
         }
     }
 }
@@ -418,6 +423,7 @@ impl Model {
                 ..IntegratorOptions::default()
             },
             guess,
+            endpoint: req.endpoint,
             ..PlannerOptions::default()
         };
         let mut times = Vec::with_capacity(req.repeat);

@@ -14,8 +14,8 @@ use super::solver::{Iterate, Solver};
 use super::sqp::kkt;
 use super::validate::{validate, validate_goal};
 use super::{
-    EndpointMap, EnergyRefinement, PlanReport, PlanStatus, PlannerOptions, SingularStart, Task,
-    Verification,
+    EndpointMap, EndpointMethod, EnergyRefinement, PlanReport, PlanStatus, PlannerOptions,
+    SingularStart, Task, Verification,
 };
 use crate::error::{Error, Result};
 use crate::param::Parametrization;
@@ -114,6 +114,32 @@ fn run_constrained<M: ControlAffine + ?Sized>(
     constraints: &Constraints,
 ) -> Result<PlanReport> {
     let lambda = initial_guess(sys, task, param, &opts.guess)?;
+    // `auto` uses the quadrature map of a cascade for unconstrained plans;
+    // the constrained planner samples the trajectory by the integrator and
+    // keeps it for the end point too.
+    let method = match opts.endpoint {
+        EndpointMethod::Auto if !constraints.is_empty() => EndpointMethod::Integrator,
+        m => m,
+    };
+    let map = EndpointMap::new(sys, param, &task.start, opts.integrator)?.with_method(method)?;
+    let quadrature = map.method() == EndpointMethod::Quadrature;
+    let mut solver = Solver {
+        map,
+        goal,
+        opts: opts.clone(),
+        history: Vec::new(),
+        iterations: 0,
+        base: opts.integrator,
+        verification: None,
+    };
+    let report = solve(&mut solver, lambda.clone(), constraints)?;
+    if report.status.is_success() || !quadrature || opts.endpoint != EndpointMethod::Auto {
+        return Ok(report);
+    }
+    // A plan on the quadrature map that failed (possibly after falling back
+    // to the integrator mid-way, where the rule was too coarse for the
+    // fields) is run again on the integrator: `auto` converges wherever the
+    // integrator does.
     let mut solver = Solver {
         map: EndpointMap::new(sys, param, &task.start, opts.integrator)?,
         goal,
@@ -123,16 +149,25 @@ fn run_constrained<M: ControlAffine + ?Sized>(
         base: opts.integrator,
         verification: None,
     };
+    solve(&mut solver, lambda, constraints)
+}
+
+/// Plan from `lambda` with `solver`, enforcing `constraints` if any.
+fn solve<M: ControlAffine + ?Sized>(
+    solver: &mut Solver<'_, M>,
+    lambda: Vec<f64>,
+    constraints: &Constraints,
+) -> Result<PlanReport> {
     if constraints.is_empty() {
-        return run(&mut solver, lambda);
+        return run(solver, lambda);
     }
     // With limits, the minimum-energy SQP runs on the constrained problem
     // from the constrained pseudoinverse plan (see `enforce`).
     let refine = solver.opts.refine_energy;
     solver.opts.refine_energy = false;
-    let report = run(&mut solver, lambda)?;
+    let report = run(solver, lambda)?;
     solver.opts.refine_energy = refine;
-    Ok(enforce(&mut solver, report, constraints))
+    Ok(enforce(solver, report, constraints))
 }
 
 /// The report of a run that stopped with `failure` at `it`: its status and

@@ -41,7 +41,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::linalg::{Svd, norm};
 use super::solver::{Iterate, Solver};
-use super::{EnergyRefinement, RefinementMethod, SqpIteration};
+use super::{EndpointMethod, EnergyRefinement, RefinementMethod, SqpIteration};
 use crate::sim::second_order_dim;
 use crate::system::ControlAffine;
 
@@ -80,10 +80,32 @@ fn inf_norm(v: &[f64]) -> f64 {
 /// The least-squares multiplier and the KKT residual at an iterate:
 /// μ = argmin ‖2λ + Jᵀμ‖ (singular values below `cutoff`·σ_max dropped).
 pub(super) fn kkt(it: &Iterate, cutoff: f64) -> (Vec<f64>, f64) {
-    // μ = −(Jᵀ)⁺ 2λ = −2 U Σ⁻¹ Vᵀ λ.
-    let svd_t = Svd::new(&it.jacobian.transpose());
     let g: Vec<f64> = it.lambda.iter().map(|l| 2.0 * l).collect();
-    let mu: Vec<f64> = svd_t.solve(&g, 0.0, cutoff).iter().map(|v| -v).collect();
+    // μ = −(Jᵀ)⁺ 2λ by Householder QR of Jᵀ where it has full column rank
+    // (as accurate as the SQP's own multiplier: nalgebra's SVD left 2e-9 on
+    // the Brockett lift where QR gives 4e-13), else by the SVD with the
+    // singular values below `cutoff`·σ_max dropped.
+    let jt = it.jacobian.transpose();
+    let by_qr = (jt.nrows() >= jt.ncols()).then(|| {
+        let qr = jt.clone().qr();
+        let r = qr.r();
+        let d: Vec<f64> = (0..r.nrows()).map(|i| r[(i, i)].abs()).collect();
+        let dmax = d.iter().copied().fold(0.0, f64::max);
+        if dmax == 0.0 || d.iter().any(|v| *v <= cutoff * dmax) {
+            return None;
+        }
+        let qtg = qr.q().transpose() * DVector::from_column_slice(&g);
+        r.solve_upper_triangular(&qtg)
+            .map(|m| m.iter().map(|v| -v).collect::<Vec<f64>>())
+    });
+    let mu: Vec<f64> = match by_qr.flatten() {
+        Some(mu) => mu,
+        None => {
+            // μ = −(Jᵀ)⁺ 2λ = −2 U Σ⁻¹ Vᵀ λ.
+            let svd_t = Svd::new(&jt);
+            svd_t.solve(&g, 0.0, cutoff).iter().map(|v| -v).collect()
+        }
+    };
     let r =
         DVector::from_column_slice(&g) + it.jacobian.transpose() * DVector::from_column_slice(&mu);
     (mu, inf_norm(r.as_slice()))
@@ -155,16 +177,25 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
     /// relative error ε in W makes the local rate ε instead of quadratic).
     fn sqp_point(&mut self, lambda: Vec<f64>, hessian_rtol: f64) -> Result<Point, String> {
         let full = self.base_integrator();
-        let (endpoint, jk) = self.map.eval_jacobian(&lambda).map_err(|e| e.to_string())?;
-        let loose = crate::sim::IntegratorOptions {
-            rtol: full.rtol.max(hessian_rtol),
-            atol: full.atol.max(hessian_rtol),
-            ..full
+        let (endpoint, jk, so) = if self.map.method() == EndpointMethod::Quadrature {
+            // One quadrature pass gives K, J and the Hessians at full accuracy.
+            let so = self
+                .map
+                .eval_second_order(&lambda)
+                .map_err(|e| e.to_string())?;
+            (so.state.clone(), so.jacobian.clone(), so)
+        } else {
+            let (endpoint, jk) = self.map.eval_jacobian(&lambda).map_err(|e| e.to_string())?;
+            let loose = crate::sim::IntegratorOptions {
+                rtol: full.rtol.max(hessian_rtol),
+                atol: full.atol.max(hessian_rtol),
+                ..full
+            };
+            self.map.set_options(loose);
+            let so = self.map.eval_second_order(&lambda);
+            self.map.set_options(full);
+            (endpoint, jk, so.map_err(|e| e.to_string())?)
         };
-        self.map.set_options(loose);
-        let so = self.map.eval_second_order(&lambda);
-        self.map.set_options(full);
-        let so = so.map_err(|e| e.to_string())?;
         let c = self.goal.error(&endpoint);
         if c.iter().any(|v| !v.is_finite()) {
             return Err("the end point is not finite".into());
@@ -226,7 +257,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         let n = self.map.system().nx();
         let k = start.error.len();
         let dim = second_order_dim(n, p);
-        if dim > MAX_SECOND_ORDER_DIM {
+        if dim > MAX_SECOND_ORDER_DIM && self.map.method() == EndpointMethod::Integrator {
             return Err(format!(
                 "the second-order sensitivities would have {dim} states (limit {MAX_SECOND_ORDER_DIM})"
             ));
