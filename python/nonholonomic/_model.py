@@ -27,6 +27,7 @@ __all__ = ["Model"]
 _METHODS = ("pinv", "damped", "jacobian", "perturbation")
 _BASES = ("fourier", "legendre", "piecewise-constant", "piecewise-linear")
 _FAMILIES = ("sphere", "top")
+_ENDPOINTS = ("auto", "integrator", "quadrature")
 _MANEUVER_INITIAL = ("auto", "zero", "perturbative")
 
 
@@ -406,6 +407,7 @@ class Model:
         omega_tilde: float | None = None,
         bounds: Any = None,
         constraints: Any = None,
+        endpoint: str = "auto",
     ) -> PlanResult:
         """Plan (``nonholonomic plan``): steer from ``start`` to ``goal`` in
         time ``horizon`` by the Jacobian pseudoinverse iteration (``method``
@@ -427,6 +429,10 @@ class Model:
         ``constraints`` and ``max_constraint_violation``, and a plan that
         cannot respect them has status ``"infeasible"``.
 
+        ``endpoint``: how K(λ) and its derivatives are computed — ``"auto"``
+        (quadrature where the system is a cascade, else the integrator),
+        ``"integrator"`` or ``"quadrature"`` (``plan --endpoint``).
+
         Non-convergence is the result's ``status``; bad input raises
         ``ValueError`` with the command line's message."""
         req = self._plan_request(
@@ -436,6 +442,7 @@ class Model:
              "omega_v": omega_v, "omega_tilde": omega_tilde},
         )
         req.update(_limits(bounds, constraints))
+        req["endpoint"] = _endpoint(endpoint)
         return PlanResult(self._native.plan(req), self, req)
 
     def plan_many(
@@ -461,6 +468,7 @@ class Model:
         repeat: int = 1,
         bounds: Any = None,
         constraints: Any = None,
+        endpoint: str = "auto",
     ) -> BatchResult:
         """Plan B tasks in parallel in Rust (rayon, the GIL released):
         ``starts``/``goals`` of shape (B, n), or one start (or goal) of shape
@@ -489,6 +497,7 @@ class Model:
             initial, max_iter, gamma, lift_angles, perturbation, rtol, 200, repeat, {},
         )
         req.update(_limits(bounds, constraints))
+        req["endpoint"] = _endpoint(endpoint)
         if threads is not None:
             threads = int(threads)
             if threads < 1:
@@ -699,6 +708,12 @@ class Model:
         if form is not None:
             req["form"] = int(form)
         return NormalFormResult(json.loads(self._native.normal_form(req)), self)
+
+
+def _endpoint(name: str) -> str:
+    if name not in _ENDPOINTS:
+        raise ValueError(f"endpoint '{name}' is not one of {', '.join(_ENDPOINTS)}")
+    return name
 
 
 def _family(name: str) -> Any:

@@ -172,3 +172,21 @@ def test_check_model_refuses_what_the_cli_refuses(tmp_path):
         nh.check_model(bad)
     with pytest.raises(FileNotFoundError):
         nh.check_model(tmp_path / "missing.toml")
+
+
+@pytest.mark.parametrize("endpoint", ["integrator", "quadrature"])
+def test_plan_endpoint_methods(cli, endpoint):
+    m = nh.Model("src-manipulator")
+    r = m.plan(endpoint=endpoint, refine_energy=True)
+    _, out, _ = cli("plan", "--json", "--refine-energy", "--endpoint", endpoint)
+    same(r.to_dict(), out)
+    assert r.converged
+    auto = m.plan(refine_energy=True)
+    # the same minimum-energy plan whichever map computed it
+    assert abs(auto.control_energy - r.control_energy) < 1e-8 * r.control_energy
+    b = m.plan_many(m.default_task["start"], [m.default_task["goal"]], endpoint=endpoint)
+    assert b.converged.all()
+    with pytest.raises(ValueError, match="endpoint 'fast' is not one of"):
+        m.plan(endpoint="fast")
+    with pytest.raises(ValueError, match="endpoint applies to task plans"):
+        nh.Model("chaplygin-sphere").plan(endpoint=endpoint)

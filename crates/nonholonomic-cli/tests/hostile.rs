@@ -294,6 +294,17 @@ fn options_that_do_not_apply_and_malformed_counts_are_refused() {
             ],
             "--tol, --max-iter are options of the exact planner",
         ),
+        // the end-point method of task plans, on a maneuver
+        (
+            &[
+                "plan",
+                "--model",
+                "chaplygin-sphere",
+                "--endpoint",
+                "quadrature",
+            ],
+            "--endpoint applies to task plans",
+        ),
         // a finite grid bound too large for a state
         (
             &["singularity", "--grid", "--grid-range", "0:1e308:5"],

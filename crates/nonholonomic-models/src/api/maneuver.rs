@@ -530,6 +530,12 @@ pub(crate) fn plan(
     robot: &ChaplyginRobot,
     req: &PlanRequest,
 ) -> Result<ManeuverPlan> {
+    if req.endpoint != nonholonomic::plan::EndpointMethod::Auto {
+        return Err(ApiError::field(
+            "endpoint",
+            "applies to task plans: a Chaplygin maneuver always integrates its full dynamics",
+        ));
+    }
     if req.task.is_some() || req.start.is_some() || req.goal.is_some() {
         return Err(ApiError::Request(
             "the Chaplygin models plan maneuvers from rest: give `zf` and `xf` (not a `task`, `start` or `goal`)"
