@@ -139,3 +139,32 @@ fn bad_limits_exit_2_with_one_line() {
         assert!(err.contains(needle), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn model_file_bounds_with_an_empty_or_undefined_range_are_load_errors() {
+    let unicycle = std::fs::read_to_string(example("unicycle.toml")).expect("example");
+    let dir = std::env::temp_dir().join(format!("nh-bounds-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    for (i, (range, needle)) in [
+        ("[inf, 1.0]", "needs lo <= hi"),
+        ("[0.5, -inf]", "needs lo <= hi"),
+        ("[nan, 1.0]", "needs lo <= hi"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let text = unicycle.replacen("[task]", &format!("[bounds]\ntheta = {range}\n\n[task]"), 1);
+        let path = dir.join(format!("bounds-{i}.toml"));
+        std::fs::write(&path, text).expect("write");
+        let err = one_line_error(&run(&["plan", "--model", path.to_str().expect("path")]));
+        assert!(err.contains(needle), "{range}: {err}");
+    }
+    // Integer bounds are numbers like any other.
+    let text = unicycle.replacen("[task]", "[bounds]\ntheta = [0, 3]\n\n[task]", 1);
+    let path = dir.join("bounds-int.toml");
+    std::fs::write(&path, text).expect("write");
+    let o = run(&["plan", "--model", path.to_str().expect("path"), "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{o:?}");
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(v["constraints"][0]["name"], "theta");
+}
