@@ -367,7 +367,6 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                     lin.lambda,
                 ));
             }
-            let p = lin.lambda.len();
             let neg_c = DVector::from_iterator(lin.c.len(), lin.c.iter().map(|v| -v));
             // The minimum-norm step to the linearized constraints, or, when
             // they are inconsistent, to a fraction τ of the way
@@ -382,14 +381,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                     lin.g.len(),
                     lin.g.iter().map(|v| -v + (1.0 - tau) * v.min(0.0)),
                 );
-                if let Ok(sol) = qp::solve(
-                    &DMatrix::identity(p, p),
-                    &DVector::zeros(p),
-                    &lin.j,
-                    &rc,
-                    &lin.gj,
-                    &rg,
-                ) {
+                if let Ok(sol) = qp::least_norm(&lin.j, &rc, &lin.gj, &rg) {
                     step = Some(sol.d);
                     break;
                 }
@@ -627,14 +619,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                     if alpha == 1.0 {
                         let rc = DVector::from_iterator(c.len(), c.iter().map(|v| -v));
                         let rg = DVector::from_iterator(gv.len(), gv.iter().map(|v| -v));
-                        if let Ok(corr) = qp::solve(
-                            &DMatrix::identity(p, p),
-                            &DVector::zeros(p),
-                            &lin.j,
-                            &rc,
-                            &lin.gj,
-                            &rg,
-                        ) {
+                        if let Ok(corr) = qp::least_norm(&lin.j, &rc, &lin.gj, &rg) {
                             let soc: Vec<f64> = trial
                                 .iter()
                                 .zip(corr.d.iter())

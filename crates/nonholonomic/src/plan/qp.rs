@@ -39,6 +39,18 @@ pub(crate) struct QpSolution {
     pub pi: DVector<f64>,
 }
 
+/// The least-norm step: min ½|d|² s.t. A d = b, C d ≥ hv (the QP of the
+/// module docs with H = I, f = 0).
+pub(crate) fn least_norm(
+    a: &DMatrix<f64>,
+    b: &DVector<f64>,
+    c: &DMatrix<f64>,
+    hv: &DVector<f64>,
+) -> Result<QpSolution, QpFailure> {
+    let p = a.ncols().max(c.ncols());
+    solve(&DMatrix::identity(p, p), &DVector::zeros(p), a, b, c, hv)
+}
+
 /// Solve the QP of the module docs.
 pub(crate) fn solve(
     h: &DMatrix<f64>,
