@@ -384,21 +384,31 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             let slope = g.dot(&d) - rho * c1;
             // At the limit of the integration accuracy the step no longer
             // changes anything measurable: stop where the last point is.
-            if dnorm <= 1e-13 * norm(&pt.lambda).max(1.0) || slope >= 0.0 {
+            // Where no step makes progress: the current point, if it meets
+            // the goal, else the reason.
+            let stop_here = |pt: Point, log: &mut Vec<SqpIteration>, why: String| {
                 if cnorm <= tol {
-                    return Ok(self.sqp_result(
+                    Ok(self.sqp_result(
                         pt,
                         energy_before,
                         iter,
                         kkt_res,
                         (lmin, lmax),
-                        mu,
+                        mu.clone(),
                         std::mem::take(log),
-                    ));
+                    ))
+                } else {
+                    Err(why)
                 }
-                return Err(format!(
-                    "no descent direction at KKT residual {kkt_res:.1e}, error {cnorm:.1e}"
-                ));
+            };
+            if dnorm <= 1e-13 * norm(&pt.lambda).max(1.0) || slope >= 0.0 {
+                return stop_here(
+                    pt,
+                    log,
+                    format!(
+                        "no descent direction at KKT residual {kkt_res:.1e}, error {cnorm:.1e}"
+                    ),
+                );
             }
             let noise = 16.0 * f64::EPSILON * merit0;
             let merit = |lambda: &[f64], e: &[f64]| {
@@ -440,20 +450,11 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 alpha *= 0.5;
             }
             let Some((lambda, alpha, soc)) = accepted else {
-                if cnorm <= tol {
-                    return Ok(self.sqp_result(
-                        pt,
-                        energy_before,
-                        iter,
-                        kkt_res,
-                        (lmin, lmax),
-                        mu,
-                        std::mem::take(log),
-                    ));
-                }
-                return Err(format!(
-                    "the merit line search failed at KKT residual {kkt_res:.1e}"
-                ));
+                return stop_here(
+                    pt,
+                    log,
+                    format!("the merit line search failed at KKT residual {kkt_res:.1e}"),
+                );
             };
             // A line search that keeps cutting the step makes no progress
             // the fallback could not make faster (a strongly curved or nearly
