@@ -27,7 +27,8 @@ pub struct AnimateRequest {
     /// `plan.start` or the default task's start.
     pub control: Option<Control>,
     /// The planner (Chaplygin models: `perturbation` by default, or
-    /// `jacobian`; kinematic models: the plan's own).
+    /// `jacobian` — the default when the plan has limits; kinematic models:
+    /// the plan's own).
     pub method: Option<PlanMethod>,
     /// Number of frames (≥ 2).
     pub frames: usize,
@@ -93,7 +94,13 @@ impl Model {
                     .into(),
             ));
         }
-        let method = req.method.unwrap_or(PlanMethod::Perturbation);
+        // Limits are honoured by the exact planner only.
+        let limited = !(req.plan.bounds.is_empty() && req.plan.constraints.is_empty());
+        let method = req.method.unwrap_or(if limited {
+            PlanMethod::Jacobian
+        } else {
+            PlanMethod::Perturbation
+        });
         if method == PlanMethod::Perturbation && req.plan.maneuver.initial.is_some() {
             return Err(ApiError::Request(
                 "`initial` is an option of `method` jacobian".into(),

@@ -8,7 +8,9 @@ use std::fmt;
 use std::time::Instant;
 
 use nonholonomic::param::{BasisSpec, Control};
-use nonholonomic::plan::{EnergyRefinement, Method, PlanStatus, PlannerOptions, SingularStart};
+use nonholonomic::plan::{
+    ConstraintMargin, EnergyRefinement, Method, PlanStatus, PlannerOptions, SingularStart,
+};
 use nonholonomic::sim::{self, IntegratorOptions, Trajectory};
 use nonholonomic::system::ControlAffine;
 use serde::{Deserialize, Serialize};
@@ -18,7 +20,7 @@ use super::plan::{Guess, PlanMethod, PlanRequest};
 use super::series::{Panel, Sampled};
 use super::simulate::SampleTimes;
 use super::{ApiError, Model, Params, Result, positive};
-use crate::chaplygin::exact::{ExactOptions, InitialControl, plan_exact, torque_basis};
+use crate::chaplygin::exact::{ExactOptions, InitialControl, plan_exact_within, torque_basis};
 use crate::chaplygin::perturbation::{
     Family, ManeuverResult, PerturbationOptions, PerturbativePlan, maneuver_result,
     plan_perturbative, simulate_plan, simulate_plan_at,
@@ -331,6 +333,17 @@ pub struct ManeuverPlan {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub perturbative_plan: Option<PerturbativeSummary>,
     /// The motion in the paper's coordinates (not serialized).
+    /// Each limit's smallest margin on the dense check grid and where
+    /// (exact plans with limits only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub constraints: Option<Vec<ConstraintMargin>>,
+    /// The worst violation max(0, −margin) over all limits there.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_constraint_violation: Option<f64>,
+    /// Time points of that check (≥ 1001 plus the integrator's steps).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub constraint_check_points: Option<usize>,
+    /// The sampled motion, when asked for (not serialized).
     #[serde(skip)]
     pub sampled: Option<Sampled>,
 }
@@ -543,6 +556,18 @@ pub(crate) fn plan(
         ));
     }
     let maneuver = Maneuver::resolve(robot, &req.maneuver)?;
+    let limits = model.constraints(&req.bounds, &req.constraints)?;
+    if !limits.is_empty() && req.method == PlanMethod::Perturbation {
+        let field = if req.bounds.is_empty() {
+            "constraints"
+        } else {
+            "bounds"
+        };
+        return Err(ApiError::field(
+            field,
+            "needs `method` jacobian: the perturbative planner's closed-form torques cannot honour limits",
+        ));
+    }
     let mopts = maneuver.perturbation_options();
     let integ = integrator(req.rtol)?;
     let samples = req.samples.max(1);
@@ -644,6 +669,9 @@ pub(crate) fn plan(
             refinement: None,
             control: None,
             perturbative_plan: None,
+            constraints: None,
+            max_constraint_violation: None,
+            constraint_check_points: None,
             sampled,
         });
     }
@@ -715,7 +743,7 @@ pub(crate) fn plan(
         },
         ..opts.planner
     };
-    let ex = plan_exact(robot, &opts, warm)?;
+    let ex = plan_exact_within(robot, &opts, warm, &limits)?;
     let wall = t0.elapsed().as_secs_f64();
     let rep = &ex.report;
     let param = torque_basis(robot, horizon, harmonics)?;
@@ -770,6 +798,9 @@ pub(crate) fn plan(
         refinement: rep.refinement.clone(),
         control: Some(Control::new(ex.basis, horizon, param.split(&rep.lambda))),
         perturbative_plan: perturbative.as_ref().map(PerturbativeSummary::from),
+        max_constraint_violation: rep.constraints.as_ref().map(|c| c.max_constraint_violation),
+        constraint_check_points: rep.constraints.as_ref().map(|c| c.checked_points),
+        constraints: rep.constraints.as_ref().map(|c| c.constraints.clone()),
         sampled,
     })
 }
@@ -833,6 +864,12 @@ impl fmt::Display for ManeuverPlan {
             f,
             "  |(z, x)(T) - (zf, xf)| = {:.4e}",
             self.configuration_error
+        )?;
+        super::plan::write_constraints(
+            f,
+            self.constraints.as_deref(),
+            self.max_constraint_violation,
+            self.constraint_check_points,
         )?;
         write!(
             f,

@@ -294,18 +294,6 @@ impl Model {
     /// maneuver from rest for a Chaplygin model. Non-convergence is a status
     /// of the outcome, not an error; bad requests are errors naming the field.
     pub fn plan(&self, req: &PlanRequest) -> Result<PlanOutcome> {
-        let limited = [
-            ("bounds", req.bounds.is_empty()),
-            ("constraints", req.constraints.is_empty()),
-        ]
-        .into_iter()
-        .find_map(|(f, empty)| (!empty).then_some(f));
-        if let (Some(field), Some(_)) = (limited, self.robot()) {
-            return Err(ApiError::field(
-                field,
-                "is not available for the Chaplygin maneuvers yet (plan limits are for task models)",
-            ));
-        }
         match self.robot() {
             Some(robot) => Ok(PlanOutcome::Maneuver(maneuver::plan(self, robot, req)?)),
             None => Ok(PlanOutcome::Task(self.plan_task(req)?)),
@@ -580,26 +568,12 @@ impl fmt::Display for TaskPlan {
                 r.energy_before, r.energy_after, r.iterations, r.method, r.kkt_residual, r.message
             )?;
         }
-        if let Some(cs) = &self.constraints {
-            writeln!(
-                f,
-                "  constraints: worst violation {:.2e} on {} points (tolerance 1e-6)",
-                self.max_constraint_violation.unwrap_or(f64::NAN),
-                self.constraint_check_points.unwrap_or(0)
-            )?;
-            for c in cs {
-                writeln!(
-                    f,
-                    "    {:<12} {:<11} {}: smallest margin {} at t = {:.4} s{}",
-                    c.name,
-                    c.kind.as_str(),
-                    c.description,
-                    fmt_num(c.margin),
-                    c.t,
-                    if c.margin < -1e-6 { "  VIOLATED" } else { "" }
-                )?;
-            }
-        }
+        write_constraints(
+            f,
+            self.constraints.as_deref(),
+            self.max_constraint_violation,
+            self.constraint_check_points,
+        )?;
         write!(
             f,
             "  sigma(J)         = [{:.4e}, {:.4e}] (min, max)",
@@ -610,6 +584,38 @@ impl fmt::Display for TaskPlan {
         }
         Ok(())
     }
+}
+
+/// The summary lines of a plan's limits: the worst violation on the dense
+/// check grid, then each constraint's smallest margin and where.
+pub(crate) fn write_constraints(
+    f: &mut fmt::Formatter<'_>,
+    constraints: Option<&[ConstraintMargin]>,
+    max_violation: Option<f64>,
+    points: Option<usize>,
+) -> fmt::Result {
+    let Some(cs) = constraints else {
+        return Ok(());
+    };
+    writeln!(
+        f,
+        "  constraints: worst violation {:.2e} on {} points (tolerance 1e-6)",
+        max_violation.unwrap_or(f64::NAN),
+        points.unwrap_or(0)
+    )?;
+    for c in cs {
+        writeln!(
+            f,
+            "    {:<12} {:<11} {}: smallest margin {} at t = {:.4} s{}",
+            c.name,
+            c.kind.as_str(),
+            c.description,
+            fmt_num(c.margin),
+            c.t,
+            if c.margin < -1e-6 { "  VIOLATED" } else { "" }
+        )?;
+    }
+    Ok(())
 }
 
 /// `(a, b)` with each number as Rust prints it (shortest round trip).

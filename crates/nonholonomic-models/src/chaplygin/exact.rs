@@ -20,7 +20,9 @@ use super::perturbation::{PerturbativePlan, simulate_plan};
 use super::rotation::{quat_conj, quat_log, quat_mul};
 use super::{ChaplyginRobot, OMEGA, POS, SHAPE};
 use nonholonomic::param::{BasisSpec, Parametrization};
-use nonholonomic::plan::{Goal, InitialGuess, PlanReport, PlannerOptions, plan_to_goal};
+use nonholonomic::plan::{
+    Constraints, Goal, InitialGuess, PlanReport, PlannerOptions, plan_to_goal_with_constraints,
+};
 use nonholonomic::sim::IntegratorOptions;
 use nonholonomic::system::{ControlAffine, Scalar};
 
@@ -274,6 +276,22 @@ pub fn plan_exact(
     opts: &ExactOptions,
     warm: Option<&PerturbativePlan>,
 ) -> Result<ExactPlan, super::perturbation::PerturbationError> {
+    plan_exact_within(robot, opts, warm, &Constraints::default())
+}
+
+/// [`plan_exact`] with limits (issue 13): torque bounds, bounds on the
+/// states (q, x, ω, r, ṙ) and path constraints h(q) ≥ 0 — an obstacle
+/// around which the contact point x must roll, for instance — honoured by
+/// the core's constrained planner
+/// ([`nonholonomic::plan::plan_to_goal_with_constraints`]): `Converged`
+/// only if the goal is reached and every limit holds on the dense check
+/// grid, else `Infeasible` with the worst violation.
+pub fn plan_exact_within(
+    robot: &ChaplyginRobot,
+    opts: &ExactOptions,
+    warm: Option<&PerturbativePlan>,
+    constraints: &Constraints,
+) -> Result<ExactPlan, super::perturbation::PerturbationError> {
     use super::perturbation::PerturbationError as E;
     if robot.has_shape_inputs() {
         return Err(E::Unsupported(
@@ -301,7 +319,7 @@ pub fn plan_exact(
             max_iter,
             ..opts.planner.clone()
         };
-        plan_to_goal(robot, &q0, opts.horizon, &goal, &param, &popts)
+        plan_to_goal_with_constraints(robot, &q0, opts.horizon, &goal, &param, &popts, constraints)
     };
     let warm_guess = |p: &PerturbativePlan| -> Result<InitialGuess, E> {
         Ok(InitialGuess::Given(project_plan(

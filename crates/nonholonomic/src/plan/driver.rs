@@ -51,6 +51,32 @@ pub fn plan_to_goal<M: ControlAffine + ?Sized>(
     param: &Parametrization,
     opts: &PlannerOptions,
 ) -> Result<PlanReport> {
+    plan_to_goal_with_constraints(
+        sys,
+        start,
+        horizon,
+        goal,
+        param,
+        opts,
+        &Constraints::default(),
+    )
+}
+
+/// [`plan_to_goal`] with limits: state bounds, input bounds and path
+/// constraints on all of [0, T], with the method and the guarantees of
+/// [`plan_with_constraints`] (for instance the Chaplygin sphere's contact
+/// point kept out of an obstacle while its rotor torques stay within their
+/// limits). The start must satisfy every state constraint; the goal is an
+/// output, so it is not checked against them.
+pub fn plan_to_goal_with_constraints<M: ControlAffine + ?Sized>(
+    sys: &M,
+    start: &[f64],
+    horizon: f64,
+    goal: &dyn Goal,
+    param: &Parametrization,
+    opts: &PlannerOptions,
+    constraints: &Constraints,
+) -> Result<PlanReport> {
     let task = Task {
         name: "goal".into(),
         start: start.to_vec(),
@@ -59,7 +85,8 @@ pub fn plan_to_goal<M: ControlAffine + ?Sized>(
     };
     validate(sys, &task, param, opts)?;
     validate_goal(goal)?;
-    run_plan(sys, &task, goal, param, opts)
+    constraints.validate(sys, start, None)?;
+    run_constrained(sys, &task, goal, param, opts, constraints)
 }
 
 /// [`plan`] with limits: state bounds, input bounds and path constraints

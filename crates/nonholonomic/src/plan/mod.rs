@@ -14,7 +14,7 @@
 //! Modules, each importing only those below it (and this one's types):
 //!
 //! ```text
-//! driver   plan, plan_to_goal: validate → guess → newton → refine → report
+//! driver   plan, plan_to_goal (with_constraints): validate → guess → newton → refine → report
 //!   ├─ validate   checks of the task and the options
 //!   ├─ guess      initial control λ⁰, deterministic perturbation directions
 //!   ├─ sqp        second-order minimum energy (SQP, exact W)  → solver, linalg
@@ -46,7 +46,7 @@ pub use constraints::{
     Bound, ConstraintKind, ConstraintMargin, ConstraintReport, Constraints, PathConstraint,
     PathLimit,
 };
-pub use driver::{plan, plan_to_goal, plan_with_constraints};
+pub use driver::{plan, plan_to_goal, plan_to_goal_with_constraints, plan_with_constraints};
 pub use endpoint::{EndpointMap, singular_values};
 pub use goal::{Goal, StateGoal};
 
