@@ -168,3 +168,49 @@ fn model_file_bounds_with_an_empty_or_undefined_range_are_load_errors() {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
     assert_eq!(v["constraints"][0]["name"], "theta");
 }
+
+#[test]
+fn a_chaplygin_maneuver_keeps_its_files_limits_and_takes_more() {
+    let file = example("chaplygin-sphere-obstacle.toml");
+    let out = run(&[
+        "plan",
+        "--model",
+        &file,
+        "--method",
+        "jacobian",
+        "--xf",
+        "0.02,0",
+        "--bound",
+        "rdot1=-5..5",
+        "--json",
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{out:?}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    assert_eq!(v["status"], "converged");
+    let names: Vec<&str> = v["constraints"]
+        .as_array()
+        .expect("constraints")
+        .iter()
+        .filter_map(|c| c["name"].as_str())
+        .collect();
+    assert_eq!(names, ["rdot1", "u1", "u2", "u3", "disc"]);
+    assert!(v["max_constraint_violation"].as_f64().expect("number") <= 1e-6);
+    // The summary lists them; the perturbative planner refuses them.
+    let out = run(&[
+        "plan", "--model", &file, "--method", "jacobian", "--xf", "0.02,0",
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{out:?}");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("constraints: worst violation") && text.contains("disc"),
+        "{text}"
+    );
+    let err = one_line_error(&run(&[
+        "plan",
+        "--model",
+        &file,
+        "--method",
+        "perturbation",
+    ]));
+    assert!(err.contains("jacobian"), "{err}");
+}

@@ -87,6 +87,7 @@ use num_dual::{Dual64, HyperDual64};
 use serde::Deserialize;
 use thiserror::Error;
 
+use crate::declared_limits::{DeclaredLimits, PathConstraintSpec};
 pub use crate::expr::RESERVED;
 use crate::expr::{ErrorKind, Program, Tape};
 
@@ -388,7 +389,7 @@ pub struct FileModel {
     fields: Arc<Tape>,
     task: Option<Task>,
     /// The plan limits of `[bounds]` and `[[constraint]]` (issue 13).
-    limits: FileLimits,
+    limits: DeclaredLimits,
 }
 
 impl PartialEq for FileModel {
@@ -659,7 +660,32 @@ impl FileModel {
         program.freeze();
         // Which states the fields depend on, through the expressions.
         let depends = program.reads(n_named..program.len());
-        let limits = FileLimits::parse(&spec, &param_names, origin)?;
+        let names: Vec<&str> = spec
+            .state
+            .iter()
+            .map(|s| s.name.as_str())
+            .chain(spec.input.iter().map(|s| s.name.as_str()))
+            .collect();
+        let limits = DeclaredLimits::parse(
+            &spec.bounds,
+            &spec.constraint,
+            &names,
+            |message| FileModelError::Invalid {
+                origin: origin.to_string(),
+                message,
+            },
+            |expr, what| {
+                // Checked here (parse, names); compiled per parameter set by
+                // `FileModel::state_expression`.
+                let mut compiler = Compiler::new(
+                    spec.state.iter().map(|s| s.name.as_str()),
+                    &param_names,
+                    spec.input.iter().map(|s| s.name.clone()).collect(),
+                    origin,
+                );
+                compiler.add(expr, what, None).map(|_| ())
+            },
+        )?;
         let task = match spec.task {
             None => None,
             Some(t) => {
@@ -1077,101 +1103,6 @@ impl ControlAffine for FileModel {
 // Plan limits (issue 13): `[bounds]`, `[[constraint]]` and path-constraint
 // expressions h(q) ≥ 0 on the file model's expression machinery.
 // ---------------------------------------------------------------------------
-
-/// One `[[constraint]]` table: `expr >= 0` along the whole plan.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct PathConstraintSpec {
-    /// Its name in reports (default `constraint <k>`).
-    name: Option<String>,
-    /// h(q), in the expression language, over states and params.
-    expr: String,
-}
-
-/// The limits a model file declares for its plans.
-#[derive(Debug, Clone, Default, PartialEq)]
-struct FileLimits {
-    /// (state or input name, lower, upper); an infinite side is absent.
-    bounds: Vec<(String, Option<f64>, Option<f64>)>,
-    /// (name, expression text).
-    constraints: Vec<(String, String)>,
-}
-
-impl FileLimits {
-    /// Read `[bounds]` (`name = [lo, hi]`, `-inf`/`inf` for an open side)
-    /// and `[[constraint]]` (`name`, `expr`), checking names, lo ≤ hi and
-    /// that each expression parses over the states and params.
-    fn parse(spec: &Spec, params: &[String], origin: &str) -> Result<Self, FileModelError> {
-        let invalid = |message: String| FileModelError::Invalid {
-            origin: origin.to_string(),
-            message,
-        };
-        let names: Vec<&str> = spec
-            .state
-            .iter()
-            .map(|s| s.name.as_str())
-            .chain(spec.input.iter().map(|s| s.name.as_str()))
-            .collect();
-        let mut bounds = Vec::new();
-        for (name, value) in &spec.bounds {
-            if !names.contains(&name.as_str()) {
-                return Err(invalid(format!(
-                    "[bounds] {name}: not a state or input; known: {}",
-                    names.join(", ")
-                )));
-            }
-            let pair = value
-                .as_array()
-                .filter(|a| a.len() == 2)
-                .and_then(|a| {
-                    let num = |v: &toml::Value| v.as_float().or(v.as_integer().map(|i| i as f64));
-                    Some((num(&a[0])?, num(&a[1])?))
-                })
-                .ok_or_else(|| {
-                    invalid(format!(
-                        "[bounds] {name} = {value}: give [lo, hi] (numbers; -inf or inf for an open side)"
-                    ))
-                })?;
-            let (lo, hi) = pair;
-            if lo.is_nan()
-                || hi.is_nan()
-                || lo > hi
-                || lo == f64::INFINITY
-                || hi == f64::NEG_INFINITY
-            {
-                return Err(invalid(format!(
-                    "[bounds] {name} = [{lo}, {hi}]: needs lo <= hi"
-                )));
-            }
-            bounds.push((
-                name.clone(),
-                lo.is_finite().then_some(lo),
-                hi.is_finite().then_some(hi),
-            ));
-        }
-        let mut constraints = Vec::new();
-        for (k, c) in spec.constraint.iter().enumerate() {
-            let name = c
-                .name
-                .clone()
-                .unwrap_or_else(|| format!("constraint {}", k + 1));
-            // Checked here (parse, names); compiled per parameter set by
-            // `FileModel::state_expression`.
-            let mut compiler = Compiler::new(
-                spec.state.iter().map(|s| s.name.as_str()),
-                params,
-                spec.input.iter().map(|s| s.name.clone()).collect(),
-                origin,
-            );
-            compiler.add(&c.expr, &format!("[[constraint]] '{name}' expr"), None)?;
-            constraints.push((name, c.expr.clone()));
-        }
-        Ok(Self {
-            bounds,
-            constraints,
-        })
-    }
-}
 
 impl FileModel {
     /// The `[bounds]` of the file: (state or input name, lower, upper).

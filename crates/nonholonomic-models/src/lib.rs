@@ -6,6 +6,7 @@
 
 pub mod api;
 pub mod chaplygin;
+pub mod declared_limits;
 pub mod expr;
 pub mod file_model;
 pub mod read_limited;

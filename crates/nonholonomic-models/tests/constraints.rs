@@ -302,14 +302,30 @@ fn bad_limits_are_one_line_errors_naming_the_field() {
     assert_eq!(field(e), "constraints");
     let e = with(BoundsSpec::new(), vec!["1 - theta2".into()]).expect_err("start violates");
     assert_eq!(field(e), "core");
-    // Chaplygin maneuvers do not take limits (yet).
+    // A Chaplygin maneuver's limits need the exact planner, and a start
+    // (at rest, x = 0) inside an obstacle is refused.
     let sphere = Model::new("chaplygin-sphere", &[]).expect("sphere");
     let e = sphere
         .plan(&PlanRequest {
+            method: nonholonomic_models::api::PlanMethod::Perturbation,
             bounds: bounds(&[("u1", Some(-1.0), Some(1.0))]),
             ..PlanRequest::default()
         })
-        .expect_err("not for maneuvers");
+        .expect_err("the perturbative planner has no limits");
+    assert!(e.to_string().contains("exact planner only"), "{e}");
+    let e = sphere
+        .plan(&PlanRequest {
+            constraints: vec!["x1^2 + x2^2 - 0.01".into()],
+            ..PlanRequest::default()
+        })
+        .expect_err("the start violates it");
+    assert_eq!(field(e), "core");
+    let e = sphere
+        .plan(&PlanRequest {
+            bounds: bounds(&[("u9", Some(-1.0), Some(1.0))]),
+            ..PlanRequest::default()
+        })
+        .expect_err("no such input");
     assert_eq!(field(e), "bounds");
 }
 
@@ -386,4 +402,103 @@ fn path_constraint_gradients_are_exact() {
     let (x, y, t) = (q[0], q[1], q[2]);
     let dx = 2.0 * (x - 0.7) + (-(y * y)).exp() * (x * t).sin() * t;
     assert!((g[0] - dx).abs() < 1e-14);
+}
+
+/// The Chaplygin sphere of `chaplygin-sphere-obstacle.toml` rolls 2 cm
+/// along x1 and back to its start attitude, at rest, with its rotor torques
+/// within ±0.18 and its contact point out of the disc |x − (−0.01, −0.09)| <
+/// 0.02 — limits that the unconstrained plans break (the feasibility plan's
+/// torques reach 0.24, the minimum-energy plan crosses the disc). Each plan
+/// is re-integrated at rtol 1e-13 on 4000 intervals from rest.
+#[test]
+fn the_chaplygin_sphere_rolls_around_a_disc_with_bounded_rotor_torques() {
+    use nonholonomic_models::api::{ManeuverPlan, ManeuverSpec, PlanMethod};
+    let model = Model::new(&example("chaplygin-sphere-obstacle.toml"), &[]).expect("loads");
+    let (bounds, exprs) = model.declared_limits();
+    assert_eq!(bounds.len(), 3);
+    assert_eq!(exprs[0].0, "disc");
+    let u_max = 0.18;
+    let disc = |q: &[f64]| (q[4] + 0.01).powi(2) + (q[5] + 0.09).powi(2) - 0.02f64.powi(2);
+    let maneuver = |o: PlanOutcome| match o {
+        PlanOutcome::Maneuver(p) => p,
+        PlanOutcome::Task(_) => panic!("a maneuver was expected"),
+    };
+    // Re-simulate a plan; the smallest torque margin and disc margin.
+    let recheck = |p: &ManeuverPlan| -> (f64, f64) {
+        let sys = model.system();
+        let c = p.control.as_ref().expect("torques");
+        let param = c.validate(sys.nu()).expect("a valid control");
+        let opts = IntegratorOptions {
+            rtol: 1e-13,
+            atol: 1e-13,
+            max_steps: 1_000_000,
+        };
+        let mut q0 = vec![0.0; sys.nx()];
+        q0[0] = 1.0;
+        let traj = sim::simulate(sys, &param, &c.lambda(), &q0, 4000, &opts).expect("simulates");
+        let end = traj.final_state();
+        // Back to the start attitude (q = ±1), at x = (0.02, 0), at rest.
+        assert!(end[1..4].iter().all(|v| v.abs() < 1e-8), "{end:?}");
+        assert!(
+            (end[4] - 0.02).abs() < 1e-8 && end[5].abs() < 1e-8,
+            "{end:?}"
+        );
+        assert!(
+            end[6..9].iter().chain(&end[12..]).all(|v| v.abs() < 1e-7),
+            "{end:?}"
+        );
+        let torque = traj
+            .u
+            .iter()
+            .flatten()
+            .fold(f64::INFINITY, |m, u| m.min(u_max - u.abs()));
+        let clear = traj.q.iter().fold(f64::INFINITY, |m, q| m.min(disc(q)));
+        (torque, clear)
+    };
+    let free_model = Model::new("chaplygin-sphere", &[]).expect("built in");
+    for refine in [false, true] {
+        let req = PlanRequest {
+            method: PlanMethod::Jacobian,
+            refine_energy: refine,
+            maneuver: ManeuverSpec {
+                xf: Some([0.02, 0.0]),
+                ..ManeuverSpec::default()
+            },
+            ..PlanRequest::default()
+        };
+        let free = maneuver(free_model.plan(&req).expect("plans"));
+        assert!(free.status.is_success(), "{}", free.message);
+        assert!(free.constraints.is_none());
+        let (free_torque, free_clear) = recheck(&free);
+        let p = maneuver(model.plan(&req).expect("plans"));
+        assert_eq!(p.status, PlanStatus::Converged, "{}", p.message);
+        assert!(p.max_constraint_violation.expect("reported") <= 1e-6);
+        let names: Vec<&str> = p
+            .constraints
+            .as_ref()
+            .expect("the constraint report")
+            .iter()
+            .map(|c| c.name.as_str())
+            .collect();
+        assert_eq!(names, ["u1", "u2", "u3", "disc"]);
+        let (torque, clear) = recheck(&p);
+        assert!(torque >= -1e-6 && clear >= -1e-6, "{torque:e} {clear:e}");
+        if refine {
+            // The free minimum crosses the disc; the constrained one goes
+            // round it, touching it, for more energy.
+            assert!(free_clear < -1e-4, "{free_clear}");
+            assert!(clear < 1e-5, "{clear}");
+            assert!(p.control_energy > free.control_energy);
+        } else {
+            assert!(free_torque < -0.05, "{free_torque}");
+        }
+    }
+    // The perturbative planner cannot honour limits: a clear error.
+    let err = model
+        .plan(&PlanRequest {
+            method: PlanMethod::Perturbation,
+            ..PlanRequest::default()
+        })
+        .expect_err("limits need the exact planner");
+    assert!(err.to_string().contains("jacobian"), "{err}");
 }

@@ -27,7 +27,8 @@ pub struct AnimateRequest {
     /// `plan.start` or the default task's start.
     pub control: Option<Control>,
     /// The planner (Chaplygin models: `perturbation` by default, or
-    /// `jacobian` — the default when the plan has limits; kinematic models:
+    /// `jacobian` — the default when the plan has limits, its model file's
+    /// included; kinematic models:
     /// the plan's own).
     pub method: Option<PlanMethod>,
     /// Number of frames (≥ 2).
@@ -95,7 +96,9 @@ impl Model {
             ));
         }
         // Limits are honoured by the exact planner only.
-        let limited = !(req.plan.bounds.is_empty() && req.plan.constraints.is_empty());
+        let limited = !self
+            .constraints(&req.plan.bounds, &req.plan.constraints)?
+            .is_empty();
         let method = req.method.unwrap_or(if limited {
             PlanMethod::Jacobian
         } else {

@@ -23,7 +23,8 @@ pub type BoundsSpec = BTreeMap<String, [Option<f64>; 2]>;
 
 impl Model {
     /// The limits a model file declares: its `[bounds]` and its
-    /// `[[constraint]]` (name, expression); empty for built-in models.
+    /// `[[constraint]]` (name, expression), Chaplygin files included; empty
+    /// for built-in models.
     #[allow(clippy::type_complexity)]
     pub fn declared_limits(
         &self,
@@ -33,6 +34,10 @@ impl Model {
     ) {
         match &self.system {
             registry::Model::File(fm) => (fm.bounds().to_vec(), fm.path_constraints().to_vec()),
+            registry::Model::Chaplygin(robot) => {
+                let l = robot.declared_limits();
+                (l.bounds.clone(), l.constraints.clone())
+            }
             _ => (Vec::new(), Vec::new()),
         }
     }

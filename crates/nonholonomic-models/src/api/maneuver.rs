@@ -558,14 +558,8 @@ pub(crate) fn plan(
     let maneuver = Maneuver::resolve(robot, &req.maneuver)?;
     let limits = model.constraints(&req.bounds, &req.constraints)?;
     if !limits.is_empty() && req.method == PlanMethod::Perturbation {
-        let field = if req.bounds.is_empty() {
-            "constraints"
-        } else {
-            "bounds"
-        };
-        return Err(ApiError::field(
-            field,
-            "needs `method` jacobian: the perturbative planner's closed-form torques cannot honour limits",
+        return Err(ApiError::Request(
+            "plan limits (bounds and constraints, the model file's included) are honoured by the exact planner only (method jacobian); the perturbative planner's torques are in closed form".into(),
         ));
     }
     let mopts = maneuver.perturbation_options();
@@ -743,6 +737,10 @@ pub(crate) fn plan(
         },
         ..opts.planner
     };
+    // Bad limits (a start inside an obstacle, ...) are the request's errors.
+    let mut rest = vec![0.0; robot.nx()];
+    rest[..4].copy_from_slice(&opts.start);
+    limits.validate(robot, &rest, None)?;
     let ex = plan_exact_within(robot, &opts, warm, &limits)?;
     let wall = t0.elapsed().as_secs_f64();
     let rep = &ex.report;

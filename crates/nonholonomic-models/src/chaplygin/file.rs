@@ -22,17 +22,31 @@
 //! # mass = 0.2                           # m_i
 //! ```
 //!
+//! Plan limits as in every model file (`crate::declared_limits`): `[bounds]`
+//! on the states q0..q3, x1, x2, w1..w3, r1.., rdot1.. and the inputs u1..,
+//! and `[[constraint]]` tables over the states, e.g. a disc obstacle for the
+//! contact point (`examples/models/chaplygin-sphere-obstacle.toml`).
+//!
 //! Overrides: `--param g=VALUE` (gravity). Validation is the model's
 //! ([`ChaplyginRobot::new`]): a non-physical body is an error naming why.
 
 use serde::Deserialize;
 
 use super::{Actuators, ChaplyginError, ChaplyginParams, ChaplyginRobot};
+use crate::declared_limits::{DeclaredLimits, PathConstraintSpec};
+use crate::file_model::StateExpression;
+use nonholonomic::system::ControlAffine;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct File {
     chaplygin: Body,
+    /// Plan limits: `name = [lo, hi]` on states and inputs.
+    #[serde(default)]
+    bounds: toml::Table,
+    /// Plan limits: path constraints `expr >= 0`.
+    #[serde(default)]
+    constraint: Vec<PathConstraintSpec>,
 }
 
 #[derive(Deserialize)]
@@ -167,7 +181,33 @@ pub fn from_text(
             }
         }
     }
-    ChaplyginRobot::new(p)
+    let robot = ChaplyginRobot::new(p)?;
+    let limits = limits(path, text, &robot)?;
+    Ok(robot.with_declared_limits(limits))
+}
+
+/// The file's `[bounds]` and `[[constraint]]` over `robot`'s states and inputs.
+fn limits(
+    path: &str,
+    text: &str,
+    robot: &ChaplyginRobot,
+) -> Result<DeclaredLimits, ChaplyginError> {
+    let f: File =
+        toml::from_str(text).map_err(|e| invalid(path, crate::toml_error::one_line(text, &e)))?;
+    let states = robot.state_names();
+    let inputs = robot.input_names();
+    let names: Vec<&str> = states.iter().chain(&inputs).map(String::as_str).collect();
+    DeclaredLimits::parse(
+        &f.bounds,
+        &f.constraint,
+        &names,
+        |reason| invalid(path, reason),
+        |expr, what| {
+            StateExpression::new(expr, &states, &[])
+                .map(|_| ())
+                .map_err(|e| invalid(path, format!("{what}: {e}")))
+        },
+    )
 }
 
 #[cfg(test)]
@@ -195,6 +235,40 @@ inertia = 1.0
     fn the_paper_top_file_equals_the_built_in_parameters() {
         let (p, _) = parse("top.toml", TOP).expect("parses");
         assert_eq!(p, ChaplyginParams::paper_top());
+    }
+
+    #[test]
+    fn limits_are_read_over_the_robots_states_and_inputs() {
+        let text = format!(
+            "{TOP}\n[bounds]\nu1 = [-0.2, 0.2]\nrdot3 = [-inf, 4]\n[[constraint]]\nname = \"disc\"\nexpr = \"(x1 - 1)^2 + x2^2 - 0.25\"\n"
+        );
+        let robot = from_text("top.toml", &text, &[]).expect("loads");
+        let l = robot.declared_limits();
+        assert_eq!(
+            l.bounds,
+            [
+                ("u1".to_string(), Some(-0.2), Some(0.2)),
+                ("rdot3".to_string(), None, Some(4.0))
+            ]
+        );
+        assert_eq!(
+            l.constraints,
+            [("disc".to_string(), "(x1 - 1)^2 + x2^2 - 0.25".to_string())]
+        );
+        for (extra, needle) in [
+            ("[bounds]\nu7 = [0, 1]\n", "u7: not a state or input"),
+            ("[bounds]\nu1 = [1, 0]\n", "needs lo <= hi"),
+            ("[[constraint]]\nexpr = \"x1 +\"\n", "constraint 1"),
+            ("[[constraint]]\nexpr = \"y - 1\"\n", "y"),
+        ] {
+            let e = from_text("top.toml", &format!("{TOP}\n{extra}"), &[])
+                .expect_err(needle)
+                .to_string();
+            assert!(
+                e.contains(needle) && e.contains("top.toml"),
+                "{needle}: {e}"
+            );
+        }
     }
 
     #[test]

@@ -62,6 +62,8 @@ pub mod rotation;
 use nonholonomic::system::{Block, ControlAffine, Scalar, StateSpace};
 use serde::Serialize;
 
+use crate::declared_limits::DeclaredLimits;
+
 pub use linalg::MAX_ACTUATORS as MAX_INTERNAL_ACTUATORS;
 use linalg::{
     MAX_ACTUATORS, MAX_DIM, V3, add, cholesky_solve, cross, dot, hat_hat, mat_vec, scale, sub, v3,
@@ -222,6 +224,9 @@ pub struct ChaplyginRobot {
     params: ChaplyginParams,
     n: usize,
     shape_inputs: bool,
+    /// The plan limits of its model file (none for the built-in models).
+    #[serde(skip)]
+    limits: DeclaredLimits,
 }
 
 /// The blocks of M(Γ, r) and what the dynamics need besides.
@@ -245,9 +250,21 @@ impl ChaplyginRobot {
             params,
             n,
             shape_inputs: false,
+            limits: DeclaredLimits::default(),
         };
         robot.check_mass_matrix()?;
         Ok(robot)
+    }
+
+    /// The same robot with the plan limits of its model file.
+    pub fn with_declared_limits(mut self, limits: DeclaredLimits) -> Self {
+        self.limits = limits;
+        self
+    }
+
+    /// The plan limits its model file declares (`[bounds]`, `[[constraint]]`).
+    pub fn declared_limits(&self) -> &DeclaredLimits {
+        &self.limits
     }
 
     /// The same robot with the paper's inputs ũ, u = Δ(Γ) ũ (Sec. 4): the

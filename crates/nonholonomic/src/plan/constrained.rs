@@ -30,15 +30,20 @@
 //!   quadratically.
 //! - **Minimum energy**: SQP from that feasible plan on
 //!   min |λ|² s.t. the same constraints, the QP
-//!   min ½dᵀHd + 2λᵀd s.t. c + Jd = 0, γ + Gd ≥ 0 with H the Lagrangian
-//!   Hessian of the goal part, W = 2I + Σ μᵢ∇²cᵢ (exact second-order
-//!   sensitivities, as in [`super::sqp`]), made positive definite by adding
-//!   ρJᵀJ (which leaves the QP's solution unchanged, J d being fixed) or,
-//!   failing that, by mirroring negative eigenvalues; the path-constraint
-//!   curvature is left out (quadratic convergence when no state constraint
-//!   is active, linear otherwise). Steps are accepted by an Armijo line
-//!   search on the exact ℓ1 merit |λ|² + ρθ(λ) (ρ > the largest multiplier);
-//!   the result is polished by the feasibility iteration.
+//!   min ½dᵀHd + 2λᵀd s.t. c + Jd = 0, γ + Gd ≥ 0 with H from the exact
+//!   Lagrangian Hessian W = 2I + Σ μᵢ∇²cᵢ − Σ πₖ∇²γₖ (second-order
+//!   sensitivities, as in [`super::sqp`], stopped at the times of the
+//!   active samples for the path-constraint curvature), made positive
+//!   definite by `convexify` — an inertia correction of the reduced Hessian
+//!   on the tangent space of the goal and the active rows, plus ρ times the
+//!   projector on their row space (which leaves the QP's solution
+//!   unchanged) — and a proximal term τI raised after a step that the line
+//!   search cut below ½ and relaxed after full steps (τ → 0 near the
+//!   solution, so it changes the path, not the KKT point). Steps are
+//!   accepted by an Armijo line search on the exact ℓ1 merit |λ|² + ρθ(λ)
+//!   (ρ > the largest multiplier) with a second-order correction of a
+//!   rejected full step; the result is polished by the feasibility
+//!   iteration.
 //! - Each QP is solved exactly by [`super::qp`] (Lawson–Hanson LDP/NNLS).
 //! - **Semi-infinite check (exchange)**: the result is checked on the dense
 //!   grid ([`super::constraints::check`]: ≥ 1000 points and every integrator
@@ -290,34 +295,58 @@ fn least_squares_step(lin: &Lin) -> DVector<f64> {
     DVector::from_iterator(p, d.iter().map(|v| -v))
 }
 
-/// H = W made positive definite without changing the QP's solution where
-/// possible: W + ρP (P the projector on the row space of A, the goal
-/// Jacobian and the active constraint rows, fixed along the QP's feasible
-/// set) for the smallest ρ of a few that works, else W with its negative
-/// eigenvalues mirrored (and small ones raised).
-fn convexify(w: &DMatrix<f64>, j: &DMatrix<f64>) -> DMatrix<f64> {
+/// H = W made positive definite, changing the QP's solution as little as
+/// possible. With P = VVᵀ the projector on the row space of A (the goal
+/// Jacobian and the constraint rows active in the last QP, fixed along the
+/// QP's feasible set) and Z an orthonormal basis of its complement:
+///
+/// H = W + δ ZZᵀ + ρP,
+///
+/// where δ = 0 when the reduced Hessian ZᵀWZ is positive definite (then H
+/// has the same ZᵀHZ and ZᵀHY, hence the same QP step while the active set
+/// holds) and otherwise the inertia correction of [`super::sqp`]: the shift
+/// that mirrors ZᵀWZ's smallest eigenvalue to max(|λ_min|, 1e-4·scale); ρ
+/// is the smallest of a few that makes H positive definite. Mirroring the
+/// spectrum of W as a whole (the fallback) would mix the goal's row space
+/// into the tangent directions, and gave steps along near-flat directions
+/// that the line search cut to 1e-4 on every other iteration (the sphere
+/// around a disc: 60 iterations to a KKT residual of 7e-3).
+fn convexify(w: &DMatrix<f64>, a: &DMatrix<f64>) -> DMatrix<f64> {
     if w.clone().cholesky().is_some() {
         return w.clone();
     }
-    // P = V Vᵀ, V an orthonormal basis of the row space of A: W + ρP has
-    // the same ZᵀWZ and ZᵀWY (Z ⊥ V), hence the same QP step while the
-    // active set holds, and is positive definite for ρ large enough when
-    // ZᵀWZ is (no matter how nearly dependent the rows of A are).
-    if j.nrows() > 0 && j.iter().all(|v| v.is_finite()) {
-        let svd = j.clone().svd(false, true);
+    let p = w.nrows();
+    if a.nrows() > 0 && a.iter().all(|v| v.is_finite()) {
+        let svd = a.clone().svd(false, true);
         if let Some(vt) = svd.v_t {
             let smax = svd.singular_values.amax();
             let keep: Vec<usize> = (0..svd.singular_values.len())
                 .filter(|&i| svd.singular_values[i] > 1e-10 * smax)
                 .collect();
-            let mut v = DMatrix::zeros(w.nrows(), keep.len());
+            let mut v = DMatrix::zeros(p, keep.len());
             for (c, &i) in keep.iter().enumerate() {
                 v.set_column(c, &vt.row(i).transpose());
             }
             let proj = &v * v.transpose();
             let scale = w.amax().max(2.0);
-            for f in [1.0, 10.0, 100.0, 1e3, 1e4] {
-                let h = w + &proj * (f * scale);
+            let mut base = w.clone();
+            if keep.len() < p {
+                // Z: the eigenvectors of I − P of eigenvalue 1.
+                let comp = (DMatrix::identity(p, p) - &proj).symmetric_eigen();
+                let cols: Vec<usize> = (0..p).filter(|&i| comp.eigenvalues[i] > 0.5).collect();
+                let mut z = DMatrix::zeros(p, cols.len());
+                for (c, &i) in cols.iter().enumerate() {
+                    z.set_column(c, &comp.eigenvectors.column(i));
+                }
+                let reduced = z.transpose() * w * &z;
+                let lmin = reduced.symmetric_eigen().eigenvalues.min();
+                if lmin.is_finite() && lmin <= 1e-8 * scale {
+                    let delta = lmin.abs().max(1e-4 * scale) - lmin;
+                    base += &z * z.transpose() * delta;
+                }
+            }
+            for f in [0.0, 1.0, 10.0, 100.0, 1e3, 1e4] {
+                let h = &base + &proj * (f * scale);
                 if h.clone().cholesky().is_some() {
                     return h;
                 }
@@ -530,6 +559,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         let mut kkt_res = f64::NAN;
         let mut hessian_rtol = 1e-5;
         let mut pi: Vec<f64> = Vec::new();
+        let mut damping = 0.0_f64;
         for iter in 0..=MAX_SQP_ITER {
             let w = self.lagrangian_hessian(s, &lin, &mu, &pi, hessian_rtol);
             // The equality rows and the rows active in the last QP: W is
@@ -543,7 +573,10 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             for (a, &i) in active.iter().enumerate() {
                 rows.set_row(lin.j.nrows() + a, &lin.gj.row(i));
             }
-            let h = convexify(&w, &rows);
+            let mut h = convexify(&w, &rows);
+            for k in 0..p {
+                h[(k, k)] += damping;
+            }
             let g = DVector::from_iterator(p, lin.lambda.iter().map(|l| 2.0 * l));
             let neg_c = DVector::from_iterator(lin.c.len(), lin.c.iter().map(|v| -v));
             let neg_g = DVector::from_iterator(lin.g.len(), lin.g.iter().map(|v| -v));
@@ -660,6 +693,18 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 step_length: alpha,
                 second_order_correction: soc,
             });
+            // Proximal damping τI: raised after a step the line search cut
+            // below 1/2 (the QP model was trusted too far — the reduced
+            // Hessian is nearly singular along a direction that runs into
+            // a constraint), relaxed after full steps; it vanishes at a
+            // KKT point (d = 0), so it changes the path, not the result.
+            damping = if alpha < 0.5 {
+                (4.0 * damping).max(2.0)
+            } else if damping > 1e-6 {
+                damping / 4.0
+            } else {
+                0.0
+            };
             hessian_rtol = (1e-3 * kkt_res / gnorm).clamp(1e-8, 1e-5);
             let lz = s.linearize(self, trial);
             match lz {
