@@ -1,5 +1,6 @@
 //! An allocation-free Dormand–Prince 8(5,3) integrator with Hairer's step-size
-//! control (the DOP853 code of Hairer, Nørsett & Wanner, without dense output).
+//! control (the DOP853 code of Hairer, Nørsett & Wanner), with its order-7
+//! dense output (`contd8`) for states between steps.
 //!
 //! Why our own and not a crate: `ode_solvers` 0.6.2 (the light-weight choice)
 //! has c₁₂ = 0 in its DOP853 tableau, so every non-autonomous problem is
@@ -9,7 +10,7 @@
 //! buffers allocated once per integrator.
 
 use super::IntegratorOptions;
-use super::dop853_tableau::{A, B, BHH, C, E};
+use super::dop853_tableau::{A, B, BHH, C, DENSE_A, DENSE_C, DENSE_D, E};
 
 /// The nonzero entries (j, aₛⱼ) of each row of A, built at compile time.
 const NONZERO: [&[(usize, f64)]; 11] = {
@@ -89,8 +90,11 @@ pub struct Stats {
 /// Scratch space of the integrator for states of one dimension.
 #[derive(Debug, Clone)]
 pub struct Dop853 {
-    /// Stage derivatives k₁ … k₁₃, stored row after row (13 × dim).
+    /// Stage derivatives k₁ … k₁₆, stored row after row (16 × dim; the
+    /// last three only for dense output).
     k: Vec<f64>,
+    /// Coefficients of the dense output of the last step (8 × dim).
+    cont: Vec<f64>,
     ystage: Vec<f64>,
     ynew: Vec<f64>,
     inc: Vec<f64>,
@@ -102,7 +106,8 @@ impl Dop853 {
     /// Integrator for states of dimension `dim`.
     pub fn new(dim: usize) -> Self {
         Self {
-            k: vec![0.0; 13 * dim],
+            k: vec![0.0; 16 * dim],
+            cont: vec![0.0; 8 * dim],
             ystage: vec![0.0; dim],
             ynew: vec![0.0; dim],
             inc: vec![0.0; dim],
@@ -133,16 +138,43 @@ impl Dop853 {
     /// path constraints are checked.
     pub fn integrate_observed<F, O>(
         &mut self,
+        f: F,
+        t0: f64,
+        t1: f64,
+        y: &mut [f64],
+        opts: &IntegratorOptions,
+        observe: O,
+    ) -> Result<Stats, StepFailure>
+    where
+        F: FnMut(f64, &[f64], &mut [f64]),
+        O: FnMut(f64, &[f64]),
+    {
+        self.integrate_dense(f, t0, t1, y, opts, &[], |_, _| {}, observe)
+    }
+
+    /// [`Dop853::integrate_observed`] that also reports the solution at the
+    /// given `times` (ordered from t₀ to t₁, within that interval) without stopping
+    /// there: `at(i, y(timesᵢ))` from the order-7 continuous extension of
+    /// the step that contains timesᵢ (Hairer, Nørsett & Wanner, §II.6,
+    /// DOP853's `contd8`; three extra stages on the steps that contain a
+    /// time), the exact step end at t₁ and y₀ at t₀. The steps are those
+    /// of [`Dop853::integrate`]: sampling does not change the solution.
+    #[allow(clippy::too_many_arguments)]
+    pub fn integrate_dense<F, O, S>(
+        &mut self,
         mut f: F,
         t0: f64,
         t1: f64,
         y: &mut [f64],
         opts: &IntegratorOptions,
+        times: &[f64],
+        mut at: S,
         mut observe: O,
     ) -> Result<Stats, StepFailure>
     where
         F: FnMut(f64, &[f64], &mut [f64]),
         O: FnMut(f64, &[f64]),
+        S: FnMut(usize, &[f64]),
     {
         let IntegratorOptions {
             rtol,
@@ -154,7 +186,16 @@ impl Dop853 {
             *self = Self::new(n);
         }
         let mut stats = Stats::default();
+        let mut next = 0;
+        let slack = 1e-14 * t0.abs().max(t1.abs()).max(1.0);
+        while next < times.len() && (times[next] - t0).abs() <= slack {
+            at(next, y);
+            next += 1;
+        }
         if t1 == t0 {
+            for i in next..times.len() {
+                at(i, y);
+            }
             return Ok(stats);
         }
         let dir = (t1 - t0).signum();
@@ -260,11 +301,26 @@ impl Dop853 {
             let mut h_new = h / fac;
             if err <= 1.0 {
                 stats.accepted += 1;
-                // FSAL: k₁ of the next step is f(t + h, y_new).
-                let (head, tail) = self.k.split_at_mut(12 * n);
-                f(t + h, &self.ynew, tail);
-                head[..n].copy_from_slice(tail);
+                // FSAL: k₁ of the next step is k₁₃ = f(t + h, y_new).
+                f(t + h, &self.ynew, &mut self.k[12 * n..13 * n]);
                 stats.evaluations += 1;
+                let t_end = if last { t1 } else { t + h };
+                let mut prepared = false;
+                while next < times.len() && ((times[next] - t_end) * dir <= slack || last) {
+                    if (times[next] - t_end) * dir >= -slack {
+                        at(next, &self.ynew);
+                    } else {
+                        if !prepared {
+                            self.prepare_dense(&mut f, t, h, y);
+                            stats.evaluations += 3;
+                            prepared = true;
+                        }
+                        self.interpolate((times[next] - t) / h);
+                        at(next, &self.ystage);
+                    }
+                    next += 1;
+                }
+                self.k.copy_within(12 * n..13 * n, 0);
                 y.copy_from_slice(&self.ynew);
                 t += h;
                 observe(if last { t1 } else { t }, y);
@@ -287,6 +343,68 @@ impl Dop853 {
                 }
             }
             h = h_new;
+        }
+    }
+
+    /// The dense output of the accepted step from (t, y) of size h (y₁ in
+    /// `ynew`, k₁₃ in row 12): the extra stages k₁₄ … k₁₆ and the
+    /// coefficients r₁ … r₈ of
+    /// y(t + θh) = r₁ + θ(r₂ + θ'(r₃ + θ(r₄ + θ'(r₅ + θ(r₆ + θ'(r₇ + θr₈)))))),
+    /// θ' = 1 − θ (DOP853's `contd8`).
+    fn prepare_dense<F>(&mut self, f: &mut F, t: f64, h: f64, y: &[f64])
+    where
+        F: FnMut(f64, &[f64], &mut [f64]),
+    {
+        let n = self.dim;
+        for (e, row) in DENSE_A.iter().enumerate() {
+            let s = 13 + e;
+            let (done, rest) = self.k.split_at_mut(s * n);
+            self.ystage.copy_from_slice(y);
+            for (j, a) in row.iter().enumerate().take(s) {
+                if *a != 0.0 {
+                    let ha = h * a;
+                    for (ys, kv) in self.ystage.iter_mut().zip(&done[j * n..(j + 1) * n]) {
+                        *ys += ha * kv;
+                    }
+                }
+            }
+            f(t + DENSE_C[e] * h, &self.ystage, &mut rest[..n]);
+        }
+        let (k, cont) = (&self.k, &mut self.cont);
+        for i in 0..n {
+            let dy = self.ynew[i] - y[i];
+            let bspl = h * k[i] - dy;
+            cont[i] = y[i];
+            cont[n + i] = dy;
+            cont[2 * n + i] = bspl;
+            cont[3 * n + i] = dy - h * k[12 * n + i] - bspl;
+        }
+        for (r, d) in DENSE_D.iter().enumerate() {
+            let row = &mut cont[(4 + r) * n..(5 + r) * n];
+            row.fill(0.0);
+            for (j, dj) in d.iter().enumerate() {
+                if *dj != 0.0 {
+                    for (c, kv) in row.iter_mut().zip(&k[j * n..(j + 1) * n]) {
+                        *c += dj * kv;
+                    }
+                }
+            }
+            for c in row.iter_mut() {
+                *c *= h;
+            }
+        }
+    }
+
+    /// The dense output at t + θh into `ystage` (after `prepare_dense`).
+    fn interpolate(&mut self, theta: f64) {
+        let n = self.dim;
+        let t1 = 1.0 - theta;
+        let c = &self.cont;
+        for (i, out) in self.ystage.iter_mut().enumerate() {
+            let par =
+                c[4 * n + i] + theta * (c[5 * n + i] + t1 * (c[6 * n + i] + theta * c[7 * n + i]));
+            *out =
+                c[i] + theta * (c[n + i] + t1 * (c[2 * n + i] + theta * (c[3 * n + i] + t1 * par)));
         }
     }
 
@@ -420,6 +538,107 @@ mod tests {
         )
         .expect("integrates");
         assert!((y[0] - 1.0).abs() < 1e-10 && y[1].abs() < 1e-10);
+    }
+
+    /// The chain yₖ' = (k + 1) yₖ₋₁ (y₀' = 1) has the solution yₖ = t^(k+1):
+    /// polynomials of degree ≤ 7, which the order-7 dense output reproduces
+    /// to rounding between steps (a wrong coefficient of the extra stages
+    /// or of the interpolant breaks this).
+    #[test]
+    fn dense_output_is_exact_for_degree_7_solutions() {
+        let f = |_t: f64, y: &[f64], dy: &mut [f64]| {
+            dy[0] = 1.0;
+            for k in 1..7 {
+                dy[k] = (k + 1) as f64 * y[k - 1];
+            }
+        };
+        let times: Vec<f64> = (0..=40).map(|i| 0.1 + 1.9 * i as f64 / 40.0).collect();
+        let mut got = vec![Vec::new(); times.len()];
+        let mut ig = Dop853::new(7);
+        let mut y = [0.1, 0.01, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7];
+        let mut steps = 0;
+        ig.integrate_dense(
+            f,
+            0.1,
+            2.0,
+            &mut y,
+            &opts(1e-3, 10_000),
+            &times,
+            |i, v| got[i] = v.to_vec(),
+            |_, _| steps += 1,
+        )
+        .expect("integrates");
+        assert!(steps >= 3, "{steps} steps: too few to test between them");
+        for (t, v) in times.iter().zip(&got) {
+            for (k, vk) in v.iter().enumerate() {
+                let exact = t.powi(k as i32 + 1);
+                assert!(
+                    (vk - exact).abs() <= 1e-12 * exact.max(1.0),
+                    "t = {t}, y{k}: {vk} vs {exact}"
+                );
+            }
+        }
+    }
+
+    /// Between steps of the oscillator the dense output is as accurate as
+    /// the steps, and sampling leaves the steps (and the end point) as they
+    /// were.
+    #[test]
+    fn dense_output_samples_without_changing_the_solution() {
+        let f = |_t: f64, y: &[f64], dy: &mut [f64]| {
+            dy[0] = y[1];
+            dy[1] = -y[0];
+        };
+        let o = opts(1e-12, 100_000);
+        let mut plain = [1.0, 0.0];
+        Dop853::new(2)
+            .integrate(f, 0.0, 10.0, &mut plain, &o)
+            .expect("integrates");
+        let times: Vec<f64> = (0..=500).map(|i| 10.0 * i as f64 / 500.0).collect();
+        let mut worst: f64 = 0.0;
+        let mut y = [1.0, 0.0];
+        let mut seen = 0;
+        Dop853::new(2)
+            .integrate_dense(
+                f,
+                0.0,
+                10.0,
+                &mut y,
+                &o,
+                &times,
+                |i, v| {
+                    assert_eq!(i, seen);
+                    seen += 1;
+                    let t = times[i];
+                    worst = worst
+                        .max((v[0] - t.cos()).abs())
+                        .max((v[1] + t.sin()).abs());
+                },
+                |_, _| {},
+            )
+            .expect("integrates");
+        assert_eq!(seen, times.len());
+        assert!(worst < 1e-10, "{worst:e}");
+        assert_eq!(y, plain);
+        // Backwards, too.
+        let back: Vec<f64> = times.iter().rev().copied().collect();
+        let mut worst_back: f64 = 0.0;
+        Dop853::new(2)
+            .integrate_dense(
+                f,
+                10.0,
+                0.0,
+                &mut y,
+                &o,
+                &back,
+                |i, v| {
+                    let t = back[i];
+                    worst_back = worst_back.max((v[0] - t.cos()).abs());
+                },
+                |_, _| {},
+            )
+            .expect("integrates");
+        assert!(worst_back < 1e-9, "{worst_back:e}");
     }
 
     #[test]

@@ -402,8 +402,10 @@ pub fn hamiltonian<M: ControlAffine + ?Sized>(
 }
 
 /// The states q(tₖ) and their sensitivities Sₖ = ∂q(tₖ)/∂λ (n × m·p) at
-/// the given times (non-decreasing, within [0, T]; each an exact stop of the
-/// integrator): the linearization of a path constraint sampled at tₖ.
+/// the given times (non-decreasing, within [0, T]; by the integrator's
+/// order-7 dense output, so the steps — and q(T) — are those of the
+/// unsampled integration): the linearization of a path constraint sampled
+/// at tₖ.
 pub fn sensitivities_at<M: ControlAffine + ?Sized>(
     sys: &M,
     param: &Parametrization,
@@ -426,8 +428,8 @@ pub fn sensitivities_at<M: ControlAffine + ?Sized>(
         .collect())
 }
 
-/// The states q(tₖ) at the given times (non-decreasing, within [0, T]; each
-/// an exact stop of the integrator).
+/// The states q(tₖ) at the given times (non-decreasing, within [0, T]; by
+/// the integrator's dense output, as in [`sensitivities_at`]).
 pub fn states_at<M: ControlAffine + ?Sized>(
     sys: &M,
     param: &Parametrization,
@@ -483,7 +485,9 @@ pub fn state_between<M: ControlAffine + ?Sized>(
 
 /// The trajectory at the given times (non-decreasing, within [0, T]) and at
 /// every step the integrator takes between them, sorted by time: the dense
-/// grid on which a plan's path constraints are checked. Returns (tᵢ, q(tᵢ)).
+/// grid on which a plan's path constraints are checked. The samples come
+/// from the dense output (no stops), the steps are those of the unsampled
+/// integration. Returns (tᵢ, q(tᵢ)).
 pub fn sample_with_steps<M: ControlAffine + ?Sized>(
     sys: &M,
     param: &Parametrization,
@@ -501,27 +505,21 @@ pub fn sample_with_steps<M: ControlAffine + ?Sized>(
             reason: format!("they must be non-decreasing and within [0, {t_end}]"),
         });
     }
-    let grid = segment_grid(param, times);
     let aug = Augmented::new(sys, param, lambda, Mode::State);
     let mut y = aug.initial(q0);
-    let mut ig = Dop853::new(y.len());
     let mut ts = vec![0.0];
     let mut qs = vec![y.clone()];
-    for w in grid.windows(2) {
-        aug.set_window(w[0], w[1]);
-        ig.integrate_observed(
-            |t, y, dy| aug.rhs(t, y, dy),
-            w[0],
-            w[1],
-            &mut y,
-            opts,
-            |t, y| {
-                ts.push(t);
-                qs.push(y.to_vec());
-            },
-        )
-        .map_err(|e| step_error(e, opts))?;
-    }
+    // Samples and step ends in time order; a sample at a step's end once.
+    dense_segments(&aug, param, &mut y, times, opts, |t, q, _| {
+        if ts
+            .last()
+            .is_some_and(|l| (t - l).abs() <= 1e-14 * t_end.max(1.0))
+        {
+            return;
+        }
+        ts.push(t);
+        qs.push(q.to_vec());
+    })?;
     check_finite("integrated state", &y).map_err(|_| Error::Integration {
         t: t_end,
         reason: "the state became non-finite".into(),
@@ -557,28 +555,65 @@ fn sample_from<M: ControlAffine + ?Sized>(
     validate(sys, param, lambda, q0)?;
     let t_end = param.horizon();
     check_times(times, t_end)?;
-    let grid = segment_grid(param, times);
     let aug = Augmented::new(sys, param, lambda, mode);
     let mut y = aug.initial(q0);
     if let Some(e) = extra0 {
         y[q0.len()..q0.len() + e.len()].copy_from_slice(e);
     }
-    let mut ig = Dop853::new(y.len());
     let mut out = Vec::with_capacity(times.len());
-    let mut next = 0;
-    let tol = 1e-12 * t_end;
-    while next < times.len() && times[next] <= tol {
-        out.push(y.clone());
-        next += 1;
-    }
-    for w in grid.windows(2) {
-        integrate_segment(&aug, &mut ig, w[0], w[1], &mut y, opts)?;
-        while next < times.len() && (w[1] - times[next]).abs() <= tol {
-            out.push(y.clone());
-            next += 1;
+    dense_segments(&aug, param, &mut y, times, opts, |_, v, sample| {
+        if sample {
+            out.push(v.to_vec());
         }
-    }
+    })?;
     Ok(out)
+}
+
+/// Integrate the augmented state `y` over [0, T], segment by segment
+/// between the basis breakpoints (where the control may have a kink), and
+/// report in time order each sample of `times` (non-decreasing, within
+/// [0, T]; by the integrator's dense output, so that sampling does not
+/// change the steps: `visit(t, y(t), true)`) and each step's end
+/// (`visit(t, y, false)`).
+fn dense_segments<M: ControlAffine + ?Sized>(
+    aug: &Augmented<'_, M>,
+    param: &Parametrization,
+    y: &mut [f64],
+    times: &[f64],
+    opts: &IntegratorOptions,
+    visit: impl FnMut(f64, &[f64], bool),
+) -> Result<()> {
+    // Two callbacks of the integrator share `visit` (never at once).
+    let visit = std::cell::RefCell::new(visit);
+    let t_end = param.horizon();
+    let tol = 1e-12 * t_end;
+    let grid = segment_grid(param, &[]);
+    let mut ig = Dop853::new(y.len());
+    let mut next = 0;
+    let segments = grid.len().saturating_sub(1);
+    for (s, w) in grid.windows(2).enumerate() {
+        let (t0, t1) = (w[0], w[1]);
+        let end = if s + 1 == segments {
+            times.len()
+        } else {
+            next + times[next..].iter().take_while(|t| **t <= t1 + tol).count()
+        };
+        let local: Vec<f64> = times[next..end].iter().map(|t| t.clamp(t0, t1)).collect();
+        aug.set_window(t0, t1);
+        ig.integrate_dense(
+            |t, y, dy| aug.rhs(t, y, dy),
+            t0,
+            t1,
+            y,
+            opts,
+            &local,
+            |i, v| (visit.borrow_mut())(local[i], v, true),
+            |t, v| (visit.borrow_mut())(t, v, false),
+        )
+        .map_err(|e| step_error(e, opts))?;
+        next = end;
+    }
+    Ok(())
 }
 
 /// Sorted, deduplicated times 0 = t₀ < … < T: the basis breakpoints and `extra`.
