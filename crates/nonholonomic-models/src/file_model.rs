@@ -1303,4 +1303,8 @@ impl PathConstraint for StateExpression {
         }
         h
     }
+
+    fn reads(&self) -> Option<Vec<usize>> {
+        Some(self.reads.clone())
+    }
 }

@@ -85,6 +85,13 @@ pub trait PathConstraint: Send + Sync {
         }
         (&h + h.transpose()) * 0.5
     }
+    /// The state coordinates h reads (indices into q), if known; `None`
+    /// (the default) means unknown. Pictures use it: a constraint that
+    /// reads only the two coordinates of a ground-track drawing is drawn
+    /// there as an obstacle (its region h < 0).
+    fn reads(&self) -> Option<Vec<usize>> {
+        None
+    }
 }
 
 /// A bound lo ≤ v ≤ hi on one state or input coordinate (either side may be
