@@ -465,6 +465,7 @@ pub fn paper_sampled(
         names,
         input_caption: "actuator torques u".into(),
         input_unit: effort,
+        ..Sampled::default()
     }
 }
 
@@ -765,6 +766,7 @@ pub(crate) fn plan(
             format!("{name} — exact plan ({:?}), T = {horizon:.4} s", rep.status),
             Some((&mopts.zf, &mopts.xf)),
         )
+        .with_limits(&limits)
     });
     let (z_final, x_final, omega_final_inf, rdot_final_inf, configuration_error, output_error) =
         result_fields(&r);

@@ -444,7 +444,8 @@ impl Model {
                 &self.system,
                 traj,
                 Some(&task.goal),
-            ))
+            )
+            .with_limits(&constraints))
         } else {
             None
         };

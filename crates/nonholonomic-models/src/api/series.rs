@@ -1,6 +1,7 @@
 //! Sampled motions for files and pictures: a trajectory with its column
 //! names, goals and panel layout, independent of the model kind.
 
+use nonholonomic::plan::{Bound, Constraints};
 use nonholonomic::sim::Trajectory;
 use nonholonomic::system::ControlAffine;
 use serde::{Deserialize, Serialize};
@@ -45,6 +46,15 @@ pub struct Sampled {
     pub input_caption: String,
     /// Unit of the inputs' panel, if they share one.
     pub input_unit: Option<String>,
+    /// The plan's state bounds lo ≤ qᵢ ≤ hi, `index` being the column in
+    /// [`Sampled::names`]; plots shade the range outside them on the
+    /// column's panel (empty: none; absent in older files).
+    #[serde(default)]
+    pub state_limits: Vec<Bound>,
+    /// The plan's input bounds lo ≤ uⱼ ≤ hi, `index` being the input in
+    /// [`Sampled::inputs`]; shaded on the inputs' panel.
+    #[serde(default)]
+    pub input_limits: Vec<Bound>,
 }
 
 /// The units a system implies for its states and inputs: angles in rad, an
@@ -95,6 +105,38 @@ impl Sampled {
             panels: Vec::new(),
             input_caption: "controls".into(),
             input_unit: None,
+            state_limits: Vec::new(),
+            input_limits: Vec::new(),
         }
+    }
+
+    /// The same motion with the bounds of `limits` to draw: a state bound
+    /// goes on the column of the same name (or, when the columns are the
+    /// model's own coordinates, on its index), an input bound on its input;
+    /// a bound with no column here (e.g. on a quaternion component of a
+    /// Chaplygin maneuver, drawn in z) is left out. Path constraints are
+    /// not time plots' business (see the ground tracks of
+    /// [`crate::scene`]).
+    pub fn with_limits(mut self, limits: &Constraints) -> Self {
+        let own = self.model_trajectory.is_none();
+        self.state_limits = limits
+            .state_bounds
+            .iter()
+            .filter_map(|b| {
+                let column = self.names.iter().position(|n| *n == b.name);
+                let column = column.or((own && b.index < self.names.len()).then_some(b.index))?;
+                Some(Bound {
+                    index: column,
+                    ..b.clone()
+                })
+            })
+            .collect();
+        self.input_limits = limits
+            .input_bounds
+            .iter()
+            .filter(|b| b.index < self.inputs.len())
+            .cloned()
+            .collect();
+        self
     }
 }

@@ -163,12 +163,17 @@ impl Model {
         let traj = sim::simulate_at(&self.system, &param, &lambda, &start, &times.times, &opts)?;
         let (final_state, traj) = times.split(traj);
         let sampled = req.trajectory.then(|| {
+            // A model file's own limits, drawn (a simulation enforces none).
+            let limits = self
+                .constraints(&super::BoundsSpec::new(), &[])
+                .unwrap_or_default();
             Sampled::plain(
                 format!("{} — simulation over [0, {}] s", self.name, control.horizon),
                 &self.system,
                 traj.clone(),
                 None,
             )
+            .with_limits(&limits)
         });
         Ok(SimulateOutcome::Control(Simulation {
             model: self.name.clone(),
