@@ -9,6 +9,8 @@ use nonholonomic_models::api::{
     PlanRequest, Sampled,
 };
 
+use nonholonomic::plan::Bound;
+
 use crate::{Format, Page, Panel, PanelSeries, PlotSpec, VizError, format_of};
 
 /// Draw a sampled motion into `path` (.svg or .png): one panel of states and
@@ -25,10 +27,18 @@ pub fn write_sampled(path: &Path, s: &Sampled) -> Result<(), VizError> {
             inputs: s.inputs.clone(),
             input_units: s.input_units.clone(),
             goal,
+            state_limits: s.state_limits.clone(),
+            input_limits: s.input_limits.clone(),
         };
         return crate::write_plot(path, tr, &spec);
     }
     let column = |k: usize| tr.q.iter().map(|q| q[k]).collect::<Vec<f64>>();
+    let limit = |limits: &[Bound], k: usize| {
+        limits
+            .iter()
+            .find(|b| b.index == k)
+            .map_or((None, None), |b| (b.lower, b.upper))
+    };
     let mut panels: Vec<Panel> = s
         .panels
         .iter()
@@ -38,10 +48,15 @@ pub fn write_sampled(path: &Path, s: &Sampled) -> Result<(), VizError> {
             series: p
                 .columns
                 .iter()
-                .map(|&k| PanelSeries {
-                    name: s.names[k].clone(),
-                    values: column(k),
-                    goal: s.goals[k],
+                .map(|&k| {
+                    let (lower, upper) = limit(&s.state_limits, k);
+                    PanelSeries {
+                        name: s.names[k].clone(),
+                        values: column(k),
+                        goal: s.goals[k],
+                        lower,
+                        upper,
+                    }
                 })
                 .collect(),
         })
@@ -53,10 +68,15 @@ pub fn write_sampled(path: &Path, s: &Sampled) -> Result<(), VizError> {
             .inputs
             .iter()
             .enumerate()
-            .map(|(j, name)| PanelSeries {
-                name: name.clone(),
-                values: tr.u.iter().map(|u| u[j]).collect(),
-                goal: None,
+            .map(|(j, name)| {
+                let (lower, upper) = limit(&s.input_limits, j);
+                PanelSeries {
+                    name: name.clone(),
+                    values: tr.u.iter().map(|u| u[j]).collect(),
+                    goal: None,
+                    lower,
+                    upper,
+                }
             })
             .collect(),
     });

@@ -4,6 +4,7 @@
 
 use std::path::Path;
 
+use nonholonomic::plan::Bound;
 use nonholonomic::sim::Trajectory;
 use nonholonomic::system::ControlAffine;
 use plotters::coord::Shift;
@@ -34,6 +35,11 @@ pub struct PlotSpec {
     pub input_units: Vec<Option<String>>,
     /// Goal state, drawn as dashed levels at the end of the horizon.
     pub goal: Option<Vec<f64>>,
+    /// Bounds on states (`index`: the state): the range outside them is
+    /// shaded in the state's colour, dashed at the limit (key: "limits").
+    pub state_limits: Vec<Bound>,
+    /// Bounds on inputs (`index`: the input), drawn alike.
+    pub input_limits: Vec<Bound>,
 }
 
 impl PlotSpec {
@@ -51,6 +57,8 @@ impl PlotSpec {
             inputs,
             input_units,
             goal: None,
+            state_limits: Vec::new(),
+            input_limits: Vec::new(),
         }
     }
     /// The same plot with the goal state `goal`.
@@ -114,11 +122,20 @@ pub fn write_plot(path: &Path, traj: &Trajectory, spec: &PlotSpec) -> Result<(),
     Ok(())
 }
 
+/// How a key entry is drawn.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub(crate) enum KeyStyle {
+    Line,
+    Dashed,
+    /// A light band with a dashed edge (limits).
+    Band,
+}
+
 /// One entry of a key: a label and the line colour.
 pub(crate) struct KeyEntry {
     pub label: String,
     pub color: RGBColor,
-    pub dashed: bool,
+    pub style: KeyStyle,
 }
 
 /// A key (legend) at pixel (x, y) of `area`, one entry per line.
@@ -132,7 +149,13 @@ where
 {
     for (i, e) in entries.iter().enumerate() {
         let y = y + 22 * i as i32;
-        if e.dashed {
+        if e.style == KeyStyle::Band {
+            area.draw(&Rectangle::new(
+                [(x, y - 7), (x + 22, y)],
+                e.color.mix(0.15).filled(),
+            ))?;
+        }
+        if e.style != KeyStyle::Line {
             for k in 0..3 {
                 let a = x + 8 * k;
                 area.draw(&PathElement::new(
@@ -175,6 +198,17 @@ struct Group<'a> {
     caption: &'a str,
     y_desc: String,
     curves: Vec<Curve>,
+    /// Bounds (curve, lower, upper), shaded in the curve's colour.
+    limits: Vec<(usize, Option<f64>, Option<f64>)>,
+}
+
+/// The bounds of `limits` on the first `n` curves, as [`Group::limits`].
+fn group_limits(limits: &[Bound], n: usize) -> Vec<(usize, Option<f64>, Option<f64>)> {
+    limits
+        .iter()
+        .filter(|b| b.index < n)
+        .map(|b| (b.index, b.lower, b.upper))
+        .collect()
 }
 
 fn draw_group<DB: DrawingBackend>(
@@ -190,7 +224,8 @@ where
         .curves
         .iter()
         .flat_map(|(_, _, p, goal)| p.iter().map(|(_, v)| *v).chain(*goal));
-    let (lo, hi) = bounds(values);
+    let levels = g.limits.iter().flat_map(|(_, l, u)| [*l, *u]).flatten();
+    let (lo, hi) = crate::limits::extend_range(bounds(values), levels);
     let (w, _) = area.dim_in_pixel();
     let mut chart = ChartBuilder::on(area)
         .margin(10)
@@ -213,6 +248,12 @@ where
         .x_label_formatter(&xfmt)
         .y_label_formatter(&yfmt)
         .draw()?;
+    let mut banded = false;
+    for &(i, lower, upper) in &g.limits {
+        let color = g.curves.get(i).map_or(BLACK, |c| c.1);
+        banded |=
+            crate::limits::draw_bound_band(&mut chart, t_end, (lo, hi), (lower, upper), color)?;
+    }
     let mut key = Vec::new();
     for (label, color, points, goal) in &g.curves {
         chart.draw_series(LineSeries::new(
@@ -225,14 +266,21 @@ where
         key.push(KeyEntry {
             label: label.clone(),
             color: *color,
-            dashed: false,
+            style: KeyStyle::Line,
         });
     }
     if g.curves.iter().any(|c| c.3.is_some()) {
         key.push(KeyEntry {
             label: "goal".into(),
             color: RGBColor(90, 90, 90),
-            dashed: true,
+            style: KeyStyle::Dashed,
+        });
+    }
+    if banded {
+        key.push(KeyEntry {
+            label: crate::limits::LIMITS_LABEL.into(),
+            color: RGBColor(90, 90, 90),
+            style: KeyStyle::Band,
         });
     }
     draw_key(area, (w as i32 - KEY_W as i32 + 4, 44), &key)?;
@@ -275,6 +323,7 @@ where
                 )
             })
             .collect(),
+        limits: group_limits(&spec.state_limits, spec.states.len().min(nx)),
     };
     draw_group(&top, t_end, &states, 60)?;
     let controls = Group {
@@ -298,6 +347,7 @@ where
                 )
             })
             .collect(),
+        limits: group_limits(&spec.input_limits, spec.inputs.len().min(nu)),
     };
     draw_group(&bottom, t_end, &controls, 60)?;
     Ok(())
@@ -312,6 +362,10 @@ pub struct PanelSeries {
     pub values: Vec<f64>,
     /// Goal level, drawn dashed at the end, if any.
     pub goal: Option<f64>,
+    /// Lower bound: the range below it is shaded (key: "limits").
+    pub lower: Option<f64>,
+    /// Upper bound: the range above it is shaded.
+    pub upper: Option<f64>,
 }
 
 /// One panel of [`write_panels`]: a caption and named series over the
@@ -394,6 +448,13 @@ where
                     )
                 })
                 .collect(),
+            limits: panel
+                .series
+                .iter()
+                .enumerate()
+                .filter(|(_, s)| s.lower.is_some() || s.upper.is_some())
+                .map(|(i, s)| (i, s.lower, s.upper))
+                .collect(),
         };
         draw_group(area, t_end, &g, 90)?;
     }
@@ -425,6 +486,7 @@ mod tests {
             inputs: vec!["s".into()],
             input_units: vec![Some("rad/s".into())],
             goal: Some(vec![0.8, 0.05]),
+            ..PlotSpec::default()
         };
         write_plot(&path, &traj(), &spec).expect("plot");
         let svg = std::fs::read_to_string(&path).expect("svg");
@@ -450,8 +512,69 @@ mod tests {
                 name: "a".into(),
                 values: vec![1.0],
                 goal: None,
+                lower: None,
+                upper: None,
             }],
         }];
         assert!(write_panels(&path, "t", &[0.0, 1.0], &bad).is_err());
+    }
+
+    fn bound(index: usize, lower: Option<f64>, upper: Option<f64>) -> Bound {
+        Bound {
+            name: String::new(),
+            index,
+            lower,
+            upper,
+        }
+    }
+
+    #[test]
+    fn near_limits_are_shaded_with_a_key_far_ones_are_off_the_scale() {
+        let dir = std::env::temp_dir().join(format!("nh-viz-limits-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let path = dir.join("p.svg");
+        let spec = |state_limits, input_limits| PlotSpec {
+            title: "test".into(),
+            states: vec!["theta".into(), "x".into()],
+            inputs: vec!["s".into()],
+            state_limits,
+            input_limits,
+            ..PlotSpec::default()
+        };
+        let texts = |spec: &PlotSpec| {
+            write_plot(&path, &traj(), spec).expect("plot");
+            crate::svg_texts(&std::fs::read_to_string(&path).expect("svg"))
+        };
+        // theta = sin t ≤ 0.84 under the bound 0.9: shaded, keyed.
+        let near = texts(&spec(vec![bound(0, None, Some(0.9))], vec![]));
+        assert!(near.iter().any(|t| t == "limits"), "{near:?}");
+        // An input bound near the data (u = cos t ≥ 0.54) is drawn too.
+        let input = texts(&spec(vec![], vec![bound(0, Some(0.5), None)]));
+        assert!(input.iter().any(|t| t == "limits"), "{input:?}");
+        // Bounds far from the data stay off the scale: no band, no key, and
+        // the tick labels stay those of the data (below 2).
+        let far = texts(&spec(vec![bound(0, Some(-1e3), Some(1e3))], vec![]));
+        assert!(!far.iter().any(|t| t == "limits"), "{far:?}");
+        assert!(
+            far.iter()
+                .filter_map(|t| t.parse::<f64>().ok())
+                .all(|v| v.abs() < 2.0),
+            "{far:?}"
+        );
+        // Stacked panels draw a series' bounds alike.
+        let panels = [Panel {
+            caption: "c".into(),
+            unit: None,
+            series: vec![PanelSeries {
+                name: "a".into(),
+                values: vec![0.0, 1.0],
+                goal: None,
+                lower: Some(-0.1),
+                upper: None,
+            }],
+        }];
+        write_panels(&path, "t", &[0.0, 1.0], &panels).expect("panels");
+        let svg = crate::svg_texts(&std::fs::read_to_string(&path).expect("svg"));
+        assert!(svg.iter().any(|t| t == "limits"), "{svg:?}");
     }
 }

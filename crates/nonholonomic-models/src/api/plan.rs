@@ -439,13 +439,15 @@ impl Model {
                 req.samples,
                 &opts.integrator,
             )?;
-            Some(Sampled::plain(
-                format!("{} — task {} — {:?}", self.name, task.name, report.status),
-                &self.system,
-                traj,
-                Some(&task.goal),
+            Some(
+                Sampled::plain(
+                    format!("{} — task {} — {:?}", self.name, task.name, report.status),
+                    &self.system,
+                    traj,
+                    Some(&task.goal),
+                )
+                .with_limits(&constraints),
             )
-            .with_limits(&constraints))
         } else {
             None
         };
