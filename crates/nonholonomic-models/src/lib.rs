@@ -8,6 +8,7 @@ pub mod api;
 pub mod chaplygin;
 pub mod expr;
 pub mod file_model;
+pub mod obstacles;
 pub mod read_limited;
 pub mod reference;
 pub mod registry;

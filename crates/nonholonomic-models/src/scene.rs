@@ -9,6 +9,7 @@
 //! the model structs and compute the drawing's kinematics; a renderer (the
 //! `nonholonomic-viz` crate) only draws what they give.
 
+use nonholonomic::plan::Bound;
 use nonholonomic::sim::Trajectory;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -79,6 +80,24 @@ pub enum Primitive {
     },
 }
 
+/// The forbidden region {h < 0} of a path constraint h(q) ≥ 0 that reads
+/// only the two coordinates a drawing shows (see [`crate::obstacles`]), in
+/// the drawing's world coordinates. Renderers fill it light red with a
+/// darker outline under the motion, keyed "obstacle (h < 0)".
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Obstacle {
+    /// The constraint's name.
+    pub name: String,
+    /// Its expression h.
+    pub text: String,
+    /// Closed rings (the last corner joins the first) bounding the region:
+    /// counterclockwise around it, clockwise around an allowed hole in it.
+    pub polygons: Vec<Vec<Point>>,
+    /// The window `[x0, x1, y0, y1]` h was sampled in: a ring touching its
+    /// border is cut there (the region goes on beyond it).
+    pub window: [f64; 4],
+}
+
 /// One frame of a [`Scene`]: the primitives at time `t`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Frame {
@@ -104,6 +123,14 @@ pub struct Scene {
     pub trace: Vec<Point>,
     /// What the traced point is (for a key), if anything.
     pub trace_label: Option<String>,
+    /// The plan's obstacles in this plane (a static layer under every
+    /// frame; empty for none or for a drawing that is not of two states).
+    #[serde(default)]
+    pub obstacles: Vec<Obstacle>,
+    /// The plan's bounds on the drawn coordinates, `index` 0 on the
+    /// horizontal axis, 1 on the vertical one (drawn as dashed lines).
+    #[serde(default)]
+    pub bounds: Vec<Bound>,
 }
 
 impl Scene {
@@ -209,6 +236,8 @@ pub fn src_frames(m: &SrcManipulator, traj: &Trajectory) -> Result<Scene, SceneE
         frames,
         trace,
         trace_label: Some("end effector path".into()),
+        obstacles: Vec::new(),
+        bounds: Vec::new(),
     })
 }
 
@@ -259,6 +288,8 @@ pub fn planar_frames(traj: &Trajectory) -> Result<Scene, SceneError> {
         frames,
         trace,
         trace_label: Some("path".into()),
+        obstacles: Vec::new(),
+        bounds: Vec::new(),
     })
 }
 
@@ -303,6 +334,13 @@ pub struct ManeuverView {
     pub title: String,
     /// A second line under the title (set by the caller).
     pub subtitle: String,
+    /// The plan's obstacles in the ground plane (x1, x2) \[m\], drawn under
+    /// the ground track (set by the caller; see [`crate::obstacles`]).
+    #[serde(default)]
+    pub obstacles: Vec<Obstacle>,
+    /// The plan's bounds on x1 (`index` 0) and x2 (`index` 1) \[m\].
+    #[serde(default)]
+    pub bounds: Vec<Bound>,
 }
 
 /// The body axes R eᵢ (the columns of R) of the attitude exp(M ẑ) after `start`.
@@ -382,6 +420,8 @@ pub fn chaplygin_view(
         frames,
         title: String::new(),
         subtitle: String::new(),
+        obstacles: Vec::new(),
+        bounds: Vec::new(),
     })
 }
 

@@ -4,6 +4,7 @@
 
 use std::path::Path;
 
+use nonholonomic_models::obstacles::extent_points;
 use nonholonomic_models::scene::{ManeuverView, Point, Primitive, Scene};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -132,13 +133,15 @@ fn primitive_points(p: &Primitive) -> Vec<Point> {
     }
 }
 
-/// The square, padded world window holding every frame.
+/// The square, padded world window holding every frame and the obstacles
+/// near the path.
 fn extent(scene: &Scene) -> (f64, f64, f64, f64) {
     let pts = scene
         .frames
         .iter()
         .flat_map(|f| f.primitives.iter().flat_map(primitive_points))
         .chain(scene.trace.iter().copied())
+        .chain(extent_points(&scene.obstacles, &scene.trace))
         .filter(|p| p[0].is_finite() && p[1].is_finite());
     let (mut x0, mut x1, mut y0, mut y1) = (
         f64::INFINITY,
@@ -220,6 +223,7 @@ where
         .x_label_formatter(&xfmt)
         .y_label_formatter(&yfmt)
         .draw()?;
+    let keyed = draw_scene_limits(&mut chart, scene, xr, yr)?;
     let pt = |p: &Point| (p[0], p[1]);
     if !scene.trace.is_empty() {
         let last = if animated { now } else { scene.trace.len() - 1 };
@@ -280,7 +284,56 @@ where
             }
         }
     }
+    if keyed {
+        let frac: Vec<(f64, f64)> = scene
+            .trace
+            .iter()
+            .map(|p| ((p[0] - xr.0) / (xr.1 - xr.0), (p[1] - yr.0) / (yr.1 - yr.0)))
+            .collect();
+        let key_box = (
+            170.0 / f64::from(px.0.max(1)),
+            60.0 / f64::from(px.1.max(1)),
+        );
+        let all = [
+            Corner::UpperRight,
+            Corner::UpperLeft,
+            Corner::LowerRight,
+            Corner::LowerLeft,
+        ];
+        chart
+            .configure_series_labels()
+            .position(series_position(free_corner(&frac, key_box, &all)))
+            .border_style(BLACK)
+            .background_style(WHITE.mix(0.85))
+            .draw()?;
+    }
     Ok(())
+}
+
+/// The plan's obstacles and bounds of `scene`, clipped to the view `x` ×
+/// `y`, under the motion; returns whether they need a key.
+fn draw_scene_limits<DB: DrawingBackend>(
+    chart: &mut crate::limits::Chart<'_, DB>,
+    scene: &Scene,
+    x: (f64, f64),
+    y: (f64, f64),
+) -> Result<bool, Box<dyn std::error::Error>>
+where
+    DB::ErrorType: 'static,
+{
+    let obstacles = crate::limits::draw_obstacles(chart, &scene.obstacles, 1.0, x, y)?;
+    let bounds = crate::limits::draw_bounds(chart, &scene.bounds, 1.0, x, y)?;
+    Ok(obstacles || bounds)
+}
+
+/// Plotters' position of a key in `corner`.
+fn series_position(corner: Corner) -> SeriesLabelPosition {
+    match corner {
+        Corner::UpperLeft => SeriesLabelPosition::UpperLeft,
+        Corner::UpperRight => SeriesLabelPosition::UpperRight,
+        Corner::LowerLeft => SeriesLabelPosition::LowerLeft,
+        Corner::LowerRight => SeriesLabelPosition::LowerRight,
+    }
 }
 
 // ---------------------------------------------------------------------------
@@ -644,13 +697,18 @@ where
     let to_mm = |p: &[f64; 2]| (p[0] * 1e3, p[1] * 1e3);
     let x_mm: Vec<(f64, f64)> = m.x.iter().map(to_mm).collect();
     let goal_mm = m.goal.as_ref().map(|g| to_mm(&g.x));
+    // Obstacles near the path are shown whole.
+    let whole_mm: Vec<(f64, f64)> = extent_points(&m.obstacles, &m.x)
+        .iter()
+        .map(to_mm)
+        .collect();
     let (mut x0, mut x1, mut y0, mut y1) = (
         f64::INFINITY,
         f64::NEG_INFINITY,
         f64::INFINITY,
         f64::NEG_INFINITY,
     );
-    for (x, y) in x_mm.iter().chain(goal_mm.as_ref()) {
+    for (x, y) in x_mm.iter().chain(goal_mm.as_ref()).chain(&whole_mm) {
         x0 = x0.min(*x);
         x1 = x1.max(*x);
         y0 = y0.min(*y);
@@ -691,7 +749,13 @@ where
     // is crowded, the window grows away from the least crowded one until
     // the key fits there.
     let (pw, ph) = (f64::from(px.0.max(1)), f64::from(px.1.max(1)));
-    let entries = if goal_mm.is_some() { 5.0 } else { 4.0 };
+    let limits_drawn = [!m.obstacles.is_empty(), !m.bounds.is_empty()];
+    let entries = 4.0
+        + f64::from(u8::from(goal_mm.is_some()))
+        + limits_drawn
+            .iter()
+            .map(|b| f64::from(u8::from(*b)))
+            .sum::<f64>();
     let key_box = (150.0 / pw, (entries * 19.0 + 16.0) / ph);
     let all = [
         Corner::UpperLeft,
@@ -701,6 +765,7 @@ where
     ];
     let mut points: Vec<(f64, f64)> = x_mm.iter().map(pt).collect();
     points.extend(goal_mm.map(|g| pt(&g)));
+    points.extend(whole_mm.iter().map(pt));
     let fractions = |xr: (f64, f64), yr: (f64, f64)| -> Vec<(f64, f64)> {
         points
             .iter()
@@ -749,6 +814,10 @@ where
         .x_desc(format!("x1 [{unit}]"))
         .y_desc(format!("x2 [{unit}]"))
         .draw()?;
+    // m → the unit drawn.
+    let scale = 1e3 * per_mm;
+    crate::limits::draw_obstacles(&mut chart, &m.obstacles, scale, xr, yr)?;
+    crate::limits::draw_bounds(&mut chart, &m.bounds, scale, xr, yr)?;
     chart
         .draw_series(DashedLineSeries::new(
             path.iter().copied(),
@@ -795,12 +864,7 @@ where
     // The travel note goes to the freest remaining corner.
     chart
         .configure_series_labels()
-        .position(match key_corner {
-            Corner::UpperLeft => SeriesLabelPosition::UpperLeft,
-            Corner::UpperRight => SeriesLabelPosition::UpperRight,
-            Corner::LowerLeft => SeriesLabelPosition::LowerLeft,
-            Corner::LowerRight => SeriesLabelPosition::LowerRight,
-        })
+        .position(series_position(key_corner))
         .border_style(BLACK)
         .background_style(WHITE.mix(0.85))
         .draw()?;
@@ -949,6 +1013,8 @@ mod tests {
             frames,
             trace: vec![[0.6, 0.0], [0.57, 0.18], [0.5, 0.34]],
             trace_label: None,
+            obstacles: Vec::new(),
+            bounds: Vec::new(),
         }
     }
 

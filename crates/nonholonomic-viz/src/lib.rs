@@ -19,7 +19,7 @@ pub mod colormap;
 mod font;
 pub mod heat;
 pub mod html;
-mod limits;
+pub(crate) mod limits;
 pub mod outcome;
 pub mod plot;
 pub mod ticks;

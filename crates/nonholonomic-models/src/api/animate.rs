@@ -1,17 +1,21 @@
 //! Animations: a plan (or a given control) simulated at the frames' times
 //! and turned into scene data ([`crate::scene`]) — the SRC manipulator's
 //! base and links in the barycentric frame, a planar robot's ground track,
-//! a Chaplygin maneuver's magnified body axes, ground track and z(t).
+//! a Chaplygin maneuver's magnified body axes, ground track and z(t) —
+//! with the plan's obstacles and bounds in the ground plane
+//! ([`crate::obstacles`]).
 
 use nonholonomic::param::Control;
-use nonholonomic::plan::PlanStatus;
-use nonholonomic::sim::{self, IntegratorOptions};
+use nonholonomic::plan::{Bound, PlanStatus};
+use nonholonomic::sim::{self, IntegratorOptions, Trajectory};
 use serde::{Deserialize, Serialize};
 
 use super::plan::{PlanMethod, PlanRequest};
 use super::{ApiError, Model, Result};
+use crate::chaplygin::POS;
+use crate::obstacles;
 use crate::registry;
-use crate::scene::{self, ManeuverGoal, ManeuverView, Scene};
+use crate::scene::{self, ManeuverGoal, ManeuverView, Obstacle, Point, Scene};
 
 /// At least this many trajectory intervals are simulated for a maneuver, so
 /// that trails and curves are smooth whatever the number of frames.
@@ -150,6 +154,7 @@ impl Model {
         );
         let goal = ManeuverGoal { z: p.zf, x: p.xf };
         let mut view = scene::chaplygin_view(robot, tr, [1.0, 0.0, 0.0, 0.0], Some(goal), step)?;
+        (view.obstacles, view.bounds) = self.ground_limits(req, [POS, POS + 1], tr, &view.x)?;
         view.title = title.clone();
         view.subtitle = format!(
             "maneuver from rest: zf = ({}, {}, {}) rad, xf = ({}, {}) m; reached |(z, x)(T) − (zf, xf)| = {:.2e}",
@@ -164,6 +169,23 @@ impl Model {
             title,
             status: Some(p.status),
             note: Some(note),
+        })
+    }
+
+    /// The plan's obstacles and bounds in the plane of states `plane`, for
+    /// a drawing of `path` (the drawn (qᵢ, qⱼ) of `traj`); the other states
+    /// are held at the start.
+    fn ground_limits(
+        &self,
+        req: &AnimateRequest,
+        plane: [usize; 2],
+        traj: &Trajectory,
+        path: &[Point],
+    ) -> Result<(Vec<Obstacle>, Vec<Bound>)> {
+        let limits = self.constraints(&req.plan.bounds, &req.plan.constraints)?;
+        Ok(match traj.q.first() {
+            Some(start) => obstacles::plane_limits(&limits, plane, start, path),
+            None => (Vec::new(), Vec::new()),
         })
     }
 
@@ -217,7 +239,11 @@ impl Model {
         let title = format!("{} — {label}", self.name);
         let frames = match &self.system {
             registry::Model::Src(m) => scene::src_frames(m, &traj)?,
-            _ => scene::planar_frames(&traj)?,
+            _ => {
+                let mut s = scene::planar_frames(&traj)?;
+                (s.obstacles, s.bounds) = self.ground_limits(req, [0, 1], &traj, &s.trace)?;
+                s
+            }
         };
         Ok(Animation {
             picture: Picture::Scene(frames.titled(title.clone())),
