@@ -106,6 +106,9 @@ pub struct AnimateArgs {
     /// perturbation; jacobian plans exactly on the full dynamics, as `plan`).
     #[arg(long, value_enum)]
     pub method: Option<MethodArg>,
+    /// The plan's limits (drawn: obstacles and bounds on the ground track).
+    #[command(flatten)]
+    pub limits: LimitArgs,
     // Chaplygin models: the maneuver (default: the one `plan` uses).
     #[command(flatten)]
     pub maneuver: ManeuverArgs,
@@ -338,6 +341,19 @@ pub struct ManeuverArgs {
     pub initial: Option<InitialArg>,
 }
 
+/// The limits of a plan (issue 13), for `plan` and `animate`.
+#[derive(Debug, Args)]
+pub struct LimitArgs {
+    /// Bound on a state or input for all t: NAME=LO..HI (either side may be
+    /// omitted: theta2=0.3.., s1=..2); repeatable; extends the model file's [bounds].
+    #[arg(long = "bound", value_name = "NAME=LO..HI", allow_hyphen_values = true)]
+    pub bounds: Vec<String>,
+    /// Path constraint EXPR >= 0 for all t, in the model-file expression
+    /// language over the state names, e.g. "(x-1)^2 + (y-0.4)^2 - 0.3^2"; repeatable.
+    #[arg(long = "constraint", value_name = "EXPR", allow_hyphen_values = true)]
+    pub constraints: Vec<String>,
+}
+
 #[derive(Debug, Args)]
 pub struct PlanArgs {
     #[command(flatten)]
@@ -398,14 +414,8 @@ pub struct PlanArgs {
     /// Plan this many times and report the median wall time (for benchmarks).
     #[arg(long, default_value_t = 1, value_parser = whole)]
     pub repeat: usize,
-    /// Bound on a state or input for all t: NAME=LO..HI (either side may be
-    /// omitted: theta2=0.3.., s1=..2); repeatable; extends the model file's [bounds].
-    #[arg(long = "bound", value_name = "NAME=LO..HI", allow_hyphen_values = true)]
-    pub bounds: Vec<String>,
-    /// Path constraint EXPR >= 0 for all t, in the model-file expression
-    /// language over the state names, e.g. "(x-1)^2 + (y-0.4)^2 - 0.3^2"; repeatable.
-    #[arg(long = "constraint", value_name = "EXPR", allow_hyphen_values = true)]
-    pub constraints: Vec<String>,
+    #[command(flatten)]
+    pub limits: LimitArgs,
     #[command(flatten)]
     pub maneuver: ManeuverArgs,
     /// End-point map: auto (quadrature for a cascade system such as the SRC

@@ -47,6 +47,8 @@ pub fn run(a: &AnimateArgs) -> Result<Outcome> {
     let req = AnimateRequest {
         plan: PlanRequest {
             maneuver: maneuver_spec(&a.maneuver)?,
+            bounds: super::plan::bounds(&a.limits.bounds)?,
+            constraints: a.limits.constraints.clone(),
             ..plan
         },
         control: a.control.as_deref().map(crate::control::read).transpose()?,

@@ -69,8 +69,8 @@ pub fn request(a: &PlanArgs, task: Option<&nonholonomic::plan::Task>) -> Result<
         samples: a.samples,
         trajectory: a.trajectory.is_some() || a.plot.is_some(),
         repeat: a.repeat,
-        bounds: bounds(&a.bounds)?,
-        constraints: a.constraints.clone(),
+        bounds: bounds(&a.limits.bounds)?,
+        constraints: a.limits.constraints.clone(),
         endpoint: match a.endpoint {
             EndpointArg::Auto => EndpointMethod::Auto,
             EndpointArg::Integrator => EndpointMethod::Integrator,
@@ -80,7 +80,7 @@ pub fn request(a: &PlanArgs, task: Option<&nonholonomic::plan::Task>) -> Result<
 }
 
 /// `--bound NAME=LO..HI` (either side may be omitted) → name → [lo, hi].
-fn bounds(texts: &[String]) -> Result<api::BoundsSpec> {
+pub(super) fn bounds(texts: &[String]) -> Result<api::BoundsSpec> {
     let mut out = api::BoundsSpec::new();
     for text in texts {
         let bad = |why: &str| {
