@@ -168,3 +168,101 @@ fn model_file_bounds_with_an_empty_or_undefined_range_are_load_errors() {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
     assert_eq!(v["constraints"][0]["name"], "theta");
 }
+
+/// The `<text>` contents of an SVG file.
+fn svg_texts(path: &std::path::Path) -> Vec<String> {
+    let svg = std::fs::read_to_string(path).expect("an SVG was written");
+    svg.split("<text")
+        .skip(1)
+        .filter_map(|chunk| {
+            let start = chunk.find('>')? + 1;
+            let end = chunk.find("</text>")?;
+            chunk.get(start..end).map(|t| t.trim().to_string())
+        })
+        .collect()
+}
+
+#[test]
+fn plots_and_animations_draw_the_limits_and_obstacles() {
+    let dir = std::env::temp_dir().join(format!("nh-limits-pictures-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let doorway = example("unicycle-doorway.toml");
+    // The speed bound |v| <= 4 is active: its band is in the controls panel.
+    let plot = dir.join("plan.svg");
+    let plot_arg = plot.to_string_lossy().to_string();
+    let out = run(&[
+        "plan",
+        "--model",
+        &doorway,
+        "--harmonics",
+        "3",
+        "--plot",
+        &plot_arg,
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{out:?}");
+    let texts = svg_texts(&plot);
+    assert!(texts.iter().any(|t| t == "limits"), "{texts:?}");
+    // The stroboscopic picture shows the jambs (keyed) and, with a bound on
+    // y given on the command line, the bound's line.
+    let strobe = dir.join("animation.svg");
+    let strobe_arg = strobe.to_string_lossy().to_string();
+    let out = run(&[
+        "animate",
+        "--model",
+        &doorway,
+        "--frames",
+        "12",
+        "--output",
+        &strobe_arg,
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{out:?}");
+    let texts = svg_texts(&strobe);
+    assert!(
+        texts.iter().any(|t| t == "obstacle (h &lt; 0)"),
+        "{texts:?}"
+    );
+    assert!(!texts.iter().any(|t| t == "limits"), "{texts:?}");
+    let out = run(&[
+        "animate",
+        "--model",
+        &doorway,
+        "--frames",
+        "12",
+        "--bound",
+        "y=-0.3..",
+        "--output",
+        &strobe_arg,
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{out:?}");
+    let texts = svg_texts(&strobe);
+    assert!(texts.iter().any(|t| t == "limits"), "{texts:?}");
+    // Without limits, neither key.
+    let out = run(&[
+        "animate",
+        "--model",
+        "unicycle",
+        "--frames",
+        "12",
+        "--output",
+        &strobe_arg,
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{out:?}");
+    let texts = svg_texts(&strobe);
+    assert!(
+        !texts
+            .iter()
+            .any(|t| t.starts_with("obstacle") || t == "limits"),
+        "{texts:?}"
+    );
+    // A bad --bound on animate is the same one-line error as on plan.
+    let err = one_line_error(&run(&[
+        "animate",
+        "--model",
+        &doorway,
+        "--bound",
+        "y",
+        "--output",
+        &strobe_arg,
+    ]));
+    assert!(err.contains("--bound y: no '='"), "{err}");
+}

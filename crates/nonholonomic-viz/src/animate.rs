@@ -1057,6 +1057,61 @@ mod tests {
         assert!(write_scene(&dir.join("b.gif"), &empty).is_err());
     }
 
+    fn disc(c: Point, r: f64) -> nonholonomic_models::scene::Obstacle {
+        let ring = (0..48)
+            .map(|k| {
+                let a = std::f64::consts::TAU * k as f64 / 48.0;
+                [c[0] + r * a.cos(), c[1] + r * a.sin()]
+            })
+            .collect();
+        nonholonomic_models::scene::Obstacle {
+            name: "disc".into(),
+            text: "h".into(),
+            polygons: vec![ring],
+            window: [
+                c[0] - 4.0 * r,
+                c[0] + 4.0 * r,
+                c[1] - 4.0 * r,
+                c[1] + 4.0 * r,
+            ],
+        }
+    }
+
+    fn obstacle_pixels(buf: &[u8]) -> usize {
+        let f = crate::limits::OBSTACLE_FILL;
+        buf.chunks(3)
+            .filter(|p| p[0] == f.0 && p[1] == f.1 && p[2] == f.2)
+            .count()
+    }
+
+    #[test]
+    fn obstacles_are_drawn_in_every_frame_and_keyed_in_the_svg() {
+        let dir = std::env::temp_dir().join(format!("nh-viz-obstacles-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let with = Scene {
+            obstacles: vec![disc([0.9, 0.2], 0.15)],
+            ..scene(false)
+        };
+        let size = (300, 300);
+        for k in 0..3 {
+            let n = obstacle_pixels(&render_scene_frame(&with, k, size).expect("frame"));
+            assert!(n > 200, "frame {k}: {n} obstacle pixels");
+        }
+        assert_eq!(
+            obstacle_pixels(&render_scene_frame(&scene(false), 0, size).expect("frame")),
+            0
+        );
+        write_scene(&dir.join("o.svg"), &with).expect("svg");
+        let texts = crate::svg_texts(&std::fs::read_to_string(dir.join("o.svg")).expect("svg"));
+        assert!(
+            texts.iter().any(|t| t == "obstacle (h &lt; 0)"),
+            "{texts:?}"
+        );
+        // The disc (x up to 1.05) is whole and near the path: in the view.
+        assert!(extent(&with).1 >= 1.05, "{:?}", extent(&with));
+        assert!(extent(&scene(false)).1 < 1.0, "{:?}", extent(&scene(false)));
+    }
+
     #[test]
     fn keys_go_to_a_free_corner() {
         // A path along the top edge: the key goes down.
