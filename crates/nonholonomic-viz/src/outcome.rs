@@ -130,6 +130,34 @@ pub fn write_animation(path: &Path, anim: &Animation) -> Result<String, VizError
     })
 }
 
+/// The constraint table of a plan with limits: per limit its kind, what it
+/// says, its smallest margin on the dense check grid and where.
+fn constraint_table(plan: &PlanOutcome) -> Option<(Vec<String>, Vec<(String, Vec<String>)>)> {
+    let margins = match plan {
+        PlanOutcome::Task(p) => p.constraints.as_ref(),
+        PlanOutcome::Maneuver(p) => p.constraints.as_ref(),
+    }?;
+    let columns = ["kind", "limit", "smallest margin", "at t [s]"].map(String::from);
+    let rows = margins
+        .iter()
+        .map(|c| {
+            let violated = if c.margin < -nonholonomic::plan::constraints::VIOLATION_TOL {
+                " (violated)"
+            } else {
+                ""
+            };
+            let cells = vec![
+                c.kind.as_str().replace('_', " "),
+                c.description.clone(),
+                format!("{:.3e}{violated}", c.margin),
+                format!("{:.4}", c.t),
+            ];
+            (c.name.clone(), cells)
+        })
+        .collect();
+    Some((columns.to_vec(), rows))
+}
+
 /// Why a report could not be written.
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {
@@ -240,8 +268,12 @@ pub fn write_report(
         .heading(2, "Problem")
         .table(&last.problem_rows())
         .heading(2, "Results")
-        .column_table(&names, &rows)
-        .heading(2, "Time responses");
+        .column_table(&names, &rows);
+    if let Some((columns, rows)) = constraint_table(last) {
+        html.heading(2, &format!("Constraints ({})", last.label()))
+            .column_table(&columns, &rows);
+    }
+    html.heading(2, "Time responses");
     for (i, (caption, path)) in plots.iter().enumerate() {
         html.heading(3, caption);
         html.image_file(&format!("plot{i}"), caption, path)?;
@@ -253,4 +285,35 @@ pub fn write_report(
     let page = dir.join("index.html");
     html.write(&page)?;
     Ok(Report { page, plans })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_plan_with_limits_has_a_constraint_table_one_without_none() {
+        let file = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../examples/models/unicycle-doorway.toml"
+        );
+        let model = api::Model::new(file, &[]).expect("loads");
+        let req = PlanRequest {
+            basis: Some(nonholonomic::param::BasisSpec::Fourier { harmonics: 3 }),
+            ..PlanRequest::default()
+        };
+        let plan = model.plan(&req).expect("plans");
+        let (columns, rows) = constraint_table(&plan).expect("a table");
+        assert_eq!(columns.len(), 4);
+        let names: Vec<&str> = rows.iter().map(|r| r.0.as_str()).collect();
+        assert_eq!(names, ["v", "upper jamb", "lower jamb"]);
+        assert_eq!(rows[0].1[0], "input bound");
+        assert!(
+            rows.iter().all(|r| !r.1[2].contains("violated")),
+            "{rows:?}"
+        );
+        let free = api::Model::new("unicycle", &[]).expect("model");
+        let plan = free.plan(&PlanRequest::default()).expect("plans");
+        assert!(constraint_table(&plan).is_none());
+    }
 }
