@@ -91,7 +91,8 @@ pub struct AnimateArgs {
     /// Start state when animating a control file (default: the task's start).
     #[arg(long, allow_hyphen_values = true)]
     pub start: Option<String>,
-    /// Output: FILE.gif (animation) or FILE.svg (stroboscopic picture).
+    /// Output: FILE.gif (animation) or FILE.svg (stroboscopic picture); obstacles
+    /// (constraints on the two drawn states) are filled light red.
     #[arg(
         long,
         short = 'o',
@@ -405,7 +406,7 @@ pub struct PlanArgs {
     /// Write the planned trajectory (t, states, controls) as CSV.
     #[arg(long, value_name = "FILE.csv")]
     pub trajectory: Option<PathBuf>,
-    /// Plot states and controls against time, goal marked (SVG).
+    /// Plot states and controls against time, goal marked, outside of bounds shaded (.svg or .png).
     #[arg(long, value_name = "FILE.svg")]
     pub plot: Option<PathBuf>,
     /// Number of trajectory samples.
@@ -461,7 +462,7 @@ pub struct SimulateArgs {
     /// Write the trajectory (t, states, controls) as CSV.
     #[arg(long, value_name = "FILE.csv")]
     pub trajectory: Option<PathBuf>,
-    /// Plot states and controls against time (SVG).
+    /// Plot states and controls against time, outside of a model file's bounds shaded (.svg or .png).
     #[arg(long, value_name = "FILE.svg")]
     pub plot: Option<PathBuf>,
     /// Number of trajectory samples.

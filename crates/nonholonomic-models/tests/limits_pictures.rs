@@ -4,7 +4,7 @@
 
 use nonholonomic::param::BasisSpec;
 use nonholonomic::plan::Bound;
-use nonholonomic_models::api::{AnimateRequest, Model, PlanRequest, Picture, Sampled};
+use nonholonomic_models::api::{AnimateRequest, Model, Picture, PlanRequest, Sampled};
 use nonholonomic_models::obstacles::extent_points;
 use nonholonomic_models::scene::Scene;
 
@@ -78,8 +78,13 @@ fn the_doorway_plan_carries_its_speed_bound_and_its_jambs_as_obstacles() {
     let pts = extent_points(&sc.obstacles, &sc.trace);
     let (lo, hi) = pts
         .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p[1]), b.max(p[1])));
-    assert!((lo + 2.2).abs() < 0.05 && (hi - 2.2).abs() < 0.05, "{lo} {hi}");
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p[1]), b.max(p[1]))
+        });
+    assert!(
+        (lo + 2.2).abs() < 0.05 && (hi - 2.2).abs() < 0.05,
+        "{lo} {hi}"
+    );
     assert!(sc.bounds.is_empty(), "{:?}", sc.bounds);
 }
 
@@ -92,8 +97,15 @@ fn the_parking_plan_carries_its_steering_bound_and_a_bound_on_the_drawn_plane() 
     };
     let outcome = model.plan(&plan).expect("plans");
     let s = outcome.sampled().expect("sampled");
-    let steer = s.state_limits.iter().find(|b| b.name == "steer").expect("steer");
-    assert_eq!((steer.index, steer.lower, steer.upper), (3, Some(-0.6), Some(0.6)));
+    let steer = s
+        .state_limits
+        .iter()
+        .find(|b| b.name == "steer")
+        .expect("steer");
+    assert_eq!(
+        (steer.index, steer.lower, steer.upper),
+        (3, Some(-0.6), Some(0.6))
+    );
     let sc = scene(&model, plan);
     assert_eq!(sc.obstacles.len(), 2);
     // x is drawn horizontally (index 0); steer is not drawn in the plane.

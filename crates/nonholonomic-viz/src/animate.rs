@@ -71,7 +71,9 @@ fn check_scene(scene: &Scene) -> Result<(), VizError> {
 
 /// Draw `scene` into `path`: a .gif with one frame per scene frame, or an
 /// .svg with a stroboscopic picture (nine frames, earlier ones lighter).
-/// Returns the number of frames.
+/// The scene's obstacles (light red, outlined) and bounds (dashed) lie
+/// under the motion in every frame, with a key in a corner the path leaves
+/// free. Returns the number of frames.
 pub fn write_scene(path: &Path, scene: &Scene) -> Result<usize, VizError> {
     format_of(path, &[Format::Gif, Format::Svg])?;
     check_scene(scene)?;
@@ -382,7 +384,8 @@ fn check_view(m: &ManeuverView) -> Result<(), VizError> {
 }
 
 /// Write a maneuver: a .gif with one frame per drawn sample, or an .svg
-/// with the whole motion (axes at nine instants). Returns the frame count.
+/// with the whole motion (axes at nine instants); the ground track shows
+/// the view's obstacles and bounds under the path. Returns the frame count.
 pub fn write_maneuver(path: &Path, m: &ManeuverView) -> Result<usize, VizError> {
     format_of(path, &[Format::Gif, Format::Svg])?;
     check_view(m)?;

@@ -15,7 +15,8 @@ use crate::{Format, Page, Panel, PanelSeries, PlotSpec, VizError, format_of};
 
 /// Draw a sampled motion into `path` (.svg or .png): one panel of states and
 /// one of inputs, or the panels the outcome asks for (a Chaplygin maneuver's
-/// z, x, ω, r, ṙ, u).
+/// z, x, ω, r, ṙ, u); the range outside each of its state and input bounds
+/// is shaded on the panel of that column (key "limits").
 pub fn write_sampled(path: &Path, s: &Sampled) -> Result<(), VizError> {
     let tr = &s.trajectory;
     if s.panels.is_empty() {
@@ -130,9 +131,12 @@ pub fn write_animation(path: &Path, anim: &Animation) -> Result<String, VizError
     })
 }
 
+/// A table's column heads and its rows (label, cells).
+type Table = (Vec<String>, Vec<(String, Vec<String>)>);
+
 /// The constraint table of a plan with limits: per limit its kind, what it
 /// says, its smallest margin on the dense check grid and where.
-fn constraint_table(plan: &PlanOutcome) -> Option<(Vec<String>, Vec<(String, Vec<String>)>)> {
+fn constraint_table(plan: &PlanOutcome) -> Option<Table> {
     let margins = match plan {
         PlanOutcome::Task(p) => p.constraints.as_ref(),
         PlanOutcome::Maneuver(p) => p.constraints.as_ref(),
