@@ -439,18 +439,16 @@ impl Model {
                 req.samples,
                 &opts.integrator,
             )?;
-            Some(
-                Sampled::plain(
-                    format!("{} — task {} — {:?}", self.name, task.name, report.status),
-                    &self.system,
-                    traj,
-                    Some(&task.goal),
-                )
-                .with_limits(&constraints),
-            )
+            Some(Sampled::plain(
+                format!("{} — task {} — {:?}", self.name, task.name, report.status),
+                &self.system,
+                traj,
+                Some(&task.goal),
+            ))
         } else {
             None
         };
+        let sampled = sampled.map(|s| s.with_limits(&constraints));
         let control = Control::from_lambda(spec, &param, &report.lambda);
         Ok(TaskPlan {
             model: self.name.clone(),
