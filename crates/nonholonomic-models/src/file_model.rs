@@ -1234,4 +1234,8 @@ impl PathConstraint for StateExpression {
         }
         h
     }
+
+    fn reads(&self) -> Option<Vec<usize>> {
+        Some(self.reads.clone())
+    }
 }

@@ -9,6 +9,7 @@ pub mod chaplygin;
 pub mod declared_limits;
 pub mod expr;
 pub mod file_model;
+pub mod obstacles;
 pub mod read_limited;
 pub mod reference;
 pub mod registry;

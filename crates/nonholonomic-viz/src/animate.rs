@@ -4,6 +4,7 @@
 
 use std::path::Path;
 
+use nonholonomic_models::obstacles::extent_points;
 use nonholonomic_models::scene::{ManeuverView, Point, Primitive, Scene};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -70,7 +71,9 @@ fn check_scene(scene: &Scene) -> Result<(), VizError> {
 
 /// Draw `scene` into `path`: a .gif with one frame per scene frame, or an
 /// .svg with a stroboscopic picture (nine frames, earlier ones lighter).
-/// Returns the number of frames.
+/// The scene's obstacles (light red, outlined) and bounds (dashed) lie
+/// under the motion in every frame, with a key in a corner the path leaves
+/// free. Returns the number of frames.
 pub fn write_scene(path: &Path, scene: &Scene) -> Result<usize, VizError> {
     format_of(path, &[Format::Gif, Format::Svg])?;
     check_scene(scene)?;
@@ -132,13 +135,15 @@ fn primitive_points(p: &Primitive) -> Vec<Point> {
     }
 }
 
-/// The square, padded world window holding every frame.
+/// The square, padded world window holding every frame and the obstacles
+/// near the path.
 fn extent(scene: &Scene) -> (f64, f64, f64, f64) {
     let pts = scene
         .frames
         .iter()
         .flat_map(|f| f.primitives.iter().flat_map(primitive_points))
         .chain(scene.trace.iter().copied())
+        .chain(extent_points(&scene.obstacles, &scene.trace))
         .filter(|p| p[0].is_finite() && p[1].is_finite());
     let (mut x0, mut x1, mut y0, mut y1) = (
         f64::INFINITY,
@@ -220,6 +225,7 @@ where
         .x_label_formatter(&xfmt)
         .y_label_formatter(&yfmt)
         .draw()?;
+    let keyed = draw_scene_limits(&mut chart, scene, xr, yr)?;
     let pt = |p: &Point| (p[0], p[1]);
     if !scene.trace.is_empty() {
         let last = if animated { now } else { scene.trace.len() - 1 };
@@ -280,7 +286,56 @@ where
             }
         }
     }
+    if keyed {
+        let frac: Vec<(f64, f64)> = scene
+            .trace
+            .iter()
+            .map(|p| ((p[0] - xr.0) / (xr.1 - xr.0), (p[1] - yr.0) / (yr.1 - yr.0)))
+            .collect();
+        let key_box = (
+            170.0 / f64::from(px.0.max(1)),
+            60.0 / f64::from(px.1.max(1)),
+        );
+        let all = [
+            Corner::UpperRight,
+            Corner::UpperLeft,
+            Corner::LowerRight,
+            Corner::LowerLeft,
+        ];
+        chart
+            .configure_series_labels()
+            .position(series_position(free_corner(&frac, key_box, &all)))
+            .border_style(BLACK)
+            .background_style(WHITE.mix(0.85))
+            .draw()?;
+    }
     Ok(())
+}
+
+/// The plan's obstacles and bounds of `scene`, clipped to the view `x` ×
+/// `y`, under the motion; returns whether they need a key.
+fn draw_scene_limits<DB: DrawingBackend>(
+    chart: &mut crate::limits::Chart<'_, DB>,
+    scene: &Scene,
+    x: (f64, f64),
+    y: (f64, f64),
+) -> Result<bool, Box<dyn std::error::Error>>
+where
+    DB::ErrorType: 'static,
+{
+    let obstacles = crate::limits::draw_obstacles(chart, &scene.obstacles, 1.0, x, y)?;
+    let bounds = crate::limits::draw_bounds(chart, &scene.bounds, 1.0, x, y)?;
+    Ok(obstacles || bounds)
+}
+
+/// Plotters' position of a key in `corner`.
+fn series_position(corner: Corner) -> SeriesLabelPosition {
+    match corner {
+        Corner::UpperLeft => SeriesLabelPosition::UpperLeft,
+        Corner::UpperRight => SeriesLabelPosition::UpperRight,
+        Corner::LowerLeft => SeriesLabelPosition::LowerLeft,
+        Corner::LowerRight => SeriesLabelPosition::LowerRight,
+    }
 }
 
 // ---------------------------------------------------------------------------
@@ -329,7 +384,8 @@ fn check_view(m: &ManeuverView) -> Result<(), VizError> {
 }
 
 /// Write a maneuver: a .gif with one frame per drawn sample, or an .svg
-/// with the whole motion (axes at nine instants). Returns the frame count.
+/// with the whole motion (axes at nine instants); the ground track shows
+/// the view's obstacles and bounds under the path. Returns the frame count.
 pub fn write_maneuver(path: &Path, m: &ManeuverView) -> Result<usize, VizError> {
     format_of(path, &[Format::Gif, Format::Svg])?;
     check_view(m)?;
@@ -644,13 +700,18 @@ where
     let to_mm = |p: &[f64; 2]| (p[0] * 1e3, p[1] * 1e3);
     let x_mm: Vec<(f64, f64)> = m.x.iter().map(to_mm).collect();
     let goal_mm = m.goal.as_ref().map(|g| to_mm(&g.x));
+    // Obstacles near the path are shown whole.
+    let whole_mm: Vec<(f64, f64)> = extent_points(&m.obstacles, &m.x)
+        .iter()
+        .map(to_mm)
+        .collect();
     let (mut x0, mut x1, mut y0, mut y1) = (
         f64::INFINITY,
         f64::NEG_INFINITY,
         f64::INFINITY,
         f64::NEG_INFINITY,
     );
-    for (x, y) in x_mm.iter().chain(goal_mm.as_ref()) {
+    for (x, y) in x_mm.iter().chain(goal_mm.as_ref()).chain(&whole_mm) {
         x0 = x0.min(*x);
         x1 = x1.max(*x);
         y0 = y0.min(*y);
@@ -691,7 +752,13 @@ where
     // is crowded, the window grows away from the least crowded one until
     // the key fits there.
     let (pw, ph) = (f64::from(px.0.max(1)), f64::from(px.1.max(1)));
-    let entries = if goal_mm.is_some() { 5.0 } else { 4.0 };
+    let limits_drawn = [!m.obstacles.is_empty(), !m.bounds.is_empty()];
+    let entries = 4.0
+        + f64::from(u8::from(goal_mm.is_some()))
+        + limits_drawn
+            .iter()
+            .map(|b| f64::from(u8::from(*b)))
+            .sum::<f64>();
     let key_box = (150.0 / pw, (entries * 19.0 + 16.0) / ph);
     let all = [
         Corner::UpperLeft,
@@ -701,6 +768,7 @@ where
     ];
     let mut points: Vec<(f64, f64)> = x_mm.iter().map(pt).collect();
     points.extend(goal_mm.map(|g| pt(&g)));
+    points.extend(whole_mm.iter().map(pt));
     let fractions = |xr: (f64, f64), yr: (f64, f64)| -> Vec<(f64, f64)> {
         points
             .iter()
@@ -749,6 +817,10 @@ where
         .x_desc(format!("x1 [{unit}]"))
         .y_desc(format!("x2 [{unit}]"))
         .draw()?;
+    // m → the unit drawn.
+    let scale = 1e3 * per_mm;
+    crate::limits::draw_obstacles(&mut chart, &m.obstacles, scale, xr, yr)?;
+    crate::limits::draw_bounds(&mut chart, &m.bounds, scale, xr, yr)?;
     chart
         .draw_series(DashedLineSeries::new(
             path.iter().copied(),
@@ -795,12 +867,7 @@ where
     // The travel note goes to the freest remaining corner.
     chart
         .configure_series_labels()
-        .position(match key_corner {
-            Corner::UpperLeft => SeriesLabelPosition::UpperLeft,
-            Corner::UpperRight => SeriesLabelPosition::UpperRight,
-            Corner::LowerLeft => SeriesLabelPosition::LowerLeft,
-            Corner::LowerRight => SeriesLabelPosition::LowerRight,
-        })
+        .position(series_position(key_corner))
         .border_style(BLACK)
         .background_style(WHITE.mix(0.85))
         .draw()?;
@@ -949,6 +1016,8 @@ mod tests {
             frames,
             trace: vec![[0.6, 0.0], [0.57, 0.18], [0.5, 0.34]],
             trace_label: None,
+            obstacles: Vec::new(),
+            bounds: Vec::new(),
         }
     }
 
@@ -989,6 +1058,61 @@ mod tests {
             ..scene(true)
         };
         assert!(write_scene(&dir.join("b.gif"), &empty).is_err());
+    }
+
+    fn disc(c: Point, r: f64) -> nonholonomic_models::scene::Obstacle {
+        let ring = (0..48)
+            .map(|k| {
+                let a = std::f64::consts::TAU * k as f64 / 48.0;
+                [c[0] + r * a.cos(), c[1] + r * a.sin()]
+            })
+            .collect();
+        nonholonomic_models::scene::Obstacle {
+            name: "disc".into(),
+            text: "h".into(),
+            polygons: vec![ring],
+            window: [
+                c[0] - 4.0 * r,
+                c[0] + 4.0 * r,
+                c[1] - 4.0 * r,
+                c[1] + 4.0 * r,
+            ],
+        }
+    }
+
+    fn obstacle_pixels(buf: &[u8]) -> usize {
+        let f = crate::limits::OBSTACLE_FILL;
+        buf.chunks(3)
+            .filter(|p| p[0] == f.0 && p[1] == f.1 && p[2] == f.2)
+            .count()
+    }
+
+    #[test]
+    fn obstacles_are_drawn_in_every_frame_and_keyed_in_the_svg() {
+        let dir = std::env::temp_dir().join(format!("nh-viz-obstacles-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let with = Scene {
+            obstacles: vec![disc([0.9, 0.2], 0.15)],
+            ..scene(false)
+        };
+        let size = (300, 300);
+        for k in 0..3 {
+            let n = obstacle_pixels(&render_scene_frame(&with, k, size).expect("frame"));
+            assert!(n > 200, "frame {k}: {n} obstacle pixels");
+        }
+        assert_eq!(
+            obstacle_pixels(&render_scene_frame(&scene(false), 0, size).expect("frame")),
+            0
+        );
+        write_scene(&dir.join("o.svg"), &with).expect("svg");
+        let texts = crate::svg_texts(&std::fs::read_to_string(dir.join("o.svg")).expect("svg"));
+        assert!(
+            texts.iter().any(|t| t == "obstacle (h &lt; 0)"),
+            "{texts:?}"
+        );
+        // The disc (x up to 1.05) is whole and near the path: in the view.
+        assert!(extent(&with).1 >= 1.05, "{:?}", extent(&with));
+        assert!(extent(&scene(false)).1 < 1.0, "{:?}", extent(&scene(false)));
     }
 
     #[test]

@@ -9,11 +9,14 @@ use nonholonomic_models::api::{
     PlanRequest, Sampled,
 };
 
+use nonholonomic::plan::Bound;
+
 use crate::{Format, Page, Panel, PanelSeries, PlotSpec, VizError, format_of};
 
 /// Draw a sampled motion into `path` (.svg or .png): one panel of states and
 /// one of inputs, or the panels the outcome asks for (a Chaplygin maneuver's
-/// z, x, ω, r, ṙ, u).
+/// z, x, ω, r, ṙ, u); the range outside each of its state and input bounds
+/// is shaded on the panel of that column (key "limits").
 pub fn write_sampled(path: &Path, s: &Sampled) -> Result<(), VizError> {
     let tr = &s.trajectory;
     if s.panels.is_empty() {
@@ -25,10 +28,18 @@ pub fn write_sampled(path: &Path, s: &Sampled) -> Result<(), VizError> {
             inputs: s.inputs.clone(),
             input_units: s.input_units.clone(),
             goal,
+            state_limits: s.state_limits.clone(),
+            input_limits: s.input_limits.clone(),
         };
         return crate::write_plot(path, tr, &spec);
     }
     let column = |k: usize| tr.q.iter().map(|q| q[k]).collect::<Vec<f64>>();
+    let limit = |limits: &[Bound], k: usize| {
+        limits
+            .iter()
+            .find(|b| b.index == k)
+            .map_or((None, None), |b| (b.lower, b.upper))
+    };
     let mut panels: Vec<Panel> = s
         .panels
         .iter()
@@ -38,10 +49,15 @@ pub fn write_sampled(path: &Path, s: &Sampled) -> Result<(), VizError> {
             series: p
                 .columns
                 .iter()
-                .map(|&k| PanelSeries {
-                    name: s.names[k].clone(),
-                    values: column(k),
-                    goal: s.goals[k],
+                .map(|&k| {
+                    let (lower, upper) = limit(&s.state_limits, k);
+                    PanelSeries {
+                        name: s.names[k].clone(),
+                        values: column(k),
+                        goal: s.goals[k],
+                        lower,
+                        upper,
+                    }
                 })
                 .collect(),
         })
@@ -53,10 +69,15 @@ pub fn write_sampled(path: &Path, s: &Sampled) -> Result<(), VizError> {
             .inputs
             .iter()
             .enumerate()
-            .map(|(j, name)| PanelSeries {
-                name: name.clone(),
-                values: tr.u.iter().map(|u| u[j]).collect(),
-                goal: None,
+            .map(|(j, name)| {
+                let (lower, upper) = limit(&s.input_limits, j);
+                PanelSeries {
+                    name: name.clone(),
+                    values: tr.u.iter().map(|u| u[j]).collect(),
+                    goal: None,
+                    lower,
+                    upper,
+                }
             })
             .collect(),
     });
@@ -108,6 +129,37 @@ pub fn write_animation(path: &Path, anim: &Animation) -> Result<String, VizError
             }
         }
     })
+}
+
+/// A table's column heads and its rows (label, cells).
+type Table = (Vec<String>, Vec<(String, Vec<String>)>);
+
+/// The constraint table of a plan with limits: per limit its kind, what it
+/// says, its smallest margin on the dense check grid and where.
+fn constraint_table(plan: &PlanOutcome) -> Option<Table> {
+    let margins = match plan {
+        PlanOutcome::Task(p) => p.constraints.as_ref(),
+        PlanOutcome::Maneuver(p) => p.constraints.as_ref(),
+    }?;
+    let columns = ["kind", "limit", "smallest margin", "at t [s]"].map(String::from);
+    let rows = margins
+        .iter()
+        .map(|c| {
+            let violated = if c.margin < -nonholonomic::plan::constraints::VIOLATION_TOL {
+                " (violated)"
+            } else {
+                ""
+            };
+            let cells = vec![
+                c.kind.as_str().replace('_', " "),
+                c.description.clone(),
+                format!("{:.3e}{violated}", c.margin),
+                format!("{:.4}", c.t),
+            ];
+            (c.name.clone(), cells)
+        })
+        .collect();
+    Some((columns.to_vec(), rows))
 }
 
 /// Why a report could not be written.
@@ -220,8 +272,12 @@ pub fn write_report(
         .heading(2, "Problem")
         .table(&last.problem_rows())
         .heading(2, "Results")
-        .column_table(&names, &rows)
-        .heading(2, "Time responses");
+        .column_table(&names, &rows);
+    if let Some((columns, rows)) = constraint_table(last) {
+        html.heading(2, &format!("Constraints ({})", last.label()))
+            .column_table(&columns, &rows);
+    }
+    html.heading(2, "Time responses");
     for (i, (caption, path)) in plots.iter().enumerate() {
         html.heading(3, caption);
         html.image_file(&format!("plot{i}"), caption, path)?;
@@ -233,4 +289,35 @@ pub fn write_report(
     let page = dir.join("index.html");
     html.write(&page)?;
     Ok(Report { page, plans })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_plan_with_limits_has_a_constraint_table_one_without_none() {
+        let file = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../examples/models/unicycle-doorway.toml"
+        );
+        let model = api::Model::new(file, &[]).expect("loads");
+        let req = PlanRequest {
+            basis: Some(nonholonomic::param::BasisSpec::Fourier { harmonics: 3 }),
+            ..PlanRequest::default()
+        };
+        let plan = model.plan(&req).expect("plans");
+        let (columns, rows) = constraint_table(&plan).expect("a table");
+        assert_eq!(columns.len(), 4);
+        let names: Vec<&str> = rows.iter().map(|r| r.0.as_str()).collect();
+        assert_eq!(names, ["v", "upper jamb", "lower jamb"]);
+        assert_eq!(rows[0].1[0], "input bound");
+        assert!(
+            rows.iter().all(|r| !r.1[2].contains("violated")),
+            "{rows:?}"
+        );
+        let free = api::Model::new("unicycle", &[]).expect("model");
+        let plan = free.plan(&PlanRequest::default()).expect("plans");
+        assert!(constraint_table(&plan).is_none());
+    }
 }

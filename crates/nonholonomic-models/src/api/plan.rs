@@ -448,6 +448,7 @@ impl Model {
         } else {
             None
         };
+        let sampled = sampled.map(|s| s.with_limits(&constraints));
         let control = Control::from_lambda(spec, &param, &report.lambda);
         Ok(TaskPlan {
             model: self.name.clone(),
