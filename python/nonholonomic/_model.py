@@ -681,13 +681,18 @@ class Model:
         start: Any = None,
         *,
         frames: int = 60,
+        bounds: Any = None,
+        constraints: Any = None,
     ) -> int:
         """Animate a motion as ``nonholonomic animate`` does (``.gif``: one
         frame per sample; ``.svg``: one stroboscopic picture): ``control`` (a
         :class:`Control` or :class:`PlanResult`) from ``start`` (default: the
         default task's start), or else the default task as the command line
         plans it (a Chaplygin model: its default maneuver's perturbative
-        plan). Returns the number of frames."""
+        plan, or its exact plan when there are limits). ``bounds`` and
+        ``constraints`` (as in :meth:`plan`) are planned with and drawn:
+        obstacles {h < 0} on the ground track, bounds on its coordinates.
+        Returns the number of frames."""
         if isinstance(control, PlanResult):
             if start is None and control.kind == "task":
                 start = control.to_dict()["start"]
@@ -696,7 +701,9 @@ class Model:
             control = Control.from_dict(control)
         text = None if control is None else json.dumps(control.to_dict())
         st = None if start is None else _vector("start", start)
-        return int(self._native.animate(os.fspath(path), int(frames), text, st))
+        limits = _limits(bounds, constraints)
+        lim = json.dumps(limits) if limits else None
+        return int(self._native.animate(os.fspath(path), int(frames), text, st, lim))
 
     def normal_form(self, at: Any = None, *, form: int | None = None) -> NormalFormResult:
         """The feedback transformation to the normal forms (31)–(34)

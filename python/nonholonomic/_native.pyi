@@ -56,7 +56,12 @@ class Model:
     def plot_grid(self, grid_json: str, path: str) -> None: ...
     def normal_form(self, req: dict[str, Any]) -> str: ...
     def animate(
-        self, path: str, frames: int, control_json: str | None = None, start: list[float] | None = None
+        self,
+        path: str,
+        frames: int,
+        control_json: str | None = None,
+        start: list[float] | None = None,
+        limits_json: str | None = None,
     ) -> int: ...
     def plot_simulation(self, req: dict[str, Any], path: str | None, csv: str | None = None) -> None: ...
 

@@ -263,6 +263,22 @@ class PlanResult:
         return _nan(self._d.get("sigma_min"))
 
     @property
+    def endpoint_method(self) -> str | None:
+        """The end-point map the plan used: ``"integrator"`` or
+        ``"quadrature"`` (a cascade's; what ``endpoint="auto"`` chose), None
+        for a Chaplygin maneuver."""
+        v = self._d.get("endpoint_method")
+        return None if v is None else str(v)
+
+    @property
+    def max_constraint_violation(self) -> float | None:
+        """The worst violation of the plan's limits on the dense check grid
+        (None for a plan without limits); ``to_dict()["constraints"]`` has
+        each limit's smallest margin and where."""
+        v = self._d.get("max_constraint_violation")
+        return None if v is None else float(v)
+
+    @property
     def wall_time_s(self) -> float:
         """Wall time of the Rust planner [s]."""
         if self._native is not None:

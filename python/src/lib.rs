@@ -503,7 +503,7 @@ impl PyModel {
     /// sample; .svg: a stroboscopic picture): the given control from `start`
     /// (default: the task's start), or else the default task planned as the
     /// command line plans it. Returns the number of frames.
-    #[pyo3(signature = (path, frames, control_json=None, start=None))]
+    #[pyo3(signature = (path, frames, control_json=None, start=None, limits_json=None))]
     fn animate(
         &self,
         py: Python<'_>,
@@ -511,6 +511,7 @@ impl PyModel {
         frames: usize,
         control_json: Option<String>,
         start: Option<Vec<f64>>,
+        limits_json: Option<String>,
     ) -> PyResult<usize> {
         let model = self.defaults.clone();
         let task = self.task.clone();
@@ -536,6 +537,19 @@ impl PyModel {
                     start,
                     ..PlanRequest::default()
                 },
+            };
+            // The plan's limits ({"bounds": ..., "constraints": [...]}).
+            let plan = match limits_json {
+                Some(text) => {
+                    let limits: PlanRequest = serde_json::from_str(&text)
+                        .map_err(|e| Failure::Other(format!("bounds/constraints: {e}")))?;
+                    PlanRequest {
+                        bounds: limits.bounds,
+                        constraints: limits.constraints,
+                        ..plan
+                    }
+                }
+                None => plan,
             };
             let anim = model.animate(&api::AnimateRequest {
                 plan,

@@ -58,3 +58,31 @@ def test_bad_limits_raise_value_error(kwargs, needle):
     with pytest.raises(ValueError) as e:
         m.plan(START, T02_GOAL, **kwargs)
     assert needle in str(e.value)
+
+
+def test_chaplygin_maneuvers_honour_limits_and_the_plan_says_its_map():
+    sphere = nh.Model("chaplygin-sphere")
+    disc = "(x1 + 0.01)^2 + (x2 + 0.09)^2 - 0.02^2"
+    torques = {f"u{j}": (-0.18, 0.18) for j in (1, 2, 3)}
+    r = sphere.plan(xf=[0.02, 0.0], method="jacobian", bounds=torques, constraints=[disc])
+    assert r.converged, r.message
+    assert r.max_constraint_violation is not None and r.max_constraint_violation <= 1e-6
+    assert [c["name"] for c in r.to_dict()["constraints"]] == ["u1", "u2", "u3", disc]
+    assert r.endpoint_method is None
+    # The simulated torques stay within the bounds (to the check's 1e-6).
+    _, u = r.trajectory(2001)
+    assert abs(u).max() <= 0.18 + 1e-6
+    free = nh.Model("src-manipulator").plan(START, T02_GOAL)
+    assert free.endpoint_method == "quadrature" and free.max_constraint_violation is None
+    assert nh.Model("kinematic-car").plan().endpoint_method == "integrator"
+
+
+def test_animations_draw_the_obstacles(tmp_path):
+    m = nh.Model("unicycle")
+    out = tmp_path / "door.svg"
+    jambs = ["(x-1)^2 + (y-1.2)^2 - 1", "(x-1)^2 + (y+1.2)^2 - 1"]
+    m.animate(out, frames=10)
+    assert "obstacle (h &lt; 0)" not in out.read_text() and "obstacle (h < 0)" not in out.read_text()
+    m.animate(out, frames=10, constraints=jambs)
+    text = out.read_text()
+    assert "obstacle (h &lt; 0)" in text or "obstacle (h < 0)" in text

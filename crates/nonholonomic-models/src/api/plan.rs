@@ -194,6 +194,9 @@ pub struct TaskPlan {
     pub refinement: Option<EnergyRefinement>,
     /// The verification of the end point.
     pub verification: Option<Verification>,
+    /// The end-point map used: `integrator` or `quadrature` (a cascade's).
+    #[serde(default)]
+    pub endpoint_method: EndpointMethod,
     /// The control, for re-simulation.
     pub control: Control,
     /// Per-iteration history.
@@ -471,6 +474,7 @@ impl Model {
             singular_start: report.singular_start,
             refinement: report.refinement,
             verification: report.verification,
+            endpoint_method: report.endpoint_method,
             control,
             history: report.history,
             max_constraint_violation: report
@@ -551,12 +555,14 @@ impl fmt::Display for TaskPlan {
             match v.discrepancy {
                 Some(d) => writeln!(
                     f,
-                    "  end point verified by integration at rtol {:.0e} (discrepancy to the iteration's {d:.1e})",
+                    "  end point ({} map) verified by integration at rtol {:.0e} (discrepancy to the iteration's {d:.1e})",
+                    self.endpoint_method.as_str(),
                     v.rtol
                 )?,
                 None => writeln!(
                     f,
-                    "  end point verified by integration at rtol {:.0e}",
+                    "  end point ({} map) verified by integration at rtol {:.0e}",
+                    self.endpoint_method.as_str(),
                     v.rtol
                 )?,
             }

@@ -411,6 +411,11 @@ pub struct PlanReport {
     /// The constraints checked on the dense grid, when the plan had any.
     #[serde(default)]
     pub constraints: Option<ConstraintReport>,
+    /// The end-point map the result was computed with: `integrator` or
+    /// `quadrature` (what `auto` chose, or the integrator a quadrature plan
+    /// fell back to).
+    #[serde(default)]
+    pub endpoint_method: EndpointMethod,
 }
 
 /// Deserialize an `f64` that may be `null` as NaN: serde_json writes NaN

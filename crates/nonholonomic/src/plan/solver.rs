@@ -337,6 +337,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             verification,
             history: self.history.clone(),
             constraints: None,
+            endpoint_method: self.map.method(),
         }
     }
 }
