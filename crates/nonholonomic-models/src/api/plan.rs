@@ -611,10 +611,19 @@ pub(crate) fn write_constraints(
         points.unwrap_or(0)
     )?;
     for c in cs {
+        // A constraint named by its own expression (`--constraint EXPR`)
+        // is shown once, in its description.
+        let name = if c.kind == nonholonomic::plan::ConstraintKind::Path
+            && c.description.starts_with(&c.name)
+        {
+            ""
+        } else {
+            c.name.as_str()
+        };
         writeln!(
             f,
             "    {:<12} {:<11} {}: smallest margin {} at t = {:.4} s{}",
-            c.name,
+            name,
             c.kind.as_str(),
             c.description,
             fmt_num(c.margin),
