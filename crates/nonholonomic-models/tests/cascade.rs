@@ -418,3 +418,71 @@ fn second_order_quadrature_with_two_active_integrators() {
         );
     }
 }
+
+/// The constrained planner's samples by quadrature (the rule with the
+/// sample times as panel edges) equal the integrator's states, sensitivities
+/// and second-order sensitivities there, for every basis, with sample times
+/// on and between the breakpoints, clustered and repeated.
+#[test]
+fn quadrature_samples_match_the_integrator() {
+    use nonholonomic::sim::cascade::Order;
+    let m = build("src-manipulator", &[("p3".into(), 0.2)]).expect("model");
+    let q0 = [0.3, 1.2, -0.4];
+    let mut times: Vec<f64> = (0..=20).map(|k| k as f64 / 20.0).collect();
+    times.extend([0.3701, 0.3702, 0.3702, 0.2500001, 0.999]);
+    times.sort_by(f64::total_cmp);
+    for spec in BASES {
+        let p = param(spec, 2);
+        let lambda: Vec<f64> = (0..p.n_params())
+            .map(|k| 1.3 * ((k as f64) * 0.7 + 0.2).sin())
+            .collect();
+        let map = EndpointMap::new(&m, &p, &q0, IntegratorOptions::default())
+            .expect("map")
+            .with_method(EndpointMethod::Quadrature)
+            .expect("cascade");
+        let flows = map
+            .quadrature_flows_at(&lambda, &times, Order::Hessian)
+            .expect("a quadrature map")
+            .expect("flows");
+        assert_eq!(flows.len(), times.len() + 1, "{spec:?}");
+        let sens = nonholonomic::sim::sensitivities_at(&m, &p, &lambda, &q0, &times, &tight())
+            .expect("integrated");
+        let second = nonholonomic::sim::second_order_at(&m, &p, &lambda, &q0, &times, &tight())
+            .expect("integrated");
+        for (k, (f, (q, s))) in flows.iter().zip(&sens).enumerate() {
+            assert!(
+                rel(&f.state, q) < 1e-12,
+                "{spec:?} t = {}: {:?} vs {q:?}",
+                times[k],
+                f.state
+            );
+            assert!(
+                rel(f.jacobian.as_slice(), s.as_slice()) < 1e-11,
+                "{spec:?} t = {}",
+                times[k]
+            );
+            for (h, hd) in f.hessians.iter().zip(&second[k].hessians) {
+                assert!(
+                    rel(h.as_slice(), hd.as_slice()) < 1e-9,
+                    "{spec:?} t = {}",
+                    times[k]
+                );
+            }
+        }
+        // The end point is the map's.
+        let end = flows.last().expect("end");
+        let (k_end, j_end) = map.eval_jacobian(&lambda).expect("end point");
+        assert!(
+            rel(&end.state, &k_end) < 1e-13
+                && rel(end.jacobian.as_slice(), j_end.as_slice()) < 1e-12
+        );
+        // Values only: the same states.
+        let values = map
+            .quadrature_flows_at(&lambda, &times, Order::Value)
+            .expect("a quadrature map")
+            .expect("flows");
+        for (a, b) in values.iter().zip(&flows) {
+            assert!(rel(&a.state, &b.state) < 1e-15);
+        }
+    }
+}

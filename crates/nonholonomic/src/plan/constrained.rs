@@ -18,7 +18,11 @@
 //! ```
 //!
 //! with exact first derivatives: ∂K/∂λ and ∂q(tₖ)/∂λ from one integration
-//! of the forward sensitivities stopped at the samples, ∇h by AD, ∂u/∂λ = φ.
+//! of the forward sensitivities sampled by its dense output — or, for a
+//! cascade system under the quadrature map, from one quadrature with the
+//! samples as panel edges (`EndpointMap::quadrature_flows_at`) — ∇h by AD,
+//! ∂u/∂λ = φ. The dense check and the verification of the end point always
+//! integrate (DOP853), independently of the quadrature.
 //!
 //! - **Feasibility (the pseudoinverse planner)**: the Newton method for
 //!   systems of equations and inequalities (Robinson 1972, Daniel 1973) —
@@ -75,6 +79,7 @@ use super::{
     EnergyRefinement, IterationRecord, PlanReport, PlanStatus, RefinementMethod, SqpIteration,
     Verification,
 };
+use crate::sim::cascade::Order;
 use crate::sim::{self, second_order_dim};
 use crate::system::ControlAffine;
 
@@ -189,15 +194,22 @@ impl<'c> Sampler<'c> {
         lambda: &[f64],
     ) -> Option<(Vec<f64>, Vec<f64>)> {
         let map = &solver.map;
-        let qs = sim::states_at(
-            map.system(),
-            map.param(),
-            lambda,
-            map.start(),
-            &self.times,
-            &solver.base_integrator(),
-        )
-        .ok()?;
+        let qs = match map.quadrature_flows_at(lambda, &self.times, Order::Value) {
+            Some(flows) => {
+                let mut flows = flows.ok()?;
+                flows.pop();
+                flows.into_iter().map(|f| f.state).collect()
+            }
+            None => sim::states_at(
+                map.system(),
+                map.param(),
+                lambda,
+                map.start(),
+                &self.times,
+                &solver.base_integrator(),
+            )
+            .ok()?,
+        };
         let c = solver.goal.error(qs.last()?);
         let param = map.param();
         let mut phi = vec![0.0; param.basis().len()];
@@ -220,15 +232,22 @@ impl<'c> Sampler<'c> {
     ) -> Result<Lin, String> {
         let map = &solver.map;
         let param = map.param();
-        let sens = sim::sensitivities_at(
-            map.system(),
-            param,
-            &lambda,
-            map.start(),
-            &self.times,
-            &solver.base_integrator(),
-        )
-        .map_err(|e| e.to_string())?;
+        let sens = match map.quadrature_flows_at(&lambda, &self.times, Order::Jacobian) {
+            Some(flows) => {
+                let mut flows = flows.map_err(|e| e.to_string())?;
+                flows.pop();
+                flows.into_iter().map(|f| (f.state, f.jacobian)).collect()
+            }
+            None => sim::sensitivities_at(
+                map.system(),
+                param,
+                &lambda,
+                map.start(),
+                &self.times,
+                &solver.base_integrator(),
+            )
+            .map_err(|e| e.to_string())?,
+        };
         let (endpoint, jk) = sens.last().cloned().ok_or("no samples")?;
         let c = solver.goal.error(&endpoint);
         let j = match solver.goal.jacobian(&endpoint) {
@@ -473,7 +492,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
 
     /// W = 2I + Σ μᵢ∇²cᵢ − Σ πₖ∇²γₖ at `lin`, the curvature of the active
     /// sampled constraints (πₖ > 0) from one second-order integration
-    /// stopped at their times; 2I when the second-order sensitivities would
+    /// sampled at their times (or the quadrature's); 2I when the second-order sensitivities would
     /// be too large or fail.
     fn lagrangian_hessian(
         &mut self,
@@ -502,14 +521,17 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             ..full
         };
         let map = &self.map;
-        let flows = sim::second_order_at(
-            map.system(),
-            map.param(),
-            &lin.lambda,
-            map.start(),
-            &times,
-            &loose,
-        );
+        let flows = match map.quadrature_flows_at(&lin.lambda, &times, Order::Hessian) {
+            Some(flows) => flows,
+            None => sim::second_order_at(
+                map.system(),
+                map.param(),
+                &lin.lambda,
+                map.start(),
+                &times,
+                &loose,
+            ),
+        };
         let Ok(flows) = flows else { return identity };
         let Some(end) = flows.last() else {
             return identity;

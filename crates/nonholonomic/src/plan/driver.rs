@@ -141,14 +141,11 @@ fn run_constrained<M: ControlAffine + ?Sized>(
     constraints: &Constraints,
 ) -> Result<PlanReport> {
     let lambda = initial_guess(sys, task, param, &opts.guess)?;
-    // `auto` uses the quadrature map of a cascade for unconstrained plans;
-    // the constrained planner samples the trajectory by the integrator and
-    // keeps it for the end point too.
-    let method = match opts.endpoint {
-        EndpointMethod::Auto if !constraints.is_empty() => EndpointMethod::Integrator,
-        m => m,
-    };
-    let map = EndpointMap::new(sys, param, &task.start, opts.integrator)?.with_method(method)?;
+    // `auto` uses the quadrature map of a cascade, for the constrained
+    // planner's samples too (`EndpointMap::quadrature_flows_at`); the dense
+    // check of the constraints and the verification integrate.
+    let map =
+        EndpointMap::new(sys, param, &task.start, opts.integrator)?.with_method(opts.endpoint)?;
     let quadrature = map.method() == EndpointMethod::Quadrature;
     let mut solver = Solver {
         map,

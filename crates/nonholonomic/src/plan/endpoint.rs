@@ -6,7 +6,7 @@ use std::sync::Mutex;
 
 use crate::error::{Error, Result, check_vector};
 use crate::param::Parametrization;
-use crate::sim::cascade::{MAX_TABLE, Order, QuadratureRule, cascade_endpoint};
+use crate::sim::cascade::{MAX_TABLE, Order, QuadratureRule, cascade_endpoint, cascade_flows_at};
 use crate::sim::{self, IntegratorOptions, Mode};
 use crate::system::{Cascade, ControlAffine, detect_cascade};
 
@@ -147,6 +147,37 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             }
         };
         Some(run(&rule))
+    }
+    /// The quadrature flows (q, and J, ∇²q as asked by `order`) at each of
+    /// `times` (non-decreasing, within [0, T]), then at T, from one rule
+    /// with the times as panel edges, sized for this control like the end
+    /// point's ([`crate::sim::cascade::cascade_flows_at`]); `None` when the
+    /// map integrates.
+    pub fn quadrature_flows_at(
+        &self,
+        lambda: &[f64],
+        times: &[f64],
+        order: Order,
+    ) -> Option<Result<Vec<sim::SecondOrderFlow>>> {
+        let q = self.quadrature.as_ref()?;
+        if lambda.len() != self.param.n_params() {
+            return Some(Err(Error::Dimension {
+                what: "control coefficients".into(),
+                expected: self.param.n_params(),
+                got: lambda.len(),
+            }));
+        }
+        let u_max = q.base.max_input(lambda, self.param.nu());
+        let size = QuadratureRule::size_for(self.param, u_max);
+        let size = if q.base.size.covers(&size) {
+            q.base.size
+        } else {
+            size
+        };
+        let rule = QuadratureRule::with_stops(self.param, size, times);
+        Some(cascade_flows_at(
+            self.sys, &q.cascade, self.param, &rule, lambda, &self.q0, order,
+        ))
     }
     /// K(λ) by the adaptive integrator at the current options, whatever the
     /// method: the independent check of a quadrature end point.

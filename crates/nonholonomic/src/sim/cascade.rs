@@ -105,6 +105,9 @@ pub struct QuadratureRule {
     int: Vec<f64>,
     /// ∫₀ᵀ φₖ.
     int_end: Vec<f64>,
+    /// Sample times of [`QuadratureRule::with_stops`]: (nodes before the
+    /// time, ∫₀ᵗφₖ), in order, one per requested time.
+    stops: Vec<(usize, Vec<f64>)>,
 }
 
 impl QuadratureRule {
@@ -131,6 +134,7 @@ impl QuadratureRule {
             phi: vec![0.0; nodes * p],
             int: vec![0.0; nodes * p],
             int_end: vec![0.0; p],
+            stops: Vec::new(),
         };
         let mut n = 0;
         for e in edges.windows(2) {
@@ -145,6 +149,83 @@ impl QuadratureRule {
                     n += 1;
                 }
             }
+        }
+        basis.integral(t_end, &mut rule.int_end);
+        rule
+    }
+
+    /// The rule of `size` with the sample `times` (non-decreasing, within
+    /// [0, T]) as panel edges, so that the partial sums at each time are
+    /// the states there ([`cascade_flows_at`]). Each interval between edges
+    /// gets the nodes of its share of its piece's rule plus 4 (Gauss–Legendre
+    /// of n nodes is exact to degree 2n − 1, and the interval's phase is its
+    /// share of the piece's), split into panels of at most 96.
+    pub fn with_stops(param: &Parametrization, size: RuleSize, times: &[f64]) -> Self {
+        let basis = param.basis();
+        let p = basis.len();
+        let t_end = param.horizon();
+        let mut pieces: Vec<f64> = std::iter::once(0.0)
+            .chain(basis.breakpoints())
+            .chain(std::iter::once(t_end))
+            .collect();
+        pieces.dedup();
+        let tol = 1e-12 * t_end;
+        let per_piece = (size.panels * size.nodes) as f64;
+        let mut rule = Self {
+            size,
+            weights: Vec::new(),
+            phi: Vec::new(),
+            int: Vec::new(),
+            int_end: vec![0.0; p],
+            stops: Vec::with_capacity(times.len()),
+        };
+        let mut phi = vec![0.0; p];
+        let mut next = 0;
+        let push_stops = |rule: &mut Self, upto: f64, next: &mut usize| {
+            while *next < times.len() && times[*next] <= upto + tol {
+                let mut int = vec![0.0; p];
+                basis.integral(times[*next].clamp(0.0, t_end), &mut int);
+                rule.stops.push((rule.weights.len(), int));
+                *next += 1;
+            }
+        };
+        push_stops(&mut rule, 0.0, &mut next);
+        for piece in pieces.windows(2) {
+            let (a0, b0) = (piece[0], piece[1]);
+            let mut edges = vec![a0];
+            edges.extend(
+                times
+                    .iter()
+                    .copied()
+                    .filter(|t| *t > a0 + tol && *t < b0 - tol),
+            );
+            edges.push(b0);
+            for e in edges.windows(2) {
+                let share = (e[1] - e[0]) / (b0 - a0);
+                let need = (per_piece * share).ceil() as usize + 4;
+                let panels = need.div_ceil(MAX_NODES - 8).max(1);
+                let nodes = need.div_ceil(panels).clamp(4, MAX_NODES);
+                let gl = gauss_legendre(nodes);
+                let h = (e[1] - e[0]) / panels as f64;
+                for c in 0..panels {
+                    let a = e[0] + c as f64 * h;
+                    for (xi, wi) in gl.0.iter().zip(&gl.1) {
+                        let t = a + 0.5 * (xi + 1.0) * h;
+                        rule.weights.push(0.5 * wi * h);
+                        basis.eval(t, &mut phi);
+                        rule.phi.extend_from_slice(&phi);
+                        basis.integral(t, &mut phi);
+                        rule.int.extend_from_slice(&phi);
+                    }
+                }
+                push_stops(&mut rule, e[1], &mut next);
+            }
+        }
+        while next < times.len() {
+            let mut int = vec![0.0; p];
+            basis.integral(t_end, &mut int);
+            rule.stops.push((rule.weights.len(), int));
+            next += 1;
         }
         basis.integral(t_end, &mut rule.int_end);
         rule
@@ -242,6 +323,27 @@ pub fn cascade_endpoint<M: ControlAffine + ?Sized>(
     q0: &[f64],
     order: Order,
 ) -> Result<SecondOrderFlow> {
+    let mut flows = cascade_flows_at(sys, cascade, param, rule, lambda, q0, order)?;
+    flows.pop().ok_or_else(|| Error::Integration {
+        t: param.horizon(),
+        reason: "the quadrature produced no end point".into(),
+    })
+}
+
+/// [`cascade_endpoint`] at the sample times of a rule built by
+/// [`QuadratureRule::with_stops`]: the flow (q, and J, ∇²q as asked by
+/// `order`) at each time, then the one at T (last) — the partial sums of the
+/// same rule, so a constraint sampled at tₖ and the goal come from one
+/// quadrature.
+pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
+    sys: &M,
+    cascade: &Cascade,
+    param: &Parametrization,
+    rule: &QuadratureRule,
+    lambda: &[f64],
+    q0: &[f64],
+    order: Order,
+) -> Result<Vec<SecondOrderFlow>> {
     super::validate(sys, param, lambda, q0)?;
     let (n, m) = (sys.nx(), sys.nu());
     let p = param.basis().len();
@@ -308,6 +410,45 @@ pub fn cascade_endpoint<M: ControlAffine + ?Sized>(
     let mut ejj = vec![0.0; m * m];
     let mut hjj = vec![0.0; m * m];
     let mut evaluations = 0u64;
+    let mut flows = Vec::with_capacity(rule.stops.len() + 1);
+    // The flow at a stop: the quadrature rows summed so far, the
+    // integrator rows at the stop's time.
+    let snapshot = |state: &[f64],
+                    jac: &DMatrix<f64>,
+                    hess: &[DMatrix<f64>],
+                    int: &[f64],
+                    evaluations: u64| {
+        let mut st = state.to_vec();
+        let mut jc = jac.clone();
+        for &(i, j) in &cascade.integrators {
+            st[i] = q0[i]
+                + lambda[j * p..(j + 1) * p]
+                    .iter()
+                    .zip(int)
+                    .map(|(l, c)| l * c)
+                    .sum::<f64>();
+            if order >= Order::Jacobian {
+                for k in 0..p {
+                    jc[(i, j * p + k)] = int[k];
+                }
+            }
+        }
+        let mut hs = hess.to_vec();
+        for h in &mut hs {
+            mirror_blocks(h, m, p);
+        }
+        SecondOrderFlow {
+            state: st,
+            jacobian: jc,
+            hessians: hs,
+            evaluations,
+        }
+    };
+    let mut stop = 0;
+    while stop < rule.stops.len() && rule.stops[stop].0 == 0 {
+        flows.push(snapshot(&state, &jac, &hess, &rule.stops[stop].1, 0));
+        stop += 1;
+    }
     for nn in 0..rule.len() {
         let w = rule.weights[nn];
         let phi = &rule.phi[nn * p..(nn + 1) * p];
@@ -387,30 +528,45 @@ pub fn cascade_endpoint<M: ControlAffine + ?Sized>(
                 }
             }
         }
-    }
-    if order == Order::Hessian {
-        for h in &mut hess {
-            for j in 0..m {
-                for j2 in j + 1..m {
-                    for k in 0..p {
-                        for k2 in 0..p {
-                            h[(j2 * p + k2, j * p + k)] = h[(j * p + k, j2 * p + k2)];
-                        }
-                    }
-                }
-            }
+        while stop < rule.stops.len() && rule.stops[stop].0 == nn + 1 {
+            flows.push(snapshot(
+                &state,
+                &jac,
+                &hess,
+                &rule.stops[stop].1,
+                evaluations,
+            ));
+            stop += 1;
         }
+    }
+    for h in &mut hess {
+        mirror_blocks(h, m, p);
     }
     check_finite("integrated state", &state).map_err(|_| Error::Integration {
         t: param.horizon(),
         reason: "the state became non-finite".into(),
     })?;
-    Ok(SecondOrderFlow {
+    flows.push(SecondOrderFlow {
         state,
         jacobian: jac,
         hessians: hess,
         evaluations,
-    })
+    });
+    Ok(flows)
+}
+
+/// Copy the upper blocks (j ≤ j2) of a Hessian summed blockwise onto the
+/// lower ones (∇²K is symmetric).
+fn mirror_blocks(h: &mut DMatrix<f64>, m: usize, p: usize) {
+    for j in 0..m {
+        for j2 in j + 1..m {
+            for k in 0..p {
+                for k2 in 0..p {
+                    h[(j2 * p + k2, j * p + k)] = h[(j * p + k, j2 * p + k2)];
+                }
+            }
+        }
+    }
 }
 
 impl<M: ControlAffine + ?Sized> Fields<'_, M> {

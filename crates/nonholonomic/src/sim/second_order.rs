@@ -78,8 +78,8 @@ pub fn second_order<M: ControlAffine + ?Sized>(
     })
 }
 
-/// [`second_order`] sampled at `times` (non-decreasing, within [0, T]; exact
-/// integrator stops): one flow per time, then the one at T (last), so that
+/// [`second_order`] sampled at `times` (non-decreasing, within [0, T]; by
+/// the integrator's dense output): one flow per time, then the one at T (last), so that
 /// the curvature ∇²q(tₖ) of state constraints sampled at tₖ comes from the
 /// same integration as the goal's.
 pub fn second_order_at<M: ControlAffine + ?Sized>(
@@ -107,20 +107,39 @@ pub fn second_order_at<M: ControlAffine + ?Sized>(
     let mut out = Vec::with_capacity(times.len() + 1);
     let tol = 1e-12 * t_end;
     let mut next = 0;
-    while next < times.len() && times[next] <= tol {
-        out.push(unpack(&y, n, p, 0));
-        next += 1;
-    }
-    for w in segment_grid(param, times).windows(2) {
+    // Segments between the basis breakpoints; the samples inside come from
+    // the dense output (no stops, the steps of the unsampled integration).
+    let grid = segment_grid(param, &[]);
+    let segments = grid.len().saturating_sub(1);
+    for (k, w) in grid.windows(2).enumerate() {
+        let end = if k + 1 == segments {
+            times.len()
+        } else {
+            next + times[next..]
+                .iter()
+                .take_while(|t| **t <= w[1] + tol)
+                .count()
+        };
+        let local: Vec<f64> = times[next..end]
+            .iter()
+            .map(|t| t.clamp(w[0], w[1]))
+            .collect();
         rhs.window.set((w[0], w[1]));
+        let before = evaluations;
         let stats = ig
-            .integrate(|t, y, dy| rhs.eval(t, y, dy), w[0], w[1], &mut y, opts)
+            .integrate_dense(
+                |t, y, dy| rhs.eval(t, y, dy),
+                w[0],
+                w[1],
+                &mut y,
+                opts,
+                &local,
+                |_, v| out.push(unpack(v, n, p, before)),
+                |_, _| {},
+            )
             .map_err(|e| step_error(e, opts))?;
         evaluations += stats.evaluations;
-        while next < times.len() && (w[1] - times[next]).abs() <= tol {
-            out.push(unpack(&y, n, p, evaluations));
-            next += 1;
-        }
+        next = end;
     }
     check_finite("integrated state", &y).map_err(|_| Error::Integration {
         t: param.horizon(),
