@@ -37,20 +37,75 @@ fn render(
     font::register();
     let err = draw_error(path);
     match fmt {
-        Format::Gif => {
-            let root = BitMapBackend::gif(path, size, DELAY_MS)
-                .map_err(|e| err(e.into()))?
-                .into_drawing_area();
-            for k in 0..n {
-                frame(&root, k).map_err(&err)?;
-                root.present().map_err(|e| err(e.into()))?;
-            }
-        }
+        Format::Gif => write_gif(path, size, n, &mut frame)?,
         _ => {
             let root = SVGBackend::new(path, size).into_drawing_area();
             still(&root).map_err(&err)?;
             root.present().map_err(|e| err(e.into()))?;
         }
+    }
+    Ok(())
+}
+
+/// The frames `frame(root, k)`, k = 0..n, as a looping GIF on one global
+/// palette: NeuQuant (the quantizer plotters' GIF backend runs on every
+/// frame) trained once on the first and the last frame, every pixel mapped
+/// to its nearest palette entry. The drawings have few colours (lines, fills,
+/// text and their anti-aliased edges), which the first and last frames hold.
+fn write_gif(
+    path: &Path,
+    size: (u32, u32),
+    n: usize,
+    frame: &mut impl FnMut(&DrawingArea<BitMapBackend<'_>, Shift>, usize) -> DrawResult,
+) -> Result<(), VizError> {
+    let err = draw_error(path);
+    let gif_err = |e: gif::EncodingError| VizError::Draw {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    };
+    let (w, h) = size;
+    let (gw, gh) = (
+        u16::try_from(w).map_err(|_| VizError::BadInput(format!("frame width {w} > 65535")))?,
+        u16::try_from(h).map_err(|_| VizError::BadInput(format!("frame height {h} > 65535")))?,
+    );
+    let pixels = w as usize * h as usize;
+    let mut rgb = vec![0u8; 3 * pixels];
+    let mut draw = |k: usize, rgb: &mut Vec<u8>| -> Result<(), VizError> {
+        rgb.fill(255);
+        let root = BitMapBackend::with_buffer(rgb, size).into_drawing_area();
+        frame(&root, k).map_err(&err)?;
+        root.present().map_err(|e| err(e.into()))
+    };
+    // The palette, from the first and the last frame.
+    let mut sample = Vec::with_capacity(8 * pixels);
+    for k in [0, n.saturating_sub(1)] {
+        draw(k, &mut rgb)?;
+        sample.extend(rgb.chunks_exact(3).flat_map(|c| [c[0], c[1], c[2], 255]));
+    }
+    let quant = color_quant::NeuQuant::new(10, 256, &sample);
+    let palette = quant.color_map_rgb();
+    let file = std::fs::File::create(path).map_err(|source| VizError::Io {
+        action: "write",
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut encoder =
+        gif::Encoder::new(std::io::BufWriter::new(file), gw, gh, &palette).map_err(gif_err)?;
+    encoder.set_repeat(gif::Repeat::Infinite).map_err(gif_err)?;
+    let mut indices = vec![0u8; pixels];
+    for k in 0..n {
+        draw(k, &mut rgb)?;
+        for (i, c) in indices.iter_mut().zip(rgb.chunks_exact(3)) {
+            *i = quant.index_of(&[c[0], c[1], c[2], 255]) as u8;
+        }
+        let frame = gif::Frame {
+            width: gw,
+            height: gh,
+            delay: (DELAY_MS / 10) as u16,
+            buffer: std::borrow::Cow::Borrowed(&indices),
+            ..gif::Frame::default()
+        };
+        encoder.write_frame(&frame).map_err(gif_err)?;
     }
     Ok(())
 }
