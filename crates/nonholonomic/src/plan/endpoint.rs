@@ -6,7 +6,9 @@ use std::sync::Mutex;
 
 use crate::error::{Error, Result, check_vector};
 use crate::param::Parametrization;
-use crate::sim::cascade::{MAX_TABLE, Order, QuadratureRule, cascade_endpoint, cascade_flows_at};
+use crate::sim::cascade::{
+    MAX_TABLE, Order, QuadratureRule, RuleSize, cascade_endpoint, cascade_flows_at,
+};
 use crate::sim::{self, IntegratorOptions, Mode};
 use crate::system::{Cascade, ControlAffine, detect_cascade};
 
@@ -108,12 +110,10 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
     pub fn fall_back_to_integrator(&mut self) -> bool {
         self.quadrature.take().is_some()
     }
-    /// The quadrature evaluation at λ, with the rule sized for this control.
-    fn quadrature_eval(
-        &self,
-        lambda: &[f64],
-        order: Order,
-    ) -> Option<Result<sim::SecondOrderFlow>> {
+    /// The quadrature state and the rule size the control λ needs (sized
+    /// by its largest input at the a-priori rule's nodes); `None` when the
+    /// map integrates, `Err` for coefficients of the wrong length.
+    fn quadrature_size(&self, lambda: &[f64]) -> Option<Result<(&Quadrature, RuleSize)>> {
         let q = self.quadrature.as_ref()?;
         if lambda.len() != self.param.n_params() {
             return Some(Err(Error::Dimension {
@@ -123,7 +123,18 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             }));
         }
         let u_max = q.base.max_input(lambda, self.param.nu());
-        let size = QuadratureRule::size_for(self.param, u_max);
+        Some(Ok((q, QuadratureRule::size_for(self.param, u_max))))
+    }
+    /// The quadrature evaluation at λ, with the rule sized for this control.
+    fn quadrature_eval(
+        &self,
+        lambda: &[f64],
+        order: Order,
+    ) -> Option<Result<sim::SecondOrderFlow>> {
+        let (q, size) = match self.quadrature_size(lambda)? {
+            Ok(qs) => qs,
+            Err(e) => return Some(Err(e)),
+        };
         let run = |rule: &QuadratureRule| {
             cascade_endpoint(
                 self.sys, &q.cascade, self.param, rule, lambda, &self.q0, order,
@@ -159,16 +170,10 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
         times: &[f64],
         order: Order,
     ) -> Option<Result<Vec<sim::SecondOrderFlow>>> {
-        let q = self.quadrature.as_ref()?;
-        if lambda.len() != self.param.n_params() {
-            return Some(Err(Error::Dimension {
-                what: "control coefficients".into(),
-                expected: self.param.n_params(),
-                got: lambda.len(),
-            }));
-        }
-        let u_max = q.base.max_input(lambda, self.param.nu());
-        let size = QuadratureRule::size_for(self.param, u_max);
+        let (q, size) = match self.quadrature_size(lambda)? {
+            Ok(qs) => qs,
+            Err(e) => return Some(Err(e)),
+        };
         let size = if q.base.size.covers(&size) {
             q.base.size
         } else {

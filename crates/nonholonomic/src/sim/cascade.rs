@@ -39,7 +39,7 @@ use num_dual::{Dual64, HyperDual64};
 
 use super::SecondOrderFlow;
 use crate::error::{Error, Result, check_finite};
-use crate::param::Parametrization;
+use crate::param::{Basis, Parametrization};
 use crate::system::{Cascade, ControlAffine};
 
 /// Gauss–Legendre nodes per panel: the fewest and the most.
@@ -113,44 +113,11 @@ pub struct QuadratureRule {
 impl QuadratureRule {
     /// The rule of `size` on each smooth piece of the basis of `param`.
     pub fn new(param: &Parametrization, size: RuleSize) -> Self {
-        let RuleSize {
-            panels,
-            nodes: nodes_per_panel,
-        } = size;
+        let mut rule = Self::empty(param, size);
         let basis = param.basis();
-        let p = basis.len();
-        let t_end = param.horizon();
-        let mut edges: Vec<f64> = std::iter::once(0.0)
-            .chain(basis.breakpoints())
-            .chain(std::iter::once(t_end))
-            .collect();
-        edges.dedup();
-        let gl = gauss_legendre(nodes_per_panel);
-        let (x, w) = (&gl.0, &gl.1);
-        let nodes = (edges.len() - 1) * panels * nodes_per_panel;
-        let mut rule = Self {
-            size,
-            weights: Vec::with_capacity(nodes),
-            phi: vec![0.0; nodes * p],
-            int: vec![0.0; nodes * p],
-            int_end: vec![0.0; p],
-            stops: Vec::new(),
-        };
-        let mut n = 0;
-        for e in edges.windows(2) {
-            let h = (e[1] - e[0]) / panels as f64;
-            for c in 0..panels {
-                let a = e[0] + c as f64 * h;
-                for (xi, wi) in x.iter().zip(w) {
-                    let t = a + 0.5 * (xi + 1.0) * h;
-                    rule.weights.push(0.5 * wi * h);
-                    basis.eval(t, &mut rule.phi[n * p..(n + 1) * p]);
-                    basis.integral(t, &mut rule.int[n * p..(n + 1) * p]);
-                    n += 1;
-                }
-            }
+        for e in super::segment_grid(param).windows(2) {
+            rule.push_panels(basis, (e[0], e[1]), size.panels, size.nodes);
         }
-        basis.integral(t_end, &mut rule.int_end);
         rule
     }
 
@@ -164,23 +131,11 @@ impl QuadratureRule {
         let basis = param.basis();
         let p = basis.len();
         let t_end = param.horizon();
-        let mut pieces: Vec<f64> = std::iter::once(0.0)
-            .chain(basis.breakpoints())
-            .chain(std::iter::once(t_end))
-            .collect();
-        pieces.dedup();
         let tol = 1e-12 * t_end;
         let per_piece = (size.panels * size.nodes) as f64;
-        let mut rule = Self {
-            size,
-            weights: Vec::new(),
-            phi: Vec::new(),
-            int: Vec::new(),
-            int_end: vec![0.0; p],
-            stops: Vec::with_capacity(times.len()),
-        };
-        let mut phi = vec![0.0; p];
+        let mut rule = Self::empty(param, size);
         let mut next = 0;
+        // The stops at the times up to `upto`, after the nodes so far.
         let push_stops = |rule: &mut Self, upto: f64, next: &mut usize| {
             while *next < times.len() && times[*next] <= upto + tol {
                 let mut int = vec![0.0; p];
@@ -190,7 +145,7 @@ impl QuadratureRule {
             }
         };
         push_stops(&mut rule, 0.0, &mut next);
-        for piece in pieces.windows(2) {
+        for piece in super::segment_grid(param).windows(2) {
             let (a0, b0) = (piece[0], piece[1]);
             let mut edges = vec![a0];
             edges.extend(
@@ -205,30 +160,51 @@ impl QuadratureRule {
                 let need = (per_piece * share).ceil() as usize + 4;
                 let panels = need.div_ceil(MAX_NODES - 8).max(1);
                 let nodes = need.div_ceil(panels).clamp(4, MAX_NODES);
-                let gl = gauss_legendre(nodes);
-                let h = (e[1] - e[0]) / panels as f64;
-                for c in 0..panels {
-                    let a = e[0] + c as f64 * h;
-                    for (xi, wi) in gl.0.iter().zip(&gl.1) {
-                        let t = a + 0.5 * (xi + 1.0) * h;
-                        rule.weights.push(0.5 * wi * h);
-                        basis.eval(t, &mut phi);
-                        rule.phi.extend_from_slice(&phi);
-                        basis.integral(t, &mut phi);
-                        rule.int.extend_from_slice(&phi);
-                    }
-                }
+                rule.push_panels(basis, (e[0], e[1]), panels, nodes);
                 push_stops(&mut rule, e[1], &mut next);
             }
         }
-        while next < times.len() {
-            let mut int = vec![0.0; p];
-            basis.integral(t_end, &mut int);
-            rule.stops.push((rule.weights.len(), int));
-            next += 1;
-        }
-        basis.integral(t_end, &mut rule.int_end);
+        // Times past T (by rounding) stop at T.
+        push_stops(&mut rule, f64::INFINITY, &mut next);
         rule
+    }
+
+    /// A rule of `size` without nodes yet (∫₀ᵀφ tabulated).
+    fn empty(param: &Parametrization, size: RuleSize) -> Self {
+        let p = param.basis().len();
+        let mut int_end = vec![0.0; p];
+        param.basis().integral(param.horizon(), &mut int_end);
+        Self {
+            size,
+            weights: Vec::new(),
+            phi: Vec::new(),
+            int: Vec::new(),
+            int_end,
+            stops: Vec::new(),
+        }
+    }
+
+    /// Append `panels` equal panels of the `nodes`-point Gauss–Legendre rule
+    /// on [a, b], with φ and its integral tabulated at the nodes.
+    fn push_panels(&mut self, basis: &dyn Basis, (a, b): (f64, f64), panels: usize, nodes: usize) {
+        let p = basis.len();
+        let gl = gauss_legendre(nodes);
+        let h = (b - a) / panels as f64;
+        let start = self.weights.len();
+        self.weights.reserve(panels * nodes);
+        self.phi.resize((start + panels * nodes) * p, 0.0);
+        self.int.resize((start + panels * nodes) * p, 0.0);
+        let mut n = start;
+        for c in 0..panels {
+            let left = a + c as f64 * h;
+            for (xi, wi) in gl.0.iter().zip(&gl.1) {
+                let t = left + 0.5 * (xi + 1.0) * h;
+                self.weights.push(0.5 * wi * h);
+                basis.eval(t, &mut self.phi[n * p..(n + 1) * p]);
+                basis.integral(t, &mut self.int[n * p..(n + 1) * p]);
+                n += 1;
+            }
+        }
     }
 
     /// The a-priori size of the rule for a control whose inputs stay below

@@ -125,7 +125,7 @@ pub fn flow<M: ControlAffine + ?Sized>(
     let mut y = aug.initial(q0);
     let mut ig = Dop853::new(y.len());
     let mut evaluations = 0u64;
-    let grid = segment_grid(param, &[]);
+    let grid = segment_grid(param);
     for w in grid.windows(2) {
         evaluations += integrate_segment(&aug, &mut ig, w[0], w[1], &mut y, opts)?;
     }
@@ -585,20 +585,8 @@ fn dense_segments<M: ControlAffine + ?Sized>(
 ) -> Result<()> {
     // Two callbacks of the integrator share `visit` (never at once).
     let visit = std::cell::RefCell::new(visit);
-    let t_end = param.horizon();
-    let tol = 1e-12 * t_end;
-    let grid = segment_grid(param, &[]);
     let mut ig = Dop853::new(y.len());
-    let mut next = 0;
-    let segments = grid.len().saturating_sub(1);
-    for (s, w) in grid.windows(2).enumerate() {
-        let (t0, t1) = (w[0], w[1]);
-        let end = if s + 1 == segments {
-            times.len()
-        } else {
-            next + times[next..].iter().take_while(|t| **t <= t1 + tol).count()
-        };
-        let local: Vec<f64> = times[next..end].iter().map(|t| t.clamp(t0, t1)).collect();
+    for (t0, t1, local) in sampled_segments(param, times) {
         aug.set_window(t0, t1);
         ig.integrate_dense(
             |t, y, dy| aug.rhs(t, y, dy),
@@ -611,17 +599,16 @@ fn dense_segments<M: ControlAffine + ?Sized>(
             |t, v| (visit.borrow_mut())(t, v, false),
         )
         .map_err(|e| step_error(e, opts))?;
-        next = end;
     }
     Ok(())
 }
 
-/// Sorted, deduplicated times 0 = t₀ < … < T: the basis breakpoints and `extra`.
-fn segment_grid(param: &Parametrization, extra: &[f64]) -> Vec<f64> {
+/// Sorted, deduplicated times 0 = t₀ < … < T: the basis breakpoints, the
+/// edges of the control's smooth segments.
+pub(crate) fn segment_grid(param: &Parametrization) -> Vec<f64> {
     let t_end = param.horizon();
     let mut g: Vec<f64> = std::iter::once(0.0)
         .chain(param.basis().breakpoints())
-        .chain(extra.iter().copied())
         .chain(std::iter::once(t_end))
         .filter(|t| (0.0..=t_end).contains(t))
         .collect();
@@ -631,6 +618,36 @@ fn segment_grid(param: &Parametrization, extra: &[f64]) -> Vec<f64> {
         *last = t_end;
     }
     g
+}
+
+/// The smooth segments [t₀, t₁] of the control, each with the sample
+/// `times` (non-decreasing, within [0, T]) it holds, clamped into it (a time
+/// within 1e-12·T past a segment's end belongs to it; the last segment
+/// takes any left), in order.
+pub(crate) fn sampled_segments(
+    param: &Parametrization,
+    times: &[f64],
+) -> Vec<(f64, f64, Vec<f64>)> {
+    let tol = 1e-12 * param.horizon();
+    let grid = segment_grid(param);
+    let segments = grid.len().saturating_sub(1);
+    let mut next = 0;
+    let mut out = Vec::with_capacity(segments);
+    for (s, w) in grid.windows(2).enumerate() {
+        let (t0, t1) = (w[0], w[1]);
+        let end = if s + 1 == segments {
+            times.len()
+        } else {
+            next + times[next..].iter().take_while(|t| **t <= t1 + tol).count()
+        };
+        out.push((
+            t0,
+            t1,
+            times[next..end].iter().map(|t| t.clamp(t0, t1)).collect(),
+        ));
+        next = end;
+    }
+    out
 }
 
 fn integrate_segment<M: ControlAffine + ?Sized>(

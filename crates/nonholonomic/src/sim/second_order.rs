@@ -24,7 +24,7 @@ use std::cell::{Cell, RefCell};
 use nalgebra::DMatrix;
 use num_dual::HyperDual64;
 
-use super::{Dop853, IntegratorOptions, segment_grid, step_error};
+use super::{Dop853, IntegratorOptions, sampled_segments, step_error};
 use crate::error::{Error, Result, check_finite};
 use crate::param::Parametrization;
 use crate::system::ControlAffine;
@@ -105,32 +105,16 @@ pub fn second_order_at<M: ControlAffine + ?Sized>(
     let mut ig = Dop853::new(y.len());
     let mut evaluations = 0u64;
     let mut out = Vec::with_capacity(times.len() + 1);
-    let tol = 1e-12 * t_end;
-    let mut next = 0;
     // Segments between the basis breakpoints; the samples inside come from
     // the dense output (no stops, the steps of the unsampled integration).
-    let grid = segment_grid(param, &[]);
-    let segments = grid.len().saturating_sub(1);
-    for (k, w) in grid.windows(2).enumerate() {
-        let end = if k + 1 == segments {
-            times.len()
-        } else {
-            next + times[next..]
-                .iter()
-                .take_while(|t| **t <= w[1] + tol)
-                .count()
-        };
-        let local: Vec<f64> = times[next..end]
-            .iter()
-            .map(|t| t.clamp(w[0], w[1]))
-            .collect();
-        rhs.window.set((w[0], w[1]));
+    for (t0, t1, local) in sampled_segments(param, times) {
+        rhs.window.set((t0, t1));
         let before = evaluations;
         let stats = ig
             .integrate_dense(
                 |t, y, dy| rhs.eval(t, y, dy),
-                w[0],
-                w[1],
+                t0,
+                t1,
                 &mut y,
                 opts,
                 &local,
@@ -139,7 +123,6 @@ pub fn second_order_at<M: ControlAffine + ?Sized>(
             )
             .map_err(|e| step_error(e, opts))?;
         evaluations += stats.evaluations;
-        next = end;
     }
     check_finite("integrated state", &y).map_err(|_| Error::Integration {
         t: param.horizon(),
