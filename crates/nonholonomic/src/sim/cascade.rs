@@ -2,7 +2,7 @@
 //! Jacobian and its Hessians without a stepping ODE solver.
 //!
 //! For a [`Cascade`] the integrator states are θᵢ(t) = θ₀ᵢ + Σₖ λ_{j(i)k}
-//! ∫₀ᵗφₖ, known in closed form ([`Basis::integral`](crate::param::Basis::integral)),
+//! ∫₀ᵗφₖ, known in closed form ([`Basis::integral`]),
 //! and each quadrature state is
 //!
 //! ```text
