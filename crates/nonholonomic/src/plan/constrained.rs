@@ -70,7 +70,9 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::constraints::{CHECK_POINTS, ConstraintReport, Constraints, Row, check_grid};
+use super::constraints::{
+    CHECK_POINTS, ConstraintReport, Constraints, Row, VIOLATION_TOL, check_grid,
+};
 use super::linalg::{Svd, norm};
 use super::qp;
 use super::solver::{Iterate, Solver};
@@ -100,6 +102,14 @@ const STALL_WINDOW: usize = 8;
 const COARSE_POINTS: usize = 250;
 /// Half-width (in samples) of the cluster added around a violated minimum.
 const CLUSTER: i32 = 2;
+/// Sampled minima below this fraction of the constraints' scale are
+/// tracked between SQP iterates ([`Sampler::track_minima`]).
+const TRACK_NEAR: f64 = 1e-3;
+/// A tracked minimum whose parabola dips less than this below the nearest
+/// sample adds none (1 % of the check's tolerance).
+const TRACK_DIP: f64 = 1e-2 * VIOLATION_TOL;
+/// Largest number of sample times of the planner.
+const MAX_SAMPLES: usize = 400;
 /// Armijo constant.
 const ARMIJO: f64 = 1e-4;
 /// Step halvings per line search.
@@ -181,6 +191,83 @@ impl<'c> Sampler<'c> {
         }
         self.times.sort_by(f64::total_cmp);
         self.times.len() - before
+    }
+
+    /// Local reduction between SQP iterates: for each near-active local
+    /// minimum of a row over the samples (γ at sample k no larger than at
+    /// its neighbours and below [`TRACK_NEAR`]·(1 + max|γ|)), the vertex t*
+    /// of the parabola through the three samples is added when the parabola
+    /// dips more than [`TRACK_DIP`] below the nearest sample. The touching point of a constraint
+    /// moves as the plan changes; with samples that follow it, the SQP
+    /// converges on the constraint's true minimum instead of on the nearest
+    /// sample, and the dense check finds no dip between samples (T02: five
+    /// check-and-resample rounds before). Returns the old times when any
+    /// were added (for [`Sampler::remap`]). At most [`MAX_SAMPLES`] times.
+    fn track_minima(&mut self, g: &[f64]) -> Option<Vec<f64>> {
+        let r = self.rows.len();
+        let n = self.times.len();
+        if r == 0 || g.len() != r * n || n < 3 || n >= MAX_SAMPLES {
+            return None;
+        }
+        let near = TRACK_NEAR * (1.0 + g.iter().fold(0.0_f64, |a, v| a.max(v.abs())));
+        let mut add = Vec::new();
+        for row in 0..r {
+            let at = |k: usize| g[k * r + row];
+            for k in 1..n - 1 {
+                let (gl, gk, gr) = (at(k - 1), at(k), at(k + 1));
+                if !(gk <= gl && gk <= gr && gk < near) {
+                    continue;
+                }
+                let (tl, tk, tr) = (self.times[k - 1], self.times[k], self.times[k + 1]);
+                // The vertex of the interpolating parabola, from its divided
+                // differences: t* = (tl + tk)/2 − d1/(2 d2).
+                let d1 = (gk - gl) / (tk - tl);
+                let d2 = ((gr - gk) / (tr - tk) - d1) / (tr - tl);
+                if !(d2 > 0.0) {
+                    continue;
+                }
+                let t = 0.5 * (tl + tk) - d1 / (2.0 * d2);
+                // The parabola dips d2·δ² below its value at the nearest
+                // sample, δ away: only a dip the dense check could see is
+                // worth a sample (more would add nearly dependent rows on
+                // every iterate and slow the SQP to a linear rate).
+                let nearest = [tl, tk, tr]
+                    .iter()
+                    .fold(f64::INFINITY, |a, s| a.min((s - t).abs()));
+                if t > tl && t < tr && d2 * nearest * nearest > TRACK_DIP {
+                    add.push(t);
+                }
+            }
+        }
+        add.truncate(MAX_SAMPLES - n);
+        if add.is_empty() {
+            return None;
+        }
+        let old = self.times.clone();
+        self.add(&add);
+        Some(old)
+    }
+
+    /// Sample-indexed values (multipliers) of the times `old` carried to the
+    /// current times (zero at the new ones).
+    fn remap(&self, old: &[f64], values: &[f64]) -> Vec<f64> {
+        let r = self.rows.len();
+        let mut out = vec![0.0; self.m()];
+        let mut k = 0;
+        for (j, t) in old.iter().enumerate() {
+            while k < self.times.len() && self.times[k] != *t {
+                k += 1;
+            }
+            if k == self.times.len() {
+                break;
+            }
+            for row in 0..r {
+                if let Some(v) = values.get(j * r + row) {
+                    out[k * r + row] = *v;
+                }
+            }
+        }
+        out
     }
 
     fn m(&self) -> usize {
@@ -566,7 +653,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
     }
 
     /// SQP on min |λ|² over the sampled problem from the feasible `lin`.
-    fn minimize(&mut self, s: &Sampler<'_>, start: Lin) -> SqpOutcome {
+    fn minimize(&mut self, s: &mut Sampler<'_>, start: Lin) -> SqpOutcome {
         let p = start.lambda.len();
         let mut lin = start;
         // Least-squares goal multipliers to start with.
@@ -665,7 +752,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                         continue;
                     };
                     if energy(&trial) + rho * theta(&c, &gv) <= merit0 + ARMIJO * alpha * slope {
-                        accepted = Some((trial, false));
+                        accepted = Some((trial, false, gv));
                         break;
                     }
                     // Second-order correction of a rejected full step (the
@@ -683,7 +770,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                             if let Some((c2, g2)) = s.values(self, &soc)
                                 && energy(&soc) + rho * theta(&c2, &g2) <= merit0 + ARMIJO * slope
                             {
-                                accepted = Some((soc, true));
+                                accepted = Some((soc, true, g2));
                                 break;
                             }
                         }
@@ -691,7 +778,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                     alpha *= 0.5;
                 }
             }
-            let Some((trial, soc)) = accepted else {
+            let Some((trial, soc, g_trial)) = accepted else {
                 return SqpOutcome {
                     qp_ok: true,
                     lin,
@@ -728,6 +815,9 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 0.0
             };
             hessian_rtol = (1e-3 * kkt_res / gnorm).clamp(1e-8, 1e-5);
+            if let Some(old) = s.track_minima(&g_trial) {
+                pi = s.remap(&old, &pi);
+            }
             let lz = s.linearize(self, trial);
             match lz {
                 Ok(l) => lin = l,
@@ -848,7 +938,7 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
         let resumed = if solver.opts.refine_energy && round > 0 {
             s.linearize(solver, lambda.clone())
                 .ok()
-                .map(|l| solver.minimize(&s, l))
+                .map(|l| solver.minimize(&mut s, l))
                 .filter(|out| out.qp_ok)
         } else {
             None
@@ -868,7 +958,7 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
                 let feasible_energy = energy(&lin.lambda);
                 energy_before.get_or_insert(feasible_energy);
                 if solver.opts.refine_energy {
-                    Ok(solver.minimize(&s, lin))
+                    Ok(solver.minimize(&mut s, lin))
                 } else {
                     Err(lin)
                 }
@@ -988,4 +1078,50 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
         None,
     );
     with_check(r, c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plan::constraints::Bound;
+
+    fn one_bound() -> Constraints {
+        Constraints {
+            state_bounds: vec![Bound {
+                name: "x".into(),
+                index: 0,
+                lower: Some(0.0),
+                upper: None,
+            }],
+            ..Constraints::default()
+        }
+    }
+
+    #[test]
+    fn tracked_minima_land_on_the_vertex_and_stop_there() {
+        let c = one_bound();
+        let mut s = Sampler::new(&c, 1.0);
+        let gamma = |t: f64| 50.0 * (t - 0.4321) * (t - 0.4321) - 1e-7;
+        let g: Vec<f64> = s.times.iter().map(|t| gamma(*t)).collect();
+        let pi: Vec<f64> = s
+            .times
+            .iter()
+            .map(|t| if *t == 0.45 { 3.0 } else { 0.0 })
+            .collect();
+        let old = s.track_minima(&g).expect("a dip of 1.6e-2 between samples");
+        assert_eq!(s.times.len(), old.len() + 1);
+        let k = s.times.iter().position(|t| (t - 0.4321).abs() < 1e-12);
+        assert!(k.is_some(), "{:?}", s.times);
+        // The multipliers follow their times; the new sample starts at 0.
+        let moved = s.remap(&old, &pi);
+        let at = |t: f64| moved[s.times.iter().position(|x| *x == t).expect("time")];
+        assert_eq!(at(0.45), 3.0);
+        assert_eq!(moved.iter().sum::<f64>(), 3.0);
+        // With a sample at the vertex, nothing dips: no more samples.
+        let g: Vec<f64> = s.times.iter().map(|t| gamma(*t)).collect();
+        assert!(s.track_minima(&g).is_none());
+        // A minimum far from active is not tracked.
+        let far: Vec<f64> = s.times.iter().map(|t| gamma(*t) + 10.0).collect();
+        assert!(s.track_minima(&far).is_none());
+    }
 }

@@ -2,7 +2,7 @@
 
 use nalgebra::DMatrix;
 
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 use crate::error::{Error, Result, check_vector};
 use crate::param::Parametrization;
@@ -20,7 +20,35 @@ struct Quadrature {
     cascade: Cascade,
     base: QuadratureRule,
     /// The last few larger rules controls needed, newest last.
-    larger: Mutex<Vec<std::sync::Arc<QuadratureRule>>>,
+    larger: Mutex<Vec<((), Arc<QuadratureRule>)>>,
+    /// The last few rules with sample stops, with their times, newest last:
+    /// a constrained planner asks for the same samples on every iterate of
+    /// a round, and building the rule (φ and ∫φ at every node) was 18 % of
+    /// a constrained T02 plan (perf).
+    stopped: Mutex<Vec<(Vec<f64>, Arc<QuadratureRule>)>>,
+}
+
+/// Keep at most this many rules in each of [`Quadrature`]'s caches.
+const CACHED_RULES: usize = 4;
+
+/// The cached rule that `matches`, or a new one from `build`, kept as the
+/// newest of at most [`CACHED_RULES`].
+fn cached<K>(
+    cache: &Mutex<Vec<(K, Arc<QuadratureRule>)>>,
+    matches: impl Fn(&K, &QuadratureRule) -> bool,
+    build: impl FnOnce() -> (K, QuadratureRule),
+) -> Arc<QuadratureRule> {
+    let mut rules = cache.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((_, r)) = rules.iter().find(|(k, r)| matches(k, r)) {
+        return r.clone();
+    }
+    let (key, rule) = build();
+    let rule = Arc::new(rule);
+    if rules.len() >= CACHED_RULES {
+        rules.remove(0);
+    }
+    rules.push((key, rule.clone()));
+    rule
 }
 
 /// The end-point map of a system from a fixed start under a parametrized
@@ -74,6 +102,7 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
                     cascade,
                     base: QuadratureRule::new(self.param, base),
                     larger: Mutex::new(Vec::new()),
+                    stopped: Mutex::new(Vec::new()),
                 });
                 Ok(self)
             }
@@ -143,20 +172,11 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
         if q.base.size.covers(&size) {
             return Some(run(&q.base));
         }
-        let rule = {
-            let mut larger = q.larger.lock().unwrap_or_else(|e| e.into_inner());
-            match larger.iter().find(|r| r.size == size) {
-                Some(r) => r.clone(),
-                None => {
-                    let r = std::sync::Arc::new(QuadratureRule::new(self.param, size));
-                    if larger.len() >= 4 {
-                        larger.remove(0);
-                    }
-                    larger.push(r.clone());
-                    r
-                }
-            }
-        };
+        let rule = cached(
+            &q.larger,
+            |_, r| r.size == size,
+            || ((), QuadratureRule::new(self.param, size)),
+        );
         Some(run(&rule))
     }
     /// The quadrature flows (q, and J, ∇²q as asked by `order`) at each of
@@ -179,7 +199,14 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
         } else {
             size
         };
-        let rule = QuadratureRule::with_stops(self.param, size, times);
+        let rule = cached(
+            &q.stopped,
+            |t, r| r.size == size && t.as_slice() == times,
+            || {
+                let rule = QuadratureRule::with_stops(self.param, size, times);
+                (times.to_vec(), rule)
+            },
+        );
         Some(cascade_flows_at(
             self.sys, &q.cascade, self.param, &rule, lambda, &self.q0, order,
         ))

@@ -51,8 +51,59 @@ pub(crate) fn least_norm(
     solve(&DMatrix::identity(p, p), &DVector::zeros(p), a, b, c, hv)
 }
 
-/// Solve the QP of the module docs.
+/// Solve the QP of the module docs by constraint generation: the QP on a
+/// working set of inequality rows (those violated or nearly active at
+/// d = 0, γᵢ = −hᵢ small), enlarged by the rows its solution violates until
+/// it violates none. The last solution is the full QP's (its KKT
+/// conditions hold with πᵢ = 0 for the rows left out), and an infeasible
+/// subset means an infeasible QP. A constrained plan samples every
+/// constraint at ~30 times, of which a handful are ever active: on T02
+/// (216 rows) the full solve was 21 % of the plan (perf).
 pub(crate) fn solve(
+    h: &DMatrix<f64>,
+    f: &DVector<f64>,
+    a: &DMatrix<f64>,
+    b: &DVector<f64>,
+    c: &DMatrix<f64>,
+    hv: &DVector<f64>,
+) -> Result<QpSolution, QpFailure> {
+    let m = c.nrows();
+    if m <= SCREEN_ROWS {
+        return solve_all(h, f, a, b, c, hv);
+    }
+    let scale = 1.0 + hv.amax();
+    let near = 1e-2 * scale;
+    let mut working: Vec<usize> = (0..m).filter(|&i| hv[i] > -near).collect();
+    loop {
+        let cs = c.select_rows(working.iter());
+        let hs = DVector::from_iterator(working.len(), working.iter().map(|&i| hv[i]));
+        let sol = solve_all(h, f, a, b, &cs, &hs)?;
+        let slack = c * &sol.d - hv;
+        let tol = 1e-12 * scale;
+        let mut in_set = vec![false; m];
+        working.iter().for_each(|&i| in_set[i] = true);
+        let violated: Vec<usize> = (0..m).filter(|&i| !in_set[i] && slack[i] < -tol).collect();
+        if violated.is_empty() {
+            let mut pi = DVector::zeros(m);
+            for (k, &i) in working.iter().enumerate() {
+                pi[i] = sol.pi[k];
+            }
+            return Ok(QpSolution {
+                d: sol.d,
+                mu: sol.mu,
+                pi,
+            });
+        }
+        working.extend(violated);
+        working.sort_unstable();
+    }
+}
+
+/// QPs with at most this many inequality rows are solved on all of them.
+const SCREEN_ROWS: usize = 24;
+
+/// Solve the QP of the module docs on all its rows.
+fn solve_all(
     h: &DMatrix<f64>,
     f: &DVector<f64>,
     a: &DMatrix<f64>,
@@ -257,6 +308,34 @@ mod tests {
         let hv = DVector::from_vec(vec![1.0, 0.0]);
         let r = solve(&h, &f, &DMatrix::zeros(0, 1), &DVector::zeros(0), &c, &hv);
         assert_eq!(r.err(), Some(QpFailure::Infeasible));
+    }
+
+    #[test]
+    fn the_screened_solve_is_the_full_solve() {
+        // 60 rows, a few far from active at d = 0 that the unconstrained
+        // step would violate, so the working set must grow.
+        let p = 4;
+        let h = DMatrix::from_fn(p, p, |i, j| if i == j { 3.0 } else { 0.5 });
+        let f = DVector::from_vec(vec![-4.0, 2.0, -1.0, 3.0]);
+        let a = DMatrix::from_row_slice(1, p, &[1.0, 1.0, 0.0, 0.0]);
+        let b = DVector::from_vec(vec![0.5]);
+        let m = 60;
+        let c = DMatrix::from_fn(m, p, |i, j| ((i * 7 + j * 3) % 11) as f64 / 5.0 - 1.0);
+        let hv = DVector::from_fn(m, |i, _| -0.5 - (i % 9) as f64);
+        let screened = solve(&h, &f, &a, &b, &c, &hv).expect("feasible");
+        let full = solve_all(&h, &f, &a, &b, &c, &hv).expect("feasible");
+        assert!(
+            (&screened.d - &full.d).amax() < 1e-12,
+            "{} {}",
+            screened.d,
+            full.d
+        );
+        assert!((&screened.pi - &full.pi).amax() < 1e-10);
+        assert!(full.pi.iter().filter(|v| **v > 0.0).count() >= 1);
+        // It is not the unconstrained step: some far row binds.
+        let free =
+            solve_all(&h, &f, &a, &b, &DMatrix::zeros(0, p), &DVector::zeros(0)).expect("feasible");
+        assert!((&free.d - &full.d).amax() > 1e-3);
     }
 
     #[test]
