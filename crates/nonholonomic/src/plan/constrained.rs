@@ -206,7 +206,7 @@ impl<'c> Sampler<'c> {
     fn track_minima(&mut self, g: &[f64]) -> Option<Vec<f64>> {
         let r = self.rows.len();
         let n = self.times.len();
-        if r == 0 || g.len() != r * n || n < 3 || n >= MAX_SAMPLES {
+        if r == 0 || g.len() != r * n || !(3..MAX_SAMPLES).contains(&n) {
             return None;
         }
         let near = TRACK_NEAR * (1.0 + g.iter().fold(0.0_f64, |a, v| a.max(v.abs())));
@@ -223,7 +223,7 @@ impl<'c> Sampler<'c> {
                 // differences: t* = (tl + tk)/2 − d1/(2 d2).
                 let d1 = (gk - gl) / (tk - tl);
                 let d2 = ((gr - gk) / (tr - tk) - d1) / (tr - tl);
-                if !(d2 > 0.0) {
+                if d2.is_nan() || d2 <= 0.0 {
                     continue;
                 }
                 let t = 0.5 * (tl + tk) - d1 / (2.0 * d2);
