@@ -72,13 +72,62 @@ impl Basis for Fourier {
     }
     fn integral(&self, t: f64, out: &mut [f64]) {
         out[0] = self.c0 * t;
+        // With x = jωt: ∫ sin = (1 − cos x)/ωⱼ = 2 sin²(x/2)/ωⱼ (no
+        // cancellation near t = 0), ∫ cos = sin x/ωⱼ = 2 sin(x/2)cos(x/2)/ωⱼ;
+        // sin(jh), cos(jh) (h = ωt/2) by the angle-addition recurrence,
+        // refreshed exactly every few steps as in `eval`. One sin_cos per
+        // call instead of two sines per harmonic: tabulating the quadrature
+        // rules of the constrained planner's moving samples spent 60 % of
+        // its time in the sines (perf, unicycle around a disc).
+        let h = 0.5 * self.omega * t;
+        let (s1, c1) = h.sin_cos();
+        let (mut s, mut co) = (s1, c1);
         for j in 1..=self.harmonics {
+            if j > 1 {
+                if j % 4 == 0 {
+                    (s, co) = (j as f64 * h).sin_cos();
+                } else {
+                    (s, co) = (s * c1 + co * s1, co * c1 - s * s1);
+                }
+            }
             let wj = j as f64 * self.omega;
-            let x = wj * t;
-            let half = (0.5 * x).sin();
-            // ∫ sin = (1 − cos x)/ωⱼ = 2 sin²(x/2)/ωⱼ, ∫ cos = sin x/ωⱼ.
-            out[2 * j - 1] = self.c * 2.0 * half * half / wj;
-            out[2 * j] = self.c * x.sin() / wj;
+            out[2 * j - 1] = self.c * 2.0 * s * s / wj;
+            out[2 * j] = self.c * 2.0 * s * co / wj;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The recurrences of `eval` and `integral` against one sine per value,
+    /// for many harmonics (several refreshes) and t near 0 (where ∫ sin is
+    /// tiny and must keep its relative accuracy).
+    #[test]
+    fn recurrences_match_direct_sines() {
+        let b = Fourier::new(1.7, 13);
+        let (mut phi, mut int) = (vec![0.0; b.len()], vec![0.0; b.len()]);
+        for t in [0.0, 1e-9, 1e-4, 0.0123, 0.5, 0.98, 1.2345, 1.7] {
+            b.eval(t, &mut phi);
+            b.integral(t, &mut int);
+            for j in 1..=13 {
+                let wj = j as f64 * b.omega;
+                let x = wj * t;
+                let ds = b.c * 2.0 * (0.5 * x).sin().powi(2) / wj;
+                let dc = b.c * x.sin() / wj;
+                // The reference's own argument is rounded by ~ε·x.
+                let arg = 4e-16 * x + 2e-15;
+                let e = |a: f64, b: f64| (a - b).abs();
+                assert!(e(phi[2 * j - 1], b.c * x.sin()) < b.c * arg, "t {t} j {j}");
+                assert!(e(phi[2 * j], b.c * x.cos()) < b.c * arg, "t {t} j {j}");
+                let rel = 4e-15 * ds + b.c / wj * 4e-16 * x * x.min(1.0);
+                assert!(e(int[2 * j - 1], ds) <= rel, "t {t} j {j}");
+                assert!(
+                    e(int[2 * j], dc) <= b.c / wj * arg * x.min(1.0),
+                    "t {t} j {j}"
+                );
+            }
         }
     }
 }

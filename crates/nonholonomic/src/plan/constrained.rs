@@ -70,9 +70,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::constraints::{
-    CHECK_POINTS, ConstraintReport, Constraints, Row, VIOLATION_TOL, check_grid,
-};
+use super::constraints::{CHECK_POINTS, ConstraintReport, Constraints, Row, check_grid};
 use super::linalg::{Svd, norm};
 use super::qp;
 use super::solver::{Iterate, Solver};
@@ -102,14 +100,11 @@ const STALL_WINDOW: usize = 8;
 const COARSE_POINTS: usize = 250;
 /// Half-width (in samples) of the cluster added around a violated minimum.
 const CLUSTER: i32 = 2;
-/// Sampled minima below this fraction of the constraints' scale are
-/// tracked between SQP iterates ([`Sampler::track_minima`]).
+/// Sampled minima below this fraction of the constraints' scale get a
+/// moving sample ([`Sampler::follow`]).
 const TRACK_NEAR: f64 = 1e-3;
-/// A tracked minimum whose parabola dips less than this below the nearest
-/// sample adds none (1 % of the check's tolerance).
-const TRACK_DIP: f64 = 1e-2 * VIOLATION_TOL;
-/// Largest number of sample times of the planner.
-const MAX_SAMPLES: usize = 400;
+/// Half-width of a moving sample's stencil, as a fraction of T.
+const TRACK_STEP: f64 = 1e-3;
 /// Armijo constant.
 const ARMIJO: f64 = 1e-4;
 /// Step halvings per line search.
@@ -126,6 +121,10 @@ struct Lin {
     j: DMatrix<f64>,
     g: Vec<f64>,
     gj: DMatrix<f64>,
+    /// For the rows i of the moving samples inside (0, T): (i, γ_tλ, γ_tt),
+    /// the data of the local reduction's curvature term
+    /// ([`Solver::lagrangian_hessian`]).
+    reduction: Vec<(usize, DVector<f64>, f64)>,
 }
 
 fn theta(c: &[f64], g: &[f64]) -> f64 {
@@ -144,126 +143,231 @@ fn energy(l: &[f64]) -> f64 {
 struct Sampler<'c> {
     constraints: &'c Constraints,
     rows: Vec<(Row, usize)>,
-    /// Sample times, sorted, the last one T.
+    /// The equally spaced grid (its last time T); those within half an
+    /// interval of a moving sample are left out of `times` (but T), which
+    /// would otherwise pin the trajectory at two samples with the minimum
+    /// between them.
+    grid: Vec<f64>,
+    /// Clusters of fixed samples added where a moving sample failed
+    /// ([`Sampler::track`]).
+    fixed: Vec<f64>,
+    /// Moving samples, each following a near-active local minimum of the
+    /// constraints ([`Sampler::follow`]).
+    tracked: Vec<f64>,
+    /// Every sample time, sorted, the last one T: the union of the two.
     times: Vec<f64>,
     horizon: f64,
 }
 
 impl<'c> Sampler<'c> {
     fn new(constraints: &'c Constraints, horizon: f64) -> Self {
-        let times = (0..=PLAN_SAMPLES)
+        let grid = (0..=PLAN_SAMPLES)
             .map(|k| (horizon * k as f64 / PLAN_SAMPLES as f64).min(horizon))
             .collect();
-        Self {
+        let mut s = Self {
             constraints,
             rows: constraints.rows(),
-            times,
+            grid,
+            fixed: Vec::new(),
+            tracked: Vec::new(),
+            times: Vec::new(),
             horizon,
+        };
+        s.merge();
+        s
+    }
+
+    /// `times` from the grid, fixed and tracked samples (those within
+    /// 1e-12·T of another are one).
+    fn merge(&mut self) {
+        let half = 0.5 * self.horizon / PLAN_SAMPLES as f64;
+        let n = self.grid.len();
+        let grid =
+            self.grid.iter().enumerate().filter(|(k, t)| {
+                *k + 1 == n || self.tracked.iter().all(|s| (*s - **t).abs() >= half)
+            });
+        let mut all: Vec<f64> = grid
+            .map(|(_, t)| *t)
+            .chain(self.fixed.iter().copied())
+            .chain(self.tracked.iter().copied())
+            .collect();
+        all.sort_by(f64::total_cmp);
+        let tol = 1e-12 * self.horizon;
+        all.dedup_by(|b, a| (*b - *a).abs() <= tol);
+        self.times = all;
+    }
+
+    /// The index of the sample time nearest to t.
+    fn index_of(&self, t: f64) -> usize {
+        let k = self.times.partition_point(|s| *s < t);
+        match (k.checked_sub(1), self.times.get(k)) {
+            (Some(j), Some(s)) if (t - self.times[j]).abs() < (s - t).abs() => j,
+            (Some(j), None) => j,
+            _ => k,
         }
     }
 
-    /// Add a cluster of samples around each time where the dense check found
-    /// a violated local minimum, t + kδ for k = −CLUSTER..=CLUSTER and
-    /// δ = T/(2·CHECK_POINTS), so that a touching point that moves a little
-    /// in the next solve stays resolved; returns how many were added.
-    fn add_clusters(&mut self, ts: &[f64]) -> usize {
+    /// Track the local minima at `ts` (those of violated constraints found
+    /// by the dense check): a moving sample at each, or, where one already
+    /// sits within [`TRACK_STEP`]·T (it did not find the minimum), a
+    /// cluster of fixed samples t + kδ (k = −CLUSTER..=CLUSTER,
+    /// δ = T/(2·CHECK_POINTS)); returns how many samples were added (the
+    /// grid times a new moving sample displaces are not subtracted).
+    fn track(&mut self, ts: &[f64]) -> usize {
+        let mut added = 0;
+        let near = TRACK_STEP * self.horizon;
         let delta = self.horizon / (2.0 * CHECK_POINTS as f64);
-        let around: Vec<f64> = ts
-            .iter()
-            .flat_map(|t| (-CLUSTER..=CLUSTER).map(move |k| t + k as f64 * delta))
-            .collect();
-        self.add(&around)
-    }
-
-    /// Add sample times (those within 1e-9·T of one present are skipped);
-    /// returns how many were added.
-    fn add(&mut self, ts: &[f64]) -> usize {
-        let before = self.times.len();
         for &t in ts {
             let t = t.clamp(0.0, self.horizon);
-            if self
-                .times
-                .iter()
-                .all(|s| (s - t).abs() > 1e-9 * self.horizon)
-            {
-                self.times.push(t);
+            if self.tracked.iter().any(|s| (s - t).abs() <= near) {
+                for k in -CLUSTER..=CLUSTER {
+                    let c = (t + k as f64 * delta).clamp(0.0, self.horizon);
+                    if self
+                        .fixed
+                        .iter()
+                        .all(|f| (f - c).abs() > 1e-9 * self.horizon)
+                    {
+                        self.fixed.push(c);
+                        added += 1;
+                    }
+                }
+                self.fixed.sort_by(f64::total_cmp);
+            } else {
+                self.tracked.push(t);
+                added += 1;
             }
         }
-        self.times.sort_by(f64::total_cmp);
-        self.times.len() - before
+        self.merge();
+        added
     }
 
-    /// Local reduction between SQP iterates: for each near-active local
-    /// minimum of a row over the samples (γ at sample k no larger than at
-    /// its neighbours and below [`TRACK_NEAR`]·(1 + max|γ|)), the vertex t*
-    /// of the parabola through the three samples is added when the parabola
-    /// dips more than [`TRACK_DIP`] below the nearest sample. The touching point of a constraint
-    /// moves as the plan changes; with samples that follow it, the SQP
-    /// converges on the constraint's true minimum instead of on the nearest
-    /// sample, and the dense check finds no dip between samples (T02: five
-    /// check-and-resample rounds before). Returns the old times when any
-    /// were added (for [`Sampler::remap`]). At most [`MAX_SAMPLES`] times.
-    fn track_minima(&mut self, g: &[f64]) -> Option<Vec<f64>> {
+    /// Local reduction between iterates, at the new λ with the sampled
+    /// values `g` (at the current times):
+    ///
+    /// 1. a near-active local minimum over the samples (γ no larger than at
+    ///    its neighbours and below [`TRACK_NEAR`]·(1 + max|γ|)) with no
+    ///    moving sample within one grid interval gets one, at the vertex of
+    ///    the parabola through its three samples;
+    /// 2. each moving sample takes one Newton step toward the minimum of
+    ///    its most active row, from that row's values at t and t ± δ
+    ///    (δ = [`TRACK_STEP`]·T; a parabola's vertex, so the step is exact
+    ///    to O(δ²) and a sample at the minimum stays there).
+    ///
+    /// Samples that follow the touching points keep the sampled problem's
+    /// constraint equal to the semi-infinite one, min_t γ(t, λ) ≥ 0, whose
+    /// gradient at the minimizer is ∂γ/∂λ there (envelope theorem), so the
+    /// SQP converges to the plan that touches the limit instead of one
+    /// pinned at two samples with a dip between (which had cost up to five
+    /// check rounds, or, adding samples, a halving of the gap per
+    /// iteration). Returns the previous times, each at its new place (for
+    /// [`Sampler::remap`]), when any sample moved or was added.
+    fn follow<M: ControlAffine + ?Sized>(
+        &mut self,
+        solver: &Solver<'_, M>,
+        lambda: &[f64],
+        g: &[f64],
+    ) -> Option<Vec<f64>> {
         let r = self.rows.len();
         let n = self.times.len();
-        if r == 0 || g.len() != r * n || !(3..MAX_SAMPLES).contains(&n) {
+        if r == 0 || g.len() != r * n {
             return None;
         }
+        let spacing = self.horizon / PLAN_SAMPLES as f64;
         let near = TRACK_NEAR * (1.0 + g.iter().fold(0.0_f64, |a, v| a.max(v.abs())));
-        let mut add = Vec::new();
+        let mut moved: Vec<f64> = self.times.clone();
+        let mut changed = false;
+        // 1. New near-active minima.
         for row in 0..r {
             let at = |k: usize| g[k * r + row];
-            for k in 1..n - 1 {
+            for k in 1..n.saturating_sub(1) {
                 let (gl, gk, gr) = (at(k - 1), at(k), at(k + 1));
                 if !(gk <= gl && gk <= gr && gk < near) {
                     continue;
                 }
                 let (tl, tk, tr) = (self.times[k - 1], self.times[k], self.times[k + 1]);
-                // The vertex of the interpolating parabola, from its divided
-                // differences: t* = (tl + tk)/2 − d1/(2 d2).
-                let d1 = (gk - gl) / (tk - tl);
-                let d2 = ((gr - gk) / (tr - tk) - d1) / (tr - tl);
-                if d2.is_nan() || d2 <= 0.0 {
+                if self.tracked.iter().any(|s| (s - tk).abs() < spacing) {
                     continue;
                 }
-                let t = 0.5 * (tl + tk) - d1 / (2.0 * d2);
-                // The parabola dips d2·δ² below its value at the nearest
-                // sample, δ away: only a dip the dense check could see is
-                // worth a sample (more would add nearly dependent rows on
-                // every iterate and slow the SQP to a linear rate).
-                let nearest = [tl, tk, tr]
-                    .iter()
-                    .fold(f64::INFINITY, |a, s| a.min((s - t).abs()));
-                if t > tl && t < tr && d2 * nearest * nearest > TRACK_DIP {
-                    add.push(t);
-                }
+                // The vertex from the divided differences:
+                // t* = (tl + tk)/2 − d1/(2 d2).
+                let d1 = (gk - gl) / (tk - tl);
+                let d2 = ((gr - gk) / (tr - tk) - d1) / (tr - tl);
+                let t = if d2 > 0.0 {
+                    (0.5 * (tl + tk) - d1 / (2.0 * d2)).clamp(tl, tr)
+                } else {
+                    tk
+                };
+                self.tracked.push(t);
+                changed = true;
             }
         }
-        add.truncate(MAX_SAMPLES - n);
-        if add.is_empty() {
+        // 2. Newton steps of the moving samples.
+        let delta = TRACK_STEP * self.horizon;
+        let centers: Vec<f64> = self
+            .tracked
+            .iter()
+            .map(|t| t.clamp(delta, self.horizon - delta))
+            .collect();
+        let stencil: Vec<f64> = centers
+            .iter()
+            .flat_map(|c| [c - delta, *c, c + delta])
+            .collect();
+        let mut order: Vec<usize> = (0..stencil.len()).collect();
+        order.sort_by(|a, b| stencil[*a].total_cmp(&stencil[*b]));
+        let sorted: Vec<f64> = order.iter().map(|&i| stencil[i]).collect();
+        let values = self.values_at(solver, lambda, &sorted)?;
+        let mut at_stencil = vec![Vec::new(); stencil.len()];
+        for (v, &i) in values.into_iter().zip(&order) {
+            at_stencil[i] = v;
+        }
+        for (j, c) in centers.iter().enumerate() {
+            let (gm, g0, gp) = (
+                &at_stencil[3 * j],
+                &at_stencil[3 * j + 1],
+                &at_stencil[3 * j + 2],
+            );
+            let Some(row) = (0..r).min_by(|a, b| g0[*a].total_cmp(&g0[*b])) else {
+                continue;
+            };
+            let curvature = gm[row] - 2.0 * g0[row] + gp[row];
+            let step = if curvature > 0.0 {
+                delta * (gm[row] - gp[row]) / (2.0 * curvature)
+            } else if gm[row] < gp[row] {
+                -spacing
+            } else {
+                spacing
+            };
+            let t = (c + step.clamp(-spacing, spacing)).clamp(0.0, self.horizon);
+            let old = self.tracked[j];
+            if t != old {
+                if let Some(k) = self.times.iter().position(|s| *s == old) {
+                    moved[k] = t;
+                }
+                self.tracked[j] = t;
+                changed = true;
+            }
+        }
+        // Moving samples that met (two stencils overlap) are one.
+        self.tracked.sort_by(f64::total_cmp);
+        self.tracked.dedup_by(|b, a| (*b - *a).abs() <= 2.0 * delta);
+        if !changed {
             return None;
         }
-        let old = self.times.clone();
-        self.add(&add);
-        Some(old)
+        self.merge();
+        Some(moved)
     }
 
-    /// Sample-indexed values (multipliers) of the times `old` carried to the
-    /// current times (zero at the new ones).
-    fn remap(&self, old: &[f64], values: &[f64]) -> Vec<f64> {
+    /// Sample-indexed values (multipliers) carried from the previous times
+    /// to the current ones: `moved` holds each previous time at its new
+    /// place ([`Sampler::follow`]); new samples start at zero.
+    fn remap(&self, moved: &[f64], values: &[f64]) -> Vec<f64> {
         let r = self.rows.len();
         let mut out = vec![0.0; self.m()];
-        let mut k = 0;
-        for (j, t) in old.iter().enumerate() {
-            while k < self.times.len() && self.times[k] != *t {
-                k += 1;
-            }
-            if k == self.times.len() {
-                break;
-            }
+        for (j, t) in moved.iter().enumerate() {
+            let k = self.index_of(*t);
             for row in 0..r {
                 if let Some(v) = values.get(j * r + row) {
-                    out[k * r + row] = *v;
+                    out[k * r + row] += *v;
                 }
             }
         }
@@ -274,31 +378,72 @@ impl<'c> Sampler<'c> {
         self.rows.len() * self.times.len()
     }
 
+    /// The states at `times` (non-decreasing) under λ, by the quadrature
+    /// map or the integrator; the last one is q(T).
+    fn states_at<M: ControlAffine + ?Sized>(
+        solver: &Solver<'_, M>,
+        lambda: &[f64],
+        times: &[f64],
+    ) -> Option<Vec<Vec<f64>>> {
+        let map = &solver.map;
+        match map.quadrature_flows_at(lambda, times, Order::Value) {
+            Some(flows) => {
+                let mut flows = flows.ok()?;
+                let end = flows.pop()?.state;
+                let mut qs: Vec<Vec<f64>> = flows.into_iter().map(|f| f.state).collect();
+                qs.push(end);
+                Some(qs)
+            }
+            None => {
+                let mut with_end = times.to_vec();
+                with_end.push(map.param().horizon());
+                sim::states_at(
+                    map.system(),
+                    map.param(),
+                    lambda,
+                    map.start(),
+                    &with_end,
+                    &solver.base_integrator(),
+                )
+                .ok()
+            }
+        }
+    }
+
+    /// Every row's value at each of `times`; `None` on failure.
+    fn values_at<M: ControlAffine + ?Sized>(
+        &self,
+        solver: &Solver<'_, M>,
+        lambda: &[f64],
+        times: &[f64],
+    ) -> Option<Vec<Vec<f64>>> {
+        let qs = Self::states_at(solver, lambda, times)?;
+        let param = solver.map.param();
+        let mut phi = vec![0.0; param.basis().len()];
+        let mut u = vec![0.0; param.nu()];
+        let out: Vec<Vec<f64>> = times
+            .iter()
+            .zip(&qs)
+            .map(|(t, q)| {
+                param.eval(*t, lambda, &mut phi, &mut u);
+                self.rows
+                    .iter()
+                    .map(|(row, _)| self.constraints.value(*row, q, &u))
+                    .collect()
+            })
+            .collect();
+        out.iter().flatten().all(|v| v.is_finite()).then_some(out)
+    }
+
     /// (e, γ) at λ from a state-only integration; `None` on failure.
     fn values<M: ControlAffine + ?Sized>(
         &self,
         solver: &Solver<'_, M>,
         lambda: &[f64],
     ) -> Option<(Vec<f64>, Vec<f64>)> {
-        let map = &solver.map;
-        let qs = match map.quadrature_flows_at(lambda, &self.times, Order::Value) {
-            Some(flows) => {
-                let mut flows = flows.ok()?;
-                flows.pop();
-                flows.into_iter().map(|f| f.state).collect()
-            }
-            None => sim::states_at(
-                map.system(),
-                map.param(),
-                lambda,
-                map.start(),
-                &self.times,
-                &solver.base_integrator(),
-            )
-            .ok()?,
-        };
+        let qs = Self::states_at(solver, lambda, &self.times)?;
         let c = solver.goal.error(qs.last()?);
-        let param = map.param();
+        let param = solver.map.param();
         let mut phi = vec![0.0; param.basis().len()];
         let mut u = vec![0.0; param.nu()];
         let mut g = Vec::with_capacity(self.m());
@@ -319,23 +464,46 @@ impl<'c> Sampler<'c> {
     ) -> Result<Lin, String> {
         let map = &solver.map;
         let param = map.param();
-        let sens = match map.quadrature_flows_at(&lambda, &self.times, Order::Jacobian) {
-            Some(flows) => {
-                let mut flows = flows.map_err(|e| e.to_string())?;
-                flows.pop();
-                flows.into_iter().map(|f| (f.state, f.jacobian)).collect()
-            }
-            None => sim::sensitivities_at(
-                map.system(),
-                param,
-                &lambda,
-                map.start(),
-                &self.times,
-                &solver.base_integrator(),
-            )
-            .map_err(|e| e.to_string())?,
-        };
-        let (endpoint, jk) = sens.last().cloned().ok_or("no samples")?;
+        // The samples and the stencils t ± δ of the moving samples inside
+        // (0, T), in one sorted list; `at[k]` is sample k's place in it.
+        let delta = TRACK_STEP * self.horizon;
+        let moving: Vec<usize> = (0..self.times.len())
+            .filter(|&k| {
+                let t = self.times[k];
+                t > delta && t < self.horizon - delta && self.tracked.contains(&t)
+            })
+            .collect();
+        let mut eval: Vec<(f64, usize)> = self.times.iter().map(|t| (*t, usize::MAX)).collect();
+        for (j, &k) in moving.iter().enumerate() {
+            eval.push((self.times[k] - delta, 2 * j));
+            eval.push((self.times[k] + delta, 2 * j + 1));
+        }
+        let mut order: Vec<usize> = (0..eval.len()).collect();
+        order.sort_by(|a, b| eval[*a].0.total_cmp(&eval[*b].0));
+        let times: Vec<f64> = order.iter().map(|&i| eval[i].0).collect();
+        let sens: Vec<(Vec<f64>, DMatrix<f64>)> =
+            match map.quadrature_flows_at(&lambda, &times, Order::Jacobian) {
+                Some(flows) => {
+                    let mut flows = flows.map_err(|e| e.to_string())?;
+                    flows.pop();
+                    flows.into_iter().map(|f| (f.state, f.jacobian)).collect()
+                }
+                None => sim::sensitivities_at(
+                    map.system(),
+                    param,
+                    &lambda,
+                    map.start(),
+                    &times,
+                    &solver.base_integrator(),
+                )
+                .map_err(|e| e.to_string())?,
+            };
+        // Back to the order of `eval`.
+        let mut by_eval: Vec<Option<&(Vec<f64>, DMatrix<f64>)>> = vec![None; eval.len()];
+        for (flow, &i) in sens.iter().zip(&order) {
+            by_eval[i] = Some(flow);
+        }
+        let (endpoint, jk) = by_eval[self.times.len() - 1].cloned().ok_or("no samples")?;
         let c = solver.goal.error(&endpoint);
         let j = match solver.goal.jacobian(&endpoint) {
             Some(d) => d * &jk,
@@ -343,24 +511,63 @@ impl<'c> Sampler<'c> {
         };
         let p = lambda.len();
         let n = endpoint.len();
+        let r = self.rows.len();
         let mut phi = vec![0.0; param.basis().len()];
         let mut u = vec![0.0; param.nu()];
-        let mut grad = vec![0.0; p];
         let mut scratch = vec![0.0; n];
+        // Every row's value and gradient at eval point i.
+        let mut rows_at = |i: usize| -> Option<Vec<(f64, Vec<f64>)>> {
+            let (q, s) = by_eval[i]?;
+            param.eval(eval[i].0, &lambda, &mut phi, &mut u);
+            Some(
+                self.rows
+                    .iter()
+                    .map(|(row, _)| {
+                        let mut grad = vec![0.0; p];
+                        let v = self.constraints.linearize(
+                            *row,
+                            q,
+                            s,
+                            &u,
+                            &phi,
+                            &mut grad,
+                            &mut scratch,
+                        );
+                        (v, grad)
+                    })
+                    .collect(),
+            )
+        };
         let mut g = Vec::with_capacity(self.m());
         let mut gj = DMatrix::zeros(self.m(), p);
-        let mut r = 0;
-        for (t, (q, s)) in self.times.iter().zip(&sens) {
-            param.eval(*t, &lambda, &mut phi, &mut u);
-            for (row, _) in &self.rows {
-                let v = self
-                    .constraints
-                    .linearize(*row, q, s, &u, &phi, &mut grad, &mut scratch);
+        for k in 0..self.times.len() {
+            for (row, (v, grad)) in rows_at(k).ok_or("no samples")?.into_iter().enumerate() {
                 g.push(v);
-                for (k, gv) in grad.iter().enumerate() {
-                    gj[(r, k)] = *gv;
+                for (col, gv) in grad.iter().enumerate() {
+                    gj[(k * r + row, col)] = *gv;
                 }
-                r += 1;
+            }
+        }
+        // The local reduction's curvature data of the moving samples:
+        // γ_tλ and γ_tt by central differences in t of the exact values
+        // and gradients at t ± δ (errors O(δ²) ~ 1e-6 relative, in the
+        // Hessian model only).
+        let mut reduction = Vec::new();
+        for (jm, &k) in moving.iter().enumerate() {
+            let lo = rows_at(self.times.len() + 2 * jm).ok_or("no samples")?;
+            let hi = rows_at(self.times.len() + 2 * jm + 1).ok_or("no samples")?;
+            for row in 0..r {
+                let i = k * r + row;
+                let g_tt = (lo[row].0 - 2.0 * g[i] + hi[row].0) / (delta * delta);
+                let g_tl = DVector::from_iterator(
+                    p,
+                    lo[row]
+                        .1
+                        .iter()
+                        .zip(&hi[row].1)
+                        .map(|(a, b)| (b - a) / (2.0 * delta)),
+                );
+                reduction.push((i, g_tl, g_tt));
             }
         }
         if c.iter().chain(&g).any(|v| !v.is_finite()) || j.iter().any(|v| !v.is_finite()) {
@@ -374,6 +581,7 @@ impl<'c> Sampler<'c> {
             j,
             g,
             gj,
+            reduction,
         })
     }
 }
@@ -480,7 +688,11 @@ struct SqpOutcome {
 impl<M: ControlAffine + ?Sized> Solver<'_, M> {
     /// The feasibility iteration from λ (module docs): a point of the
     /// sampled problem with ‖c‖ ≤ tol and γ ≥ −SAMPLE_TOL.
-    fn restore(&mut self, s: &Sampler<'_>, lambda: Vec<f64>) -> Result<Lin, (String, Vec<f64>)> {
+    fn restore(
+        &mut self,
+        s: &mut Sampler<'_>,
+        lambda: Vec<f64>,
+    ) -> Result<Lin, (String, Vec<f64>)> {
         let tol = self.opts.tol;
         let mut lin = s.linearize(self, lambda.clone()).map_err(|e| (e, lambda))?;
         let mut thetas: Vec<f64> = Vec::new();
@@ -538,12 +750,12 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 if let Some((c, g)) = s.values(self, &trial)
                     && theta(&c, &g) <= (1.0 - ARMIJO * alpha * tau) * th
                 {
-                    accepted = Some(trial);
+                    accepted = Some((trial, g));
                     break;
                 }
                 alpha *= 0.5;
             }
-            let Some(trial) = accepted else {
+            let Some((trial, g_trial)) = accepted else {
                 // At the limit of the arithmetic (nearly dependent rows of
                 // close samples): a point within 100·SAMPLE_TOL is kept.
                 if cn <= tol && worst(&lin.g) >= -100.0 * SAMPLE_TOL {
@@ -565,6 +777,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 damping,
             });
             let keep = lin.lambda.clone();
+            s.follow(self, &trial, &g_trial);
             lin = s.linearize(self, trial).map_err(|e| (e, keep))?;
         }
         Err((
@@ -642,6 +855,20 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             };
             if let Some(c) = s.constraints.curvature(s.rows[i % r].0, &flows[k]) {
                 w -= c * pi[i];
+            }
+        }
+        // The local reduction (module docs): an active moving sample stands
+        // for g(λ) = min_t γ(t, λ), whose Hessian is
+        // ∇²γ − γ_tλ γ_tλᵀ / γ_tt at the minimizer (t* moves with λ by
+        // dt*/dλ = −γ_tλ/γ_tt); in W = ... − π∇²g this adds
+        // π γ_tλ γ_tλᵀ / γ_tt ⪰ 0, the stiffness against rolling the
+        // touching point along the limit.
+        for (i, g_tl, g_tt) in &lin.reduction {
+            if let Some(&pk) = pi.get(*i)
+                && pk > 0.0
+                && *g_tt > 0.0
+            {
+                w += g_tl * g_tl.transpose() * (pk / g_tt);
             }
         }
         let w = (&w + w.transpose()) * 0.5;
@@ -815,8 +1042,8 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 0.0
             };
             hessian_rtol = (1e-3 * kkt_res / gnorm).clamp(1e-8, 1e-5);
-            if let Some(old) = s.track_minima(&g_trial) {
-                pi = s.remap(&old, &pi);
+            if let Some(moved) = s.follow(self, &trial, &g_trial) {
+                pi = s.remap(&moved, &pi);
             }
             let lz = s.linearize(self, trial);
             match lz {
@@ -923,8 +1150,7 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
         return with_check(report, first.report);
     }
     let mut s = Sampler::new(constraints, solver.map.param().horizon());
-    s.add_clusters(&first.low_times);
-    s.add(&[solver.map.param().horizon()]);
+    s.track(&first.low_times);
     let mut lambda = report.lambda.clone();
     let mut last_check = first;
     let mut refinement: Option<EnergyRefinement> = None;
@@ -947,7 +1173,7 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
         let out: Result<SqpOutcome, Lin> = match resumed {
             Some(out) => Ok(out),
             None => {
-                let lin = match solver.restore(&s, lambda.clone()) {
+                let lin = match solver.restore(&mut s, lambda.clone()) {
                     Ok(l) => l,
                     Err((why, best)) => {
                         lambda = best;
@@ -967,7 +1193,7 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
         let lin = match out {
             Ok(out) => {
                 let feasible_energy = energy_before.unwrap_or(f64::NAN);
-                let polished = match solver.restore(&s, out.lin.lambda.clone()) {
+                let polished = match solver.restore(&mut s, out.lin.lambda.clone()) {
                     Ok(l) => l,
                     Err((why, best)) => {
                         lambda = best;
@@ -1031,7 +1257,7 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
             );
             return with_check(r, c);
         }
-        let added = s.add_clusters(&checked.low_times);
+        let added = s.track(&checked.low_times);
         last_check = checked;
         if added == 0 {
             failure = Some("resampling the constraints added no new times".into());
@@ -1098,30 +1324,29 @@ mod tests {
     }
 
     #[test]
-    fn tracked_minima_land_on_the_vertex_and_stop_there() {
+    fn moving_samples_carry_their_multipliers() {
         let c = one_bound();
         let mut s = Sampler::new(&c, 1.0);
-        let gamma = |t: f64| 50.0 * (t - 0.4321) * (t - 0.4321) - 1e-7;
-        let g: Vec<f64> = s.times.iter().map(|t| gamma(*t)).collect();
+        assert_eq!(s.times.len(), PLAN_SAMPLES + 1);
+        assert_eq!(s.times.last(), Some(&1.0));
+        assert_eq!(s.track(&[0.4321]), 1);
+        assert_eq!(s.tracked, vec![0.4321]);
+        // A second failure at the same place adds a fixed cluster instead.
+        assert_eq!(s.track(&[0.4322]), 2 * CLUSTER as usize + 1);
         let pi: Vec<f64> = s
             .times
             .iter()
-            .map(|t| if *t == 0.45 { 3.0 } else { 0.0 })
+            .map(|t| if *t == 0.4321 { 3.0 } else { 0.0 })
             .collect();
-        let old = s.track_minima(&g).expect("a dip of 1.6e-2 between samples");
-        assert_eq!(s.times.len(), old.len() + 1);
-        let k = s.times.iter().position(|t| (t - 0.4321).abs() < 1e-12);
-        assert!(k.is_some(), "{:?}", s.times);
-        // The multipliers follow their times; the new sample starts at 0.
-        let moved = s.remap(&old, &pi);
-        let at = |t: f64| moved[s.times.iter().position(|x| *x == t).expect("time")];
-        assert_eq!(at(0.45), 3.0);
-        assert_eq!(moved.iter().sum::<f64>(), 3.0);
-        // With a sample at the vertex, nothing dips: no more samples.
-        let g: Vec<f64> = s.times.iter().map(|t| gamma(*t)).collect();
-        assert!(s.track_minima(&g).is_none());
-        // A minimum far from active is not tracked.
-        let far: Vec<f64> = s.times.iter().map(|t| gamma(*t) + 10.0).collect();
-        assert!(s.track_minima(&far).is_none());
+        // The moving sample goes to 0.43; the multiplier goes with it.
+        let mut moved = s.times.clone();
+        let k = s.index_of(0.4321);
+        moved[k] = 0.43;
+        s.tracked = vec![0.43];
+        s.merge();
+        let carried = s.remap(&moved, &pi);
+        assert_eq!(carried[s.index_of(0.43)], 3.0);
+        assert_eq!(carried.iter().sum::<f64>(), 3.0);
+        assert_eq!(s.index_of(0.4300000001), s.index_of(0.43));
     }
 }
