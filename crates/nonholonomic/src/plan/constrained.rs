@@ -9,9 +9,9 @@
 //! returns it. Otherwise (and always for the minimum-energy planner, which
 //! then minimises on the constrained problem from the constrained
 //! pseudoinverse plan) the constraints are *sampled* at times
-//! t₁ < … < t_N (N = [`PLAN_SAMPLES`] + 1 equally spaced times plus
-//! clusters of samples around the minima of violated constraints found by
-//! the check) and the planner works on the finite problem
+//! t₁ < … < t_N — N = [`PLAN_SAMPLES`] + 1 equally spaced times and
+//! *moving samples* that follow the near-active local minima of the
+//! constraints (below) — and the planner works on the finite problem
 //!
 //! ```text
 //! c(λ) = e(K(λ)) = 0,    γᵣ(tₖ, λ) ≥ 0 (all rows r, samples k),
@@ -48,14 +48,35 @@
 //!   (ρ > the largest multiplier) with a second-order correction of a
 //!   rejected full step; the result is polished by the feasibility
 //!   iteration.
-//! - Each QP is solved exactly by [`super::qp`] (Lawson–Hanson LDP/NNLS).
+//! - Each QP is solved exactly by [`super::qp`] (Lawson–Hanson LDP/NNLS,
+//!   by constraint generation on the nearly active rows).
+//! - **Local reduction (moving samples)**: a semi-infinite constraint
+//!   γ(t, λ) ≥ 0 ∀t is, near a solution, the finite one
+//!   g(λ) = min_t γ(t, λ) = γ(t*(λ), λ) ≥ 0 at each touching point t*
+//!   (the reduction approach of semi-infinite programming; Hettich &
+//!   Kortanek, SIAM Review 35, 1993). After every accepted step a moving
+//!   sample takes a Newton step toward the minimum of its most active row
+//!   (the vertex of the parabola through t and t ± δ, δ = 10⁻³T), and a new
+//!   one starts at each near-active minimum over the samples that none
+//!   follows (`Sampler::follow`); grid samples within half an interval of
+//!   a moving one are left out. At the minimizer ∇g = ∂γ/∂λ (envelope
+//!   theorem) and ∇²g = ∇²γ − γ_tλγ_tλᵀ/γ_tt, since t* moves by
+//!   dt*/dλ = −γ_tλ/γ_tt; the second term, with γ_tλ and γ_tt by central
+//!   differences in t of the exact values and gradients on the stencil,
+//!   enters W as +π γ_tλγ_tλᵀ/γ_tt. Fixed samples alone pin the plan at two
+//!   samples with the limit broken between them; samples added where the
+//!   check finds the dip converge linearly (the gap halves per iteration);
+//!   moving samples without the curvature term roll the touching point
+//!   along the limit. With both, T02's SQP converges superlinearly in one
+//!   check round (10 iterations, was 23 in five rounds).
 //! - **Semi-infinite check (exchange)**: the result is checked on the dense
 //!   grid ([`super::constraints::check`]: ≥ 1000 points and every integrator
 //!   step, each near-active local minimum located exactly between its
 //!   neighbours by golden-section search on the integrated trajectory;
-//!   screened first on 250 points); clusters of samples around the minima
-//!   of violated constraints are added and the iteration resumes (the SQP
-//!   from where it stopped), up to [`MAX_ROUNDS`] times.
+//!   screened first on 250 points); a moving sample is started at each
+//!   minimum of a violated constraint (a cluster of fixed samples where one
+//!   already sits there) and the iteration resumes (the SQP from where it
+//!   stopped), up to [`MAX_ROUNDS`] times.
 //!
 //! # Guarantees
 //!
