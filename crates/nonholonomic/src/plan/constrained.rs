@@ -1250,7 +1250,10 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
                 break;
             }
         }
-        let checked = match solver.staged_check(constraints, &lambda) {
+        // The full check at once: with the moving samples a round's plan
+        // nearly always passes, and the coarse screen would only add its
+        // own cost (a quarter of the full check's).
+        let checked = match solver.dense_check(constraints, &lambda, CHECK_POINTS) {
             Ok(c) => c,
             Err(e) => {
                 failure = Some(e.to_string());
