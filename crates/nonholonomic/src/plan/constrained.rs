@@ -100,6 +100,7 @@ use super::{
     EnergyRefinement, IterationRecord, PlanReport, PlanStatus, RefinementMethod, SqpIteration,
     Verification,
 };
+use crate::param::Parametrization;
 use crate::sim::cascade::Order;
 use crate::sim::{self, second_order_dim};
 use crate::system::ControlAffine;
@@ -146,6 +147,31 @@ struct Lin {
     /// the data of the local reduction's curvature term
     /// ([`Solver::lagrangian_hessian`]).
     reduction: Vec<(usize, DVector<f64>, f64)>,
+}
+
+/// The evaluation points of a [`Sampler`]: the samples, then for each
+/// moving sample inside (δ, T − δ) its stencil t − δ, t + δ.
+struct Evaluation {
+    /// The points, sorted.
+    times: Vec<f64>,
+    /// Each point's place in `times`, in the order samples, stencils.
+    place: Vec<usize>,
+    /// How many of the points are samples.
+    samples: usize,
+    /// The sample indices of the moving samples with a stencil.
+    moving: Vec<usize>,
+}
+
+/// The values of the sampled problem at one λ ([`Sampler::values`]).
+struct Sampled {
+    /// The goal error.
+    c: Vec<f64>,
+    /// γ at the samples (row-major by sample).
+    g: Vec<f64>,
+    /// The moving samples with a stencil, and every row's values at its
+    /// t − δ and t + δ.
+    moving: Vec<usize>,
+    stencils: Vec<(Vec<f64>, Vec<f64>)>,
 }
 
 fn theta(c: &[f64], g: &[f64]) -> f64 {
@@ -262,17 +288,17 @@ impl<'c> Sampler<'c> {
         added
     }
 
-    /// Local reduction between iterates, at the new λ with the sampled
-    /// values `g` (at the current times):
+    /// Local reduction between iterates, at the new λ with its sampled
+    /// values ([`Sampled`], at the current times and stencils):
     ///
     /// 1. a near-active local minimum over the samples (γ no larger than at
     ///    its neighbours and below [`TRACK_NEAR`]·(1 + max|γ|)) with no
     ///    moving sample within one grid interval gets one, at the vertex of
     ///    the parabola through its three samples;
-    /// 2. each moving sample takes one Newton step toward the minimum of
-    ///    its most active row, from that row's values at t and t ± δ
-    ///    (δ = [`TRACK_STEP`]·T; a parabola's vertex, so the step is exact
-    ///    to O(δ²) and a sample at the minimum stays there).
+    /// 2. each moving sample inside (δ, T − δ) takes one Newton step toward
+    ///    the minimum of its most active row, from that row's values at t
+    ///    and t ± δ (δ = [`TRACK_STEP`]·T; a parabola's vertex, so the step
+    ///    is exact to O(δ²) and a sample at the minimum stays there).
     ///
     /// Samples that follow the touching points keep the sampled problem's
     /// constraint equal to the semi-infinite one, min_t γ(t, λ) ≥ 0, whose
@@ -282,15 +308,11 @@ impl<'c> Sampler<'c> {
     /// check rounds, or, adding samples, a halving of the gap per
     /// iteration). Returns the previous times, each at its new place (for
     /// [`Sampler::remap`]), when any sample moved or was added.
-    fn follow<M: ControlAffine + ?Sized>(
-        &mut self,
-        solver: &Solver<'_, M>,
-        lambda: &[f64],
-        g: &[f64],
-    ) -> Option<Vec<f64>> {
+    fn follow(&mut self, at: &Sampled) -> Option<Vec<f64>> {
+        let g = &at.g;
         let r = self.rows.len();
         let n = self.times.len();
-        if r == 0 || g.len() != r * n {
+        if r == 0 || g.len() != r * n || at.stencils.len() != at.moving.len() {
             return None;
         }
         let spacing = self.horizon / PLAN_SAMPLES as f64;
@@ -324,46 +346,25 @@ impl<'c> Sampler<'c> {
         }
         // 2. Newton steps of the moving samples.
         let delta = TRACK_STEP * self.horizon;
-        let centers: Vec<f64> = self
-            .tracked
-            .iter()
-            .map(|t| t.clamp(delta, self.horizon - delta))
-            .collect();
-        let stencil: Vec<f64> = centers
-            .iter()
-            .flat_map(|c| [c - delta, *c, c + delta])
-            .collect();
-        let mut order: Vec<usize> = (0..stencil.len()).collect();
-        order.sort_by(|a, b| stencil[*a].total_cmp(&stencil[*b]));
-        let sorted: Vec<f64> = order.iter().map(|&i| stencil[i]).collect();
-        let values = self.values_at(solver, lambda, &sorted)?;
-        let mut at_stencil = vec![Vec::new(); stencil.len()];
-        for (v, &i) in values.into_iter().zip(&order) {
-            at_stencil[i] = v;
-        }
-        for (j, c) in centers.iter().enumerate() {
-            let (gm, g0, gp) = (
-                &at_stencil[3 * j],
-                &at_stencil[3 * j + 1],
-                &at_stencil[3 * j + 2],
-            );
+        for (&k, (lo, hi)) in at.moving.iter().zip(&at.stencils) {
+            let c = self.times[k];
+            let g0 = &g[k * r..(k + 1) * r];
             let Some(row) = (0..r).min_by(|a, b| g0[*a].total_cmp(&g0[*b])) else {
                 continue;
             };
-            let curvature = gm[row] - 2.0 * g0[row] + gp[row];
+            let curvature = lo[row] - 2.0 * g0[row] + hi[row];
             let step = if curvature > 0.0 {
-                delta * (gm[row] - gp[row]) / (2.0 * curvature)
-            } else if gm[row] < gp[row] {
+                delta * (lo[row] - hi[row]) / (2.0 * curvature)
+            } else if lo[row] < hi[row] {
                 -spacing
             } else {
                 spacing
             };
             let t = (c + step.clamp(-spacing, spacing)).clamp(0.0, self.horizon);
-            let old = self.tracked[j];
-            if t != old {
-                if let Some(k) = self.times.iter().position(|s| *s == old) {
-                    moved[k] = t;
-                }
+            if t != c
+                && let Some(j) = self.tracked.iter().position(|s| *s == c)
+            {
+                moved[k] = t;
                 self.tracked[j] = t;
                 changed = true;
             }
@@ -399,8 +400,41 @@ impl<'c> Sampler<'c> {
         self.rows.len() * self.times.len()
     }
 
-    /// The states at `times` (non-decreasing) under λ, by the quadrature
-    /// map or the integrator; the last one is q(T).
+    /// Where the planner evaluates: the samples and the stencils t ± δ of
+    /// the moving samples inside (δ, T − δ), in one sorted list, so that
+    /// the linearization, the line search's values and the moving samples'
+    /// steps share one quadrature rule (the rule of a new list of times
+    /// costs about as much as the evaluation).
+    fn plan_evaluation(&self) -> Evaluation {
+        let delta = TRACK_STEP * self.horizon;
+        let n = self.times.len();
+        let moving: Vec<usize> = (0..n)
+            .filter(|&k| {
+                let t = self.times[k];
+                t > delta && t < self.horizon - delta && self.tracked.contains(&t)
+            })
+            .collect();
+        let mut points: Vec<f64> = self.times.clone();
+        for &k in &moving {
+            points.push(self.times[k] - delta);
+            points.push(self.times[k] + delta);
+        }
+        let mut order: Vec<usize> = (0..points.len()).collect();
+        order.sort_by(|a, b| points[*a].total_cmp(&points[*b]));
+        let mut place = vec![0; points.len()];
+        for (sorted, &i) in order.iter().enumerate() {
+            place[i] = sorted;
+        }
+        Evaluation {
+            times: order.iter().map(|&i| points[i]).collect(),
+            place,
+            samples: n,
+            moving,
+        }
+    }
+
+    /// The states at the evaluation's times under λ, by the quadrature map
+    /// or the integrator, then q(T).
     fn states_at<M: ControlAffine + ?Sized>(
         solver: &Solver<'_, M>,
         lambda: &[f64],
@@ -408,13 +442,7 @@ impl<'c> Sampler<'c> {
     ) -> Option<Vec<Vec<f64>>> {
         let map = &solver.map;
         match map.quadrature_flows_at(lambda, times, Order::Value) {
-            Some(flows) => {
-                let mut flows = flows.ok()?;
-                let end = flows.pop()?.state;
-                let mut qs: Vec<Vec<f64>> = flows.into_iter().map(|f| f.state).collect();
-                qs.push(end);
-                Some(qs)
-            }
+            Some(flows) => Some(flows.ok()?.into_iter().map(|f| f.state).collect()),
             None => {
                 let mut with_end = times.to_vec();
                 with_end.push(map.param().horizon());
@@ -431,50 +459,47 @@ impl<'c> Sampler<'c> {
         }
     }
 
-    /// Every row's value at each of `times`; `None` on failure.
-    fn values_at<M: ControlAffine + ?Sized>(
-        &self,
-        solver: &Solver<'_, M>,
-        lambda: &[f64],
-        times: &[f64],
-    ) -> Option<Vec<Vec<f64>>> {
-        let qs = Self::states_at(solver, lambda, times)?;
-        let param = solver.map.param();
+    /// Every row's value at the state q and time t under λ.
+    fn rows_at(&self, param: &Parametrization, lambda: &[f64], t: f64, q: &[f64]) -> Vec<f64> {
         let mut phi = vec![0.0; param.basis().len()];
         let mut u = vec![0.0; param.nu()];
-        let out: Vec<Vec<f64>> = times
+        param.eval(t, lambda, &mut phi, &mut u);
+        self.rows
             .iter()
-            .zip(&qs)
-            .map(|(t, q)| {
-                param.eval(*t, lambda, &mut phi, &mut u);
-                self.rows
-                    .iter()
-                    .map(|(row, _)| self.constraints.value(*row, q, &u))
-                    .collect()
-            })
-            .collect();
-        out.iter().flatten().all(|v| v.is_finite()).then_some(out)
+            .map(|(row, _)| self.constraints.value(*row, q, &u))
+            .collect()
     }
 
-    /// (e, γ) at λ from a state-only integration; `None` on failure.
+    /// (e, γ) at λ from a state-only evaluation, with the values on the
+    /// moving samples' stencils; `None` on failure.
     fn values<M: ControlAffine + ?Sized>(
         &self,
         solver: &Solver<'_, M>,
         lambda: &[f64],
-    ) -> Option<(Vec<f64>, Vec<f64>)> {
-        let qs = Self::states_at(solver, lambda, &self.times)?;
+    ) -> Option<Sampled> {
+        let ev = self.plan_evaluation();
+        let qs = Self::states_at(solver, lambda, &ev.times)?;
         let c = solver.goal.error(qs.last()?);
         let param = solver.map.param();
-        let mut phi = vec![0.0; param.basis().len()];
-        let mut u = vec![0.0; param.nu()];
-        let mut g = Vec::with_capacity(self.m());
-        for (t, q) in self.times.iter().zip(&qs) {
-            param.eval(*t, lambda, &mut phi, &mut u);
-            for (row, _) in &self.rows {
-                g.push(self.constraints.value(*row, q, &u));
-            }
-        }
-        (c.iter().chain(&g).all(|v| v.is_finite())).then_some((c, g))
+        let at = |i: usize| {
+            let k = ev.place[i];
+            self.rows_at(param, lambda, ev.times[k], &qs[k])
+        };
+        let g: Vec<f64> = (0..ev.samples).flat_map(at).collect();
+        let stencils: Vec<(Vec<f64>, Vec<f64>)> = (0..ev.moving.len())
+            .map(|j| (at(ev.samples + 2 * j), at(ev.samples + 2 * j + 1)))
+            .collect();
+        let finite = c
+            .iter()
+            .chain(&g)
+            .chain(stencils.iter().flat_map(|(a, b)| a.iter().chain(b)))
+            .all(|v| v.is_finite());
+        finite.then_some(Sampled {
+            c,
+            g,
+            moving: ev.moving,
+            stencils,
+        })
     }
 
     /// The linearization at λ (one sensitivity integration).
@@ -485,25 +510,12 @@ impl<'c> Sampler<'c> {
     ) -> Result<Lin, String> {
         let map = &solver.map;
         let param = map.param();
-        // The samples and the stencils t ± δ of the moving samples inside
-        // (0, T), in one sorted list; `at[k]` is sample k's place in it.
+        let ev = self.plan_evaluation();
         let delta = TRACK_STEP * self.horizon;
-        let moving: Vec<usize> = (0..self.times.len())
-            .filter(|&k| {
-                let t = self.times[k];
-                t > delta && t < self.horizon - delta && self.tracked.contains(&t)
-            })
-            .collect();
-        let mut eval: Vec<(f64, usize)> = self.times.iter().map(|t| (*t, usize::MAX)).collect();
-        for (j, &k) in moving.iter().enumerate() {
-            eval.push((self.times[k] - delta, 2 * j));
-            eval.push((self.times[k] + delta, 2 * j + 1));
-        }
-        let mut order: Vec<usize> = (0..eval.len()).collect();
-        order.sort_by(|a, b| eval[*a].0.total_cmp(&eval[*b].0));
-        let times: Vec<f64> = order.iter().map(|&i| eval[i].0).collect();
+        let moving = &ev.moving;
+        let times = &ev.times;
         let sens: Vec<(Vec<f64>, DMatrix<f64>)> =
-            match map.quadrature_flows_at(&lambda, &times, Order::Jacobian) {
+            match map.quadrature_flows_at(&lambda, times, Order::Jacobian) {
                 Some(flows) => {
                     let mut flows = flows.map_err(|e| e.to_string())?;
                     flows.pop();
@@ -514,16 +526,14 @@ impl<'c> Sampler<'c> {
                     param,
                     &lambda,
                     map.start(),
-                    &times,
+                    times,
                     &solver.base_integrator(),
                 )
                 .map_err(|e| e.to_string())?,
             };
-        // Back to the order of `eval`.
-        let mut by_eval: Vec<Option<&(Vec<f64>, DMatrix<f64>)>> = vec![None; eval.len()];
-        for (flow, &i) in sens.iter().zip(&order) {
-            by_eval[i] = Some(flow);
-        }
+        let by_eval: Vec<Option<&(Vec<f64>, DMatrix<f64>)>> =
+            ev.place.iter().map(|&k| sens.get(k)).collect();
+        let eval: Vec<(f64, usize)> = ev.place.iter().map(|&k| (times[k], k)).collect();
         let (endpoint, jk) = by_eval[self.times.len() - 1].cloned().ok_or("no samples")?;
         let c = solver.goal.error(&endpoint);
         let j = match solver.goal.jacobian(&endpoint) {
@@ -768,15 +778,15 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                     .zip(d.iter())
                     .map(|(l, dv)| l + alpha * dv)
                     .collect();
-                if let Some((c, g)) = s.values(self, &trial)
-                    && theta(&c, &g) <= (1.0 - ARMIJO * alpha * tau) * th
+                if let Some(v) = s.values(self, &trial)
+                    && theta(&v.c, &v.g) <= (1.0 - ARMIJO * alpha * tau) * th
                 {
-                    accepted = Some((trial, g));
+                    accepted = Some((trial, v));
                     break;
                 }
                 alpha *= 0.5;
             }
-            let Some((trial, g_trial)) = accepted else {
+            let Some((trial, at_trial)) = accepted else {
                 // At the limit of the arithmetic (nearly dependent rows of
                 // close samples): a point within 100·SAMPLE_TOL is kept.
                 if cn <= tol && worst(&lin.g) >= -100.0 * SAMPLE_TOL {
@@ -798,7 +808,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 damping,
             });
             let keep = lin.lambda.clone();
-            s.follow(self, &trial, &g_trial);
+            s.follow(&at_trial);
             lin = s.linearize(self, trial).map_err(|e| (e, keep))?;
         }
         Err((
@@ -995,12 +1005,13 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                         .zip(sol.d.iter())
                         .map(|(l, dv)| l + alpha * dv)
                         .collect();
-                    let Some((c, gv)) = s.values(self, &trial) else {
+                    let Some(v) = s.values(self, &trial) else {
                         alpha *= 0.5;
                         continue;
                     };
-                    if energy(&trial) + rho * theta(&c, &gv) <= merit0 + ARMIJO * alpha * slope {
-                        accepted = Some((trial, false, gv));
+                    let (c, gv) = (&v.c, &v.g);
+                    if energy(&trial) + rho * theta(c, gv) <= merit0 + ARMIJO * alpha * slope {
+                        accepted = Some((trial, false, v));
                         break;
                     }
                     // Second-order correction of a rejected full step (the
@@ -1015,10 +1026,11 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                                 .zip(corr.d.iter())
                                 .map(|(l, v)| l + v)
                                 .collect();
-                            if let Some((c2, g2)) = s.values(self, &soc)
-                                && energy(&soc) + rho * theta(&c2, &g2) <= merit0 + ARMIJO * slope
+                            if let Some(v2) = s.values(self, &soc)
+                                && energy(&soc) + rho * theta(&v2.c, &v2.g)
+                                    <= merit0 + ARMIJO * slope
                             {
-                                accepted = Some((soc, true, g2));
+                                accepted = Some((soc, true, v2));
                                 break;
                             }
                         }
@@ -1026,7 +1038,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                     alpha *= 0.5;
                 }
             }
-            let Some((trial, soc, g_trial)) = accepted else {
+            let Some((trial, soc, at_trial)) = accepted else {
                 return SqpOutcome {
                     qp_ok: true,
                     lin,
@@ -1063,7 +1075,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 0.0
             };
             hessian_rtol = (1e-3 * kkt_res / gnorm).clamp(1e-8, 1e-5);
-            if let Some(moved) = s.follow(self, &trial, &g_trial) {
+            if let Some(moved) = s.follow(&at_trial) {
                 pi = s.remap(&moved, &pi);
             }
             let lz = s.linearize(self, trial);
