@@ -236,7 +236,14 @@ fn run<M: ControlAffine + ?Sized>(
         Err(failure) => return Ok(failed(solver, &failure, Some(&it), &lambda, None)),
     };
     let max_iter = solver.opts.max_iter;
-    let mut it = match solver.newton_loop(it, max_iter) {
+    // A plan that will be refined is verified once, at the end (`refine`
+    // verifies whichever plan it keeps): the verification integration of
+    // the pseudoinverse plan was 15 % of a minimum-energy plan (T02, perf).
+    let verify = solver.opts.verify;
+    solver.opts.verify = verify && !solver.opts.refine_energy;
+    let outcome = solver.newton_loop(it, max_iter);
+    solver.opts.verify = verify;
+    let mut it = match outcome {
         Outcome::Done(it) => it,
         Outcome::Failed(failure, best) => {
             return Ok(failed(
@@ -250,9 +257,22 @@ fn run<M: ControlAffine + ?Sized>(
     };
     let mut refinement = None;
     if solver.opts.refine_energy {
-        let (polished, summary) = refine(solver, it, max_iter);
-        it = polished;
-        refinement = Some(summary);
+        match refine(solver, it, max_iter) {
+            Ok((polished, summary)) => {
+                it = polished;
+                refinement = Some(summary);
+            }
+            Err(boxed) => {
+                let (failure, best) = *boxed;
+                return Ok(failed(
+                    solver,
+                    &failure,
+                    best.as_ref(),
+                    &lambda,
+                    singular_start,
+                ));
+            }
+        }
     }
     let verification = Verification {
         rtol: 0.0,
@@ -273,16 +293,17 @@ fn run<M: ControlAffine + ?Sized>(
 /// Lagrangian Hessian ([`super::sqp`]), or, where it cannot be used or
 /// stops, the feasible-path method ([`super::refine`]); the result is
 /// polished by the Newton loop (which verifies it) and kept only if it
-/// reaches the goal with less energy than the pseudoinverse plan.
+/// reaches the goal with less energy than the pseudoinverse plan `it`
+/// (not verified yet: it is verified here when it is kept, and a failure
+/// of that verification is the run's).
 fn refine<M: ControlAffine + ?Sized>(
     solver: &mut Solver<'_, M>,
     it: Iterate,
     max_iter: usize,
-) -> (Iterate, EnergyRefinement) {
+) -> std::result::Result<(Iterate, EnergyRefinement), Box<(IterationFailure, Option<Iterate>)>> {
     let energy = |l: &[f64]| l.iter().map(|v| v * v).sum::<f64>();
     let cutoff = solver.opts.singular_tol;
     let original = it.clone();
-    let original_verification = solver.verification.clone();
     let (refined, mut summary) = match solver.minimum_energy_sqp(&it) {
         Ok(r) => (r.it, r.summary),
         Err((reason, log)) => {
@@ -302,7 +323,10 @@ fn refine<M: ControlAffine + ?Sized>(
             p
         }
         None => {
-            solver.verification = original_verification;
+            let original = match solver.newton_loop(original, max_iter) {
+                Outcome::Done(p) => p,
+                Outcome::Failed(failure, best) => return Err(Box::new((failure, best))),
+            };
             summary.energy_after = summary.energy_before;
             summary.kept_original = true;
             summary.reduced_hessian_pd = None;
@@ -318,5 +342,5 @@ fn refine<M: ControlAffine + ?Sized>(
     summary.kkt_residual = residual;
     summary.multipliers = mu;
     summary.null_space_residual = null_residual(&it, cutoff);
-    (it, summary)
+    Ok((it, summary))
 }

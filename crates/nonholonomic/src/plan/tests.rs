@@ -365,39 +365,79 @@ fn a_wrong_quadrature_is_never_reported_converged() {
         let guess = vec![3.0, 1.0, -2.0, 0.5, 1.0, 0.2];
         let kq = map.eval(&guess).expect("quadrature");
         let kd = map.eval_integrated(&guess).expect("integrator");
-        let opts = PlannerOptions {
-            guess: InitialGuess::Given(guess),
-            ..PlannerOptions::default()
-        };
-        let r = plan(&sys, &t, &p, &opts).expect("valid");
-        let ri = plan(
-            &sys,
-            &t,
-            &p,
-            &PlannerOptions {
-                endpoint: EndpointMethod::Integrator,
-                ..opts.clone()
-            },
-        )
-        .expect("valid");
-        // The rule is too coarse from k ≈ 20 on (3.6e-4 at k = 30, 4e-2 at 40).
-        if k >= 30.0 {
-            assert!((kq[1] - kd[1]).abs() > 1e-6, "k {k}");
-        }
-        // `auto` converges wherever the integrator does (on k = 40 by a rerun
-        // on the integrator after the quadrature plan failed).
-        assert_eq!(r.status, ri.status, "k {k}");
-        if r.status == PlanStatus::Converged {
-            let check = crate::sim::endpoint(
+        // Refined too: the pseudoinverse plan of a refinement is verified
+        // only at the end, with the plan that is kept.
+        for refine_energy in [false, true] {
+            let opts = PlannerOptions {
+                guess: InitialGuess::Given(guess.clone()),
+                refine_energy,
+                ..PlannerOptions::default()
+            };
+            let r = plan(&sys, &t, &p, &opts).expect("valid");
+            let ri = plan(
                 &sys,
+                &t,
                 &p,
-                &r.lambda,
-                &[0.0, 0.0],
-                &crate::sim::IntegratorOptions::default().tightened(1e-2),
+                &PlannerOptions {
+                    endpoint: EndpointMethod::Integrator,
+                    ..opts.clone()
+                },
             )
-            .expect("integrated");
-            let err = ((check[0] - 0.5).powi(2) + (check[1] - 0.3).powi(2)).sqrt();
-            assert!(err <= 1e-10, "k {k}: {err:e}");
+            .expect("valid");
+            // The rule is too coarse from k ≈ 20 on (3.6e-4 at k = 30, 4e-2 at 40).
+            if k >= 30.0 {
+                assert!((kq[1] - kd[1]).abs() > 1e-6, "k {k}");
+            }
+            // `auto` converges wherever the integrator does (on k = 40 by a rerun
+            // on the integrator after the quadrature plan failed).
+            assert_eq!(r.status, ri.status, "k {k}");
+            if r.status == PlanStatus::Converged {
+                let check = crate::sim::endpoint(
+                    &sys,
+                    &p,
+                    &r.lambda,
+                    &[0.0, 0.0],
+                    &crate::sim::IntegratorOptions::default().tightened(1e-2),
+                )
+                .expect("integrated");
+                let err = ((check[0] - 0.5).powi(2) + (check[1] - 0.3).powi(2)).sqrt();
+                assert!(err <= 1e-10, "k {k}: {err:e}");
+                assert!(r.verification.as_ref().is_some_and(|v| v.rtol <= 1e-12));
+            }
         }
     }
+}
+
+#[test]
+fn a_kept_pseudoinverse_plan_is_verified_too() {
+    // Refining the minimum-energy plan again finds nothing better: the
+    // pseudoinverse plan (the guess itself) is kept, and it is the one
+    // verified by integration.
+    let p = Parametrization::new(
+        BasisSpec::Fourier { harmonics: 2 }
+            .build(1.0)
+            .expect("basis"),
+        2,
+    );
+    let goal = LiftOntoCircle {
+        r: 0.5,
+        exact: true,
+    };
+    let opts = PlannerOptions {
+        refine_energy: true,
+        ..PlannerOptions::default()
+    };
+    let first = plan_to_goal(&Brockett, &[0.0; 3], 1.0, &goal, &p, &opts).expect("valid");
+    assert_eq!(first.status, PlanStatus::Converged, "{}", first.message);
+    let again = PlannerOptions {
+        guess: InitialGuess::Given(first.lambda.clone()),
+        ..opts
+    };
+    let r = plan_to_goal(&Brockett, &[0.0; 3], 1.0, &goal, &p, &again).expect("valid");
+    assert_eq!(r.status, PlanStatus::Converged, "{}", r.message);
+    let f = r.refinement.as_ref().expect("refined");
+    assert!(f.kept_original, "{}", f.message);
+    assert_eq!(r.lambda, first.lambda);
+    let v = r.verification.as_ref().expect("verified");
+    assert!(v.rtol <= 1e-12, "{v:?}");
 }
