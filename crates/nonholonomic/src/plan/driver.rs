@@ -289,6 +289,9 @@ fn run<M: ControlAffine + ?Sized>(
     ))
 }
 
+/// A failure with the best iterate so far.
+type Stopped = (IterationFailure, Option<Iterate>);
+
 /// Minimum-energy refinement of the converged plan `it`: SQP with the exact
 /// Lagrangian Hessian ([`super::sqp`]), or, where it cannot be used or
 /// stops, the feasible-path method ([`super::refine`]); the result is
@@ -300,7 +303,7 @@ fn refine<M: ControlAffine + ?Sized>(
     solver: &mut Solver<'_, M>,
     it: Iterate,
     max_iter: usize,
-) -> std::result::Result<(Iterate, EnergyRefinement), Box<(IterationFailure, Option<Iterate>)>> {
+) -> std::result::Result<(Iterate, EnergyRefinement), Box<Stopped>> {
     let energy = |l: &[f64]| l.iter().map(|v| v * v).sum::<f64>();
     let cutoff = solver.opts.singular_tol;
     let original = it.clone();
