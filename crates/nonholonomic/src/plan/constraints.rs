@@ -459,53 +459,99 @@ impl Constraints {
 /// located exactly between their neighbours.
 const REFINE_BELOW: f64 = 1e-2;
 
-/// Golden-section iterations of that search (the bracket shrinks by
-/// 0.618³⁰ ≈ 5e-7).
-const GOLDEN_ITER: usize = 30;
+/// Largest number of function evaluations of that search.
+const SEARCH_EVALS: usize = 40;
 
-/// The minimum of f on [a, b] by golden-section search, started from the
-/// known point `best` (the grid's minimum); returns the best point seen.
-fn golden_minimum(
+/// The minimum of f on [a, b] by Brent's method (successive parabolic
+/// interpolation safeguarded by golden-section steps; Brent 1973, ch. 5),
+/// started from the known point `best` (the grid's minimum) and stopped
+/// when the bracket is within 2·(2e-8·|t| + 1e-12) of it; returns the best
+/// point seen. On the smooth γ(t) between two check points it needs 5–10
+/// evaluations where the golden-section search it replaces took 32 (each a
+/// short integration; the searches were a quarter of the dense check).
+fn brent_minimum(
     mut f: impl FnMut(f64) -> Result<f64>,
     a: f64,
     b: f64,
     best: (f64, f64),
 ) -> Result<(f64, f64)> {
-    let mut best = best;
     if b <= a || b.is_nan() || a.is_nan() {
         return Ok(best);
     }
-    let r = 0.5 * (5f64.sqrt() - 1.0);
+    const CGOLD: f64 = 0.381_966_011_250_105;
     let (mut a, mut b) = (a, b);
-    let mut c = b - r * (b - a);
-    let mut d = a + r * (b - a);
-    let (mut fc, mut fd) = (f(c)?, f(d)?);
-    for _ in 0..GOLDEN_ITER {
-        for (t, v) in [(c, fc), (d, fd)] {
-            if v < best.1 {
-                best = (t, v);
+    let (mut x, mut fx) = best;
+    if !(x > a && x < b) {
+        x = a + CGOLD * (b - a);
+        fx = f(x)?;
+    }
+    let (mut w, mut fw, mut v, mut fv) = (x, fx, x, fx);
+    let (mut d, mut e) = (0.0_f64, 0.0_f64);
+    let mut found = if fx < best.1 { (x, fx) } else { best };
+    for _ in 0..SEARCH_EVALS {
+        let xm = 0.5 * (a + b);
+        let tol1 = 2e-8 * x.abs() + 1e-12;
+        let tol2 = 2.0 * tol1;
+        if (x - xm).abs() <= tol2 - 0.5 * (b - a) {
+            break;
+        }
+        let golden = |x: f64| {
+            let e = if x >= xm { a - x } else { b - x };
+            (CGOLD * e, e)
+        };
+        if e.abs() > tol1 && fx.is_finite() && fw.is_finite() && fv.is_finite() {
+            let r = (x - w) * (fx - fv);
+            let mut q = (x - v) * (fx - fw);
+            let mut p = (x - v) * q - (x - w) * r;
+            q = 2.0 * (q - r);
+            if q > 0.0 {
+                p = -p;
+            }
+            q = q.abs();
+            let etemp = e;
+            e = d;
+            if p.abs() >= (0.5 * q * etemp).abs() || p <= q * (a - x) || p >= q * (b - x) {
+                (d, e) = golden(x);
+            } else {
+                d = p / q;
+                let u = x + d;
+                if u - a < tol2 || b - u < tol2 {
+                    d = tol1.copysign(xm - x);
+                }
+            }
+        } else {
+            (d, e) = golden(x);
+        }
+        let u = if d.abs() >= tol1 {
+            x + d
+        } else {
+            x + tol1.copysign(d)
+        };
+        let fu = f(u)?;
+        if fu < found.1 {
+            found = (u, fu);
+        }
+        if fu <= fx {
+            if u >= x {
+                a = x;
+            } else {
+                b = x;
+            }
+            (v, fv, w, fw, x, fx) = (w, fw, x, fx, u, fu);
+        } else {
+            if u < x {
+                a = u;
+            } else {
+                b = u;
+            }
+            if fu <= fw || w == x {
+                (v, fv, w, fw) = (w, fw, u, fu);
+            } else if fu <= fv || v == x || v == w {
+                (v, fv) = (u, fu);
             }
         }
-        if fc < fd {
-            b = d;
-            d = c;
-            fd = fc;
-            c = b - r * (b - a);
-            fc = f(c)?;
-        } else {
-            a = c;
-            c = d;
-            fc = fd;
-            d = a + r * (b - a);
-            fd = f(d)?;
-        }
     }
-    for (t, v) in [(c, fc), (d, fd)] {
-        if v < best.1 {
-            best = (t, v);
-        }
-    }
-    Ok(best)
+    Ok(found)
 }
 
 /// The outcome of [`check`]: the report and, per scalar row, the times of
@@ -519,7 +565,7 @@ pub(crate) struct Checked {
 /// Check every constraint along u = Φλ on the dense grid: [`CHECK_POINTS`]
 /// plus one equally spaced times, the basis breakpoints and every step the
 /// integrator takes (at `opts`), with each near-active local minimum
-/// located exactly between its neighbours (golden-section search on the
+/// located exactly between its neighbours (Brent's search on the
 /// integrated trajectory).
 pub fn check<M: ControlAffine + ?Sized>(
     sys: &M,
@@ -566,7 +612,7 @@ pub(crate) fn check_grid<M: ControlAffine + ?Sized>(
         }
     }
     // Each local minimum below REFINE_BELOW is located between its two
-    // neighbours by golden-section search on the exact γ(t) (u(t) from the
+    // neighbours by Brent's search on the exact γ(t) (u(t) from the
     // basis, q(t) by integrating from the left neighbour), so that a dip
     // between check points is measured, not missed.
     let mut low_times = Vec::new();
@@ -591,7 +637,7 @@ pub(crate) fn check_grid<M: ControlAffine + ?Sized>(
                 let v = constraints.value(row, &q, &uu);
                 Ok(if v.is_nan() { f64::NEG_INFINITY } else { v })
             };
-            let (tm, vm) = golden_minimum(gamma, ts[ia], ts[ib], (ts[i], vals[i]))?;
+            let (tm, vm) = brent_minimum(gamma, ts[ia], ts[ib], (ts[i], vals[i]))?;
             if vm < margins[k].margin {
                 margins[k].margin = vm;
                 margins[k].t = tm;
@@ -621,4 +667,47 @@ pub(crate) fn check_grid<M: ControlAffine + ?Sized>(
         },
         low_times,
     })
+}
+
+#[cfg(test)]
+mod search_tests {
+    use super::*;
+
+    #[test]
+    fn brents_search_finds_the_minimum_in_few_evaluations() {
+        // γ(t) = (t − 0.3)² + 0.5 (t − 0.3)³ − 1e-7 on [0.29, 0.312]: minimum
+        // −1e-7 at t = 0.3, from the grid point 0.301.
+        let g = |t: f64| (t - 0.3).powi(2) + 0.5 * (t - 0.3).powi(3) - 1e-7;
+        let mut evals = 0;
+        let (t, v) = brent_minimum(
+            |t| {
+                evals += 1;
+                Ok(g(t))
+            },
+            0.29,
+            0.312,
+            (0.301, g(0.301)),
+        )
+        .expect("finite");
+        assert!((t - 0.3).abs() < 1e-7, "{t}");
+        assert!((v + 1e-7).abs() < 1e-14, "{v:e}");
+        assert!(evals <= 12, "{evals} evaluations");
+        // A minimum at the bracket's end, a start at the end, and a −∞.
+        let (t, _) = brent_minimum(Ok, 0.0, 1.0, (1.0, 1.0)).expect("finite");
+        assert!(t < 1e-6, "{t}");
+        let (_, v) = brent_minimum(
+            |t| {
+                Ok(if (t - 0.5).abs() < 0.3 {
+                    f64::NEG_INFINITY
+                } else {
+                    1.0
+                })
+            },
+            0.0,
+            1.0,
+            (0.0, 1.0),
+        )
+        .expect("finite");
+        assert_eq!(v, f64::NEG_INFINITY);
+    }
 }
