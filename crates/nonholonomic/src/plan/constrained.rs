@@ -72,7 +72,7 @@
 //! - **Semi-infinite check (exchange)**: the result is checked on the dense
 //!   grid ([`super::constraints::check`]: ≥ 1000 points and every integrator
 //!   step, each near-active local minimum located exactly between its
-//!   neighbours by golden-section search on the integrated trajectory;
+//!   neighbours by Brent's search on the integrated trajectory;
 //!   screened first on 250 points); a moving sample is started at each
 //!   minimum of a violated constraint (a cluster of fixed samples where one
 //!   already sits there) and the iteration resumes (the SQP from where it
