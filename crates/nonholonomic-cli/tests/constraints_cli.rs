@@ -282,6 +282,31 @@ fn plots_and_animations_draw_the_limits_and_obstacles() {
     assert_eq!(out.status.code(), Some(0), "{out:?}");
     let texts = svg_texts(&strobe);
     assert!(texts.iter().any(|t| t == "limits"), "{texts:?}");
+    // A Chaplygin simulation draws its file's torque bounds (which the
+    // perturbative plan breaks); the built-in sphere has none.
+    for (model, keyed) in [
+        (example("chaplygin-sphere-obstacle.toml"), true),
+        ("chaplygin-sphere".to_string(), false),
+    ] {
+        let out = run(&[
+            "simulate",
+            "--model",
+            &model,
+            "--xf",
+            "0.02,0",
+            "--samples",
+            "60",
+            "--plot",
+            &plot_arg,
+        ]);
+        assert_eq!(out.status.code(), Some(0), "{out:?}");
+        let texts = svg_texts(&plot);
+        assert_eq!(
+            texts.iter().any(|t| t == "limits"),
+            keyed,
+            "{model}: {texts:?}"
+        );
+    }
     // Without limits, neither key.
     let out = run(&[
         "animate",

@@ -998,12 +998,18 @@ pub(crate) fn simulate(
     let inf = |s: &[f64]| s.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     let (e0, e1) = (robot.energy(&tr.q[0]), robot.energy(&q));
     let sampled = req.trajectory.then(|| {
+        // The model file's own limits, drawn (a simulation enforces none),
+        // as for the expression models.
+        let limits = model
+            .constraints(&super::BoundsSpec::new(), &[])
+            .unwrap_or_default();
         paper_sampled(
             robot,
             &tr,
             format!("{name} — simulation of {label} over [0, {t_end:.4}] s"),
             None,
         )
+        .with_limits(&limits)
     });
     Ok(ManeuverSimulation {
         model: name,
