@@ -201,7 +201,7 @@ struct Sampler<'c> {
     /// Moving samples, each following a near-active local minimum of the
     /// constraints ([`Sampler::follow`]).
     tracked: Vec<f64>,
-    /// Every sample time, sorted, the last one T: the union of the two.
+    /// Every sample time, sorted, the last one T: the union of the three.
     times: Vec<f64>,
     horizon: f64,
 }
