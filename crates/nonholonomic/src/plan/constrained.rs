@@ -724,8 +724,22 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         s: &mut Sampler<'_>,
         lambda: Vec<f64>,
     ) -> Result<Lin, (String, Vec<f64>)> {
+        let lin = s.linearize(self, lambda.clone()).map_err(|e| (e, lambda))?;
+        self.restore_from(s, lin)
+    }
+
+    /// [`Solver::restore`] from the linearization `lin` at the samples'
+    /// current times (the SQP's last, which the polish after it reuses).
+    fn restore_from(&mut self, s: &mut Sampler<'_>, lin: Lin) -> Result<Lin, (String, Vec<f64>)> {
         let tol = self.opts.tol;
-        let mut lin = s.linearize(self, lambda.clone()).map_err(|e| (e, lambda))?;
+        // A linearization from before the samples last moved (an SQP that
+        // stopped on a failed linearization) is redone at the current ones.
+        let mut lin = if lin.g.len() == s.m() {
+            lin
+        } else {
+            let lambda = lin.lambda;
+            s.linearize(self, lambda.clone()).map_err(|e| (e, lambda))?
+        };
         let mut thetas: Vec<f64> = Vec::new();
         for _ in 0..MAX_FEASIBILITY_ITER {
             let cn = norm(&lin.c);
@@ -1226,7 +1240,7 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
         let lin = match out {
             Ok(out) => {
                 let feasible_energy = energy_before.unwrap_or(f64::NAN);
-                let polished = match solver.restore(&mut s, out.lin.lambda.clone()) {
+                let polished = match solver.restore_from(&mut s, out.lin) {
                     Ok(l) => l,
                     Err((why, best)) => {
                         lambda = best;
