@@ -41,6 +41,9 @@ impl Fourier {
 }
 
 impl Basis for Fourier {
+    fn cache_key(&self) -> Option<String> {
+        super::builtin_key(self)
+    }
     fn name(&self) -> &'static str {
         "fourier"
     }

@@ -17,6 +17,9 @@ impl Legendre {
 }
 
 impl Basis for Legendre {
+    fn cache_key(&self) -> Option<String> {
+        super::builtin_key(self)
+    }
     fn name(&self) -> &'static str {
         "legendre"
     }

@@ -45,6 +45,14 @@ pub trait Basis: Send + Sync + std::fmt::Debug {
     fn breakpoints(&self) -> Vec<f64> {
         Vec::new()
     }
+    /// A key that identifies these functions exactly (equal keys ⇒ equal
+    /// φₖ on [0, T]), under which tabulations of the basis (the quadrature
+    /// rules of the cascade end-point map) are shared between plans; `None`,
+    /// the default, shares nothing. The built-in bases are identified by
+    /// their name, size and horizon ([`builtin_key`]).
+    fn cache_key(&self) -> Option<String> {
+        None
+    }
     /// The integrals ∫₀ᵗ φₖ(s) ds, k = 0 … p−1, into `out`: what the
     /// quadrature end-point map of a cascade needs for the integrator states
     /// (θ(t) = θ₀ + Σₖ λₖ ∫₀ᵗ φₖ). The built-in bases answer in closed form;
@@ -258,6 +266,17 @@ impl Parametrization {
             .map(<[f64]>::to_vec)
             .collect()
     }
+}
+
+/// The [`Basis::cache_key`] of a built-in basis: its name, size and
+/// horizon, which determine its functions.
+pub fn builtin_key(basis: &dyn Basis) -> Option<String> {
+    Some(format!(
+        "{}/{}/{:016x}",
+        basis.name(),
+        basis.len(),
+        basis.horizon().to_bits()
+    ))
 }
 
 #[cfg(test)]

@@ -23,6 +23,9 @@ fn interval(t: f64, horizon: f64, n: usize) -> (usize, f64) {
 }
 
 impl Basis for PiecewiseConstant {
+    fn cache_key(&self) -> Option<String> {
+        super::builtin_key(self)
+    }
     fn name(&self) -> &'static str {
         "piecewise-constant"
     }
@@ -113,6 +116,9 @@ impl PiecewiseLinear {
 }
 
 impl Basis for PiecewiseLinear {
+    fn cache_key(&self) -> Option<String> {
+        super::builtin_key(self)
+    }
     fn name(&self) -> &'static str {
         "piecewise-linear"
     }

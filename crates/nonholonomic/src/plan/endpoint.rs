@@ -18,7 +18,7 @@ use super::EndpointMethod;
 /// a-priori rule of the basis and the last larger rule a control needed.
 struct Quadrature {
     cascade: Cascade,
-    base: QuadratureRule,
+    base: Arc<QuadratureRule>,
     /// The last few larger rules controls needed, newest last.
     larger: Mutex<Vec<((), Arc<QuadratureRule>)>>,
     /// The last few rules with sample stops, with their times, newest last:
@@ -26,6 +26,43 @@ struct Quadrature {
     /// a round, and building the rule (φ and ∫φ at every node) was 18 % of
     /// a constrained T02 plan (perf).
     stopped: Mutex<Vec<(Vec<f64>, Arc<QuadratureRule>)>>,
+}
+
+/// The a-priori rules shared between plans, by their basis'
+/// [`crate::param::Basis::cache_key`] and size, newest last: tabulating the
+/// rule was 9 % of a T02 pseudoinverse plan (callgrind), paid again by
+/// every plan of a batch on the same basis.
+static SHARED_RULES: Mutex<Vec<(String, RuleSize, Arc<QuadratureRule>)>> = Mutex::new(Vec::new());
+
+/// Keep at most this many shared rules.
+const MAX_SHARED_RULES: usize = 16;
+
+/// The a-priori rule of `size` for `param`'s basis, shared when the basis
+/// has a cache key.
+fn shared_rule(param: &Parametrization, size: RuleSize) -> Arc<QuadratureRule> {
+    let Some(key) = param.basis().cache_key() else {
+        return Arc::new(QuadratureRule::new(param, size));
+    };
+    let find = |rules: &Vec<(String, RuleSize, Arc<QuadratureRule>)>| {
+        rules
+            .iter()
+            .find(|(k, s, _)| *k == key && *s == size)
+            .map(|(_, _, r)| r.clone())
+    };
+    if let Some(r) = find(&SHARED_RULES.lock().unwrap_or_else(|e| e.into_inner())) {
+        return r;
+    }
+    // Built without the lock (other threads' plans go on meanwhile).
+    let rule = Arc::new(QuadratureRule::new(param, size));
+    let mut rules = SHARED_RULES.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some(r) = find(&rules) {
+        return r;
+    }
+    if rules.len() >= MAX_SHARED_RULES {
+        rules.remove(0);
+    }
+    rules.push((key, size, rule.clone()));
+    rule
 }
 
 /// Keep at most this many rules in each of [`Quadrature`]'s caches.
@@ -100,7 +137,7 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             Some(cascade) if table <= MAX_TABLE => {
                 self.quadrature = Some(Quadrature {
                     cascade,
-                    base: QuadratureRule::new(self.param, base),
+                    base: shared_rule(self.param, base),
                     larger: Mutex::new(Vec::new()),
                     stopped: Mutex::new(Vec::new()),
                 });
@@ -172,11 +209,18 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
         if q.base.size.covers(&size) {
             return Some(run(&q.base));
         }
-        let rule = cached(
-            &q.larger,
-            |_, r| r.size == size,
-            || ((), QuadratureRule::new(self.param, size)),
-        );
+        // Shared between plans where the basis allows it (the larger rules
+        // of a plan's first iterates, sized for its largest inputs, come
+        // back in every plan of a batch), else kept by this map.
+        let rule = if self.param.basis().cache_key().is_some() {
+            shared_rule(self.param, size)
+        } else {
+            cached(
+                &q.larger,
+                |_, r| r.size == size,
+                || ((), QuadratureRule::new(self.param, size)),
+            )
+        };
         Some(run(&rule))
     }
     /// The quadrature flows (q, and J, ∇²q as asked by `order`) at each of
@@ -321,4 +365,74 @@ pub fn singular_values(j: &DMatrix<f64>) -> Vec<f64> {
         .collect();
     s.sort_by(|a, b| b.total_cmp(a));
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::param::BasisSpec;
+    use crate::system::Scalar;
+
+    /// x' = u₁, y' = cos(x) u₂: a two-level cascade.
+    struct Cascade2;
+    impl ControlAffine for Cascade2 {
+        fn nx(&self) -> usize {
+            2
+        }
+        fn nu(&self) -> usize {
+            2
+        }
+        fn fields<S: Scalar>(&self, q: &[S], f: &mut [S], g: &mut [S]) {
+            let zero = S::from(0.0);
+            f[0] = zero;
+            f[1] = zero;
+            g[0] = S::from(1.0);
+            g[1] = zero;
+            g[2] = zero;
+            g[3] = q[0].cos();
+        }
+    }
+
+    fn param(horizon: f64) -> Parametrization {
+        Parametrization::new(
+            BasisSpec::Fourier { harmonics: 3 }
+                .build(horizon)
+                .expect("basis"),
+            2,
+        )
+    }
+
+    #[test]
+    fn maps_on_equal_bases_share_their_rules_and_agree() {
+        let (p1, p2, p3) = (param(1.0), param(1.0), param(1.5));
+        let map = |p| {
+            EndpointMap::new(&Cascade2, p, &[0.0, 0.0], IntegratorOptions::default())
+                .expect("map")
+                .with_method(EndpointMethod::Quadrature)
+                .expect("a cascade")
+        };
+        let (m1, m2, m3) = (map(&p1), map(&p2), map(&p3));
+        let base = |m: &EndpointMap<'_, Cascade2>| {
+            m.quadrature
+                .as_ref()
+                .map(|q| q.base.clone())
+                .expect("quadrature")
+        };
+        assert!(Arc::ptr_eq(&base(&m1), &base(&m2)));
+        assert!(
+            !Arc::ptr_eq(&base(&m1), &base(&m3)),
+            "another horizon, another rule"
+        );
+        // Large inputs take a larger rule, shared too, and the quadrature
+        // agrees with the integrator on both maps.
+        let lambda: Vec<f64> = (0..14).map(|k| 3.0 * ((k as f64) * 0.7).sin()).collect();
+        let (k1, k2) = (m1.eval(&lambda).expect("k"), m2.eval(&lambda).expect("k"));
+        assert_eq!(k1, k2);
+        let ki = m1.eval_integrated(&lambda).expect("integrated");
+        assert!((k1[1] - ki[1]).abs() < 1e-10, "{k1:?} {ki:?}");
+        assert_eq!(
+            p1.basis().cache_key(),
+            Some(format!("fourier/7/{:016x}", 1.0f64.to_bits()))
+        );
+    }
 }
