@@ -20,19 +20,22 @@ struct Quadrature {
     cascade: Cascade,
     base: Arc<QuadratureRule>,
     /// The last few larger rules controls needed, newest last.
-    larger: Mutex<Vec<((), Arc<QuadratureRule>)>>,
+    larger: RuleCache<()>,
     /// The last few rules with sample stops, with their times, newest last:
     /// a constrained planner asks for the same samples on every iterate of
     /// a round, and building the rule (φ and ∫φ at every node) was 18 % of
     /// a constrained T02 plan (perf).
-    stopped: Mutex<Vec<(Vec<f64>, Arc<QuadratureRule>)>>,
+    stopped: RuleCache<Vec<f64>>,
 }
 
 /// The a-priori rules shared between plans, by their basis'
 /// [`crate::param::Basis::cache_key`] and size, newest last: tabulating the
 /// rule was 9 % of a T02 pseudoinverse plan (callgrind), paid again by
 /// every plan of a batch on the same basis.
-static SHARED_RULES: Mutex<Vec<(String, RuleSize, Arc<QuadratureRule>)>> = Mutex::new(Vec::new());
+static SHARED_RULES: RuleCache<(String, RuleSize)> = Mutex::new(Vec::new());
+
+/// Rules with their keys, newest last ([`cached`]).
+type RuleCache<K> = Mutex<Vec<(K, Arc<QuadratureRule>)>>;
 
 /// Keep at most this many shared rules.
 const MAX_SHARED_RULES: usize = 16;
@@ -43,45 +46,42 @@ fn shared_rule(param: &Parametrization, size: RuleSize) -> Arc<QuadratureRule> {
     let Some(key) = param.basis().cache_key() else {
         return Arc::new(QuadratureRule::new(param, size));
     };
-    let find = |rules: &Vec<(String, RuleSize, Arc<QuadratureRule>)>| {
-        rules
-            .iter()
-            .find(|(k, s, _)| *k == key && *s == size)
-            .map(|(_, _, r)| r.clone())
-    };
-    if let Some(r) = find(&SHARED_RULES.lock().unwrap_or_else(|e| e.into_inner())) {
-        return r;
-    }
-    // Built without the lock (other threads' plans go on meanwhile).
-    let rule = Arc::new(QuadratureRule::new(param, size));
-    let mut rules = SHARED_RULES.lock().unwrap_or_else(|e| e.into_inner());
-    if let Some(r) = find(&rules) {
-        return r;
-    }
-    if rules.len() >= MAX_SHARED_RULES {
-        rules.remove(0);
-    }
-    rules.push((key, size, rule.clone()));
-    rule
+    cached(
+        &SHARED_RULES,
+        MAX_SHARED_RULES,
+        |(k, s), _| *k == key && *s == size,
+        || ((key.clone(), size), QuadratureRule::new(param, size)),
+    )
 }
 
 /// Keep at most this many rules in each of [`Quadrature`]'s caches.
 const CACHED_RULES: usize = 4;
 
-/// The cached rule that `matches`, or a new one from `build`, kept as the
-/// newest of at most [`CACHED_RULES`].
+/// The cached rule that `matches`, or a new one from `build` (built
+/// without the lock, so that other threads' plans go on meanwhile), kept as
+/// the newest of at most `capacity`.
 fn cached<K>(
-    cache: &Mutex<Vec<(K, Arc<QuadratureRule>)>>,
+    cache: &RuleCache<K>,
+    capacity: usize,
     matches: impl Fn(&K, &QuadratureRule) -> bool,
     build: impl FnOnce() -> (K, QuadratureRule),
 ) -> Arc<QuadratureRule> {
-    let mut rules = cache.lock().unwrap_or_else(|e| e.into_inner());
-    if let Some((_, r)) = rules.iter().find(|(k, r)| matches(k, r)) {
-        return r.clone();
+    let find = |rules: &Vec<(K, Arc<QuadratureRule>)>| {
+        rules
+            .iter()
+            .find(|(k, r)| matches(k, r))
+            .map(|(_, r)| r.clone())
+    };
+    if let Some(r) = find(&cache.lock().unwrap_or_else(|e| e.into_inner())) {
+        return r;
     }
     let (key, rule) = build();
+    let mut rules = cache.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some(r) = find(&rules) {
+        return r;
+    }
     let rule = Arc::new(rule);
-    if rules.len() >= CACHED_RULES {
+    if rules.len() >= capacity {
         rules.remove(0);
     }
     rules.push((key, rule.clone()));
@@ -217,6 +217,7 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
         } else {
             cached(
                 &q.larger,
+                CACHED_RULES,
                 |_, r| r.size == size,
                 || ((), QuadratureRule::new(self.param, size)),
             )
@@ -245,6 +246,7 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
         };
         let rule = cached(
             &q.stopped,
+            CACHED_RULES,
             |t, r| r.size == size && t.as_slice() == times,
             || {
                 let rule = QuadratureRule::with_stops(self.param, size, times);
@@ -371,27 +373,7 @@ pub fn singular_values(j: &DMatrix<f64>) -> Vec<f64> {
 mod tests {
     use super::*;
     use crate::param::BasisSpec;
-    use crate::system::Scalar;
-
-    /// x' = u₁, y' = cos(x) u₂: a two-level cascade.
-    struct Cascade2;
-    impl ControlAffine for Cascade2 {
-        fn nx(&self) -> usize {
-            2
-        }
-        fn nu(&self) -> usize {
-            2
-        }
-        fn fields<S: Scalar>(&self, q: &[S], f: &mut [S], g: &mut [S]) {
-            let zero = S::from(0.0);
-            f[0] = zero;
-            f[1] = zero;
-            g[0] = S::from(1.0);
-            g[1] = zero;
-            g[2] = zero;
-            g[3] = q[0].cos();
-        }
-    }
+    use crate::plan::tests::FastCascade;
 
     fn param(horizon: f64) -> Parametrization {
         Parametrization::new(
@@ -402,17 +384,20 @@ mod tests {
         )
     }
 
+    /// θ' = u₁, φ' = cos(θ) u₂: a two-level cascade.
+    const CASCADE: FastCascade = FastCascade(1.0);
+
     #[test]
     fn maps_on_equal_bases_share_their_rules_and_agree() {
         let (p1, p2, p3) = (param(1.0), param(1.0), param(1.5));
         let map = |p| {
-            EndpointMap::new(&Cascade2, p, &[0.0, 0.0], IntegratorOptions::default())
+            EndpointMap::new(&CASCADE, p, &[0.0, 0.0], IntegratorOptions::default())
                 .expect("map")
                 .with_method(EndpointMethod::Quadrature)
                 .expect("a cascade")
         };
         let (m1, m2, m3) = (map(&p1), map(&p2), map(&p3));
-        let base = |m: &EndpointMap<'_, Cascade2>| {
+        let base = |m: &EndpointMap<'_, FastCascade>| {
             m.quadrature
                 .as_ref()
                 .map(|q| q.base.clone())

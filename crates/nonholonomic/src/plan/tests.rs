@@ -327,7 +327,7 @@ fn refinement_reports_round_trip_and_old_ones_still_parse() {
 /// θ' = u₁, φ' = cos(kθ) u₂: a cascade whose quadrature integrand
 /// oscillates faster than the a-priori rule (sized from |u| and the basis,
 /// assuming fields of moderate frequency in θ) is made for.
-struct FastCascade(f64);
+pub(super) struct FastCascade(pub(super) f64);
 impl ControlAffine for FastCascade {
     fn nx(&self) -> usize {
         2
