@@ -243,9 +243,17 @@ fn run<M: ControlAffine + ?Sized>(
     solver.opts.verify = verify && !solver.opts.refine_energy;
     let outcome = solver.newton_loop(it, max_iter);
     solver.opts.verify = verify;
-    let mut it = match outcome {
-        Outcome::Done(it) => it,
-        Outcome::Failed(failure, best) => {
+    let done = match outcome {
+        Outcome::Done(it) if solver.opts.refine_energy => {
+            refine(solver, it, max_iter).map(|(it, summary)| (it, Some(summary)))
+        }
+        Outcome::Done(it) => Ok((it, None)),
+        Outcome::Failed(failure, best) => Err(Box::new((failure, best))),
+    };
+    let (it, refinement) = match done {
+        Ok(done) => done,
+        Err(boxed) => {
+            let (failure, best) = *boxed;
             return Ok(failed(
                 solver,
                 &failure,
@@ -255,25 +263,6 @@ fn run<M: ControlAffine + ?Sized>(
             ));
         }
     };
-    let mut refinement = None;
-    if solver.opts.refine_energy {
-        match refine(solver, it, max_iter) {
-            Ok((polished, summary)) => {
-                it = polished;
-                refinement = Some(summary);
-            }
-            Err(boxed) => {
-                let (failure, best) = *boxed;
-                return Ok(failed(
-                    solver,
-                    &failure,
-                    best.as_ref(),
-                    &lambda,
-                    singular_start,
-                ));
-            }
-        }
-    }
     let verification = Verification {
         rtol: 0.0,
         discrepancy: None,
