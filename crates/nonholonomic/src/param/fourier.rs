@@ -56,47 +56,43 @@ impl Basis for Fourier {
     fn eval(&self, t: f64, out: &mut [f64]) {
         out[0] = self.c0;
         let c = self.c;
-        let w = self.omega * t;
-        // sin(jw), cos(jw) by the angle-addition recurrence, refreshed exactly
-        // every few steps to keep the rounding error at the 1e-16 level.
-        let (s1, c1) = w.sin_cos();
-        let (mut s, mut co) = (s1, c1);
-        for j in 1..=self.harmonics {
-            if j > 1 {
-                if j % 4 == 0 {
-                    (s, co) = (j as f64 * w).sin_cos();
-                } else {
-                    (s, co) = (s * c1 + co * s1, co * c1 - s * s1);
-                }
-            }
+        multiples(self.omega * t, self.harmonics, |j, s, co| {
             out[2 * j - 1] = c * s;
             out[2 * j] = c * co;
-        }
+        });
     }
     fn integral(&self, t: f64, out: &mut [f64]) {
         out[0] = self.c0 * t;
         // With x = jωt: ∫ sin = (1 − cos x)/ωⱼ = 2 sin²(x/2)/ωⱼ (no
-        // cancellation near t = 0), ∫ cos = sin x/ωⱼ = 2 sin(x/2)cos(x/2)/ωⱼ;
-        // sin(jh), cos(jh) (h = ωt/2) by the angle-addition recurrence,
-        // refreshed exactly every few steps as in `eval`. One sin_cos per
-        // call instead of two sines per harmonic: tabulating the quadrature
-        // rules of the constrained planner's moving samples spent 60 % of
-        // its time in the sines (perf, unicycle around a disc).
-        let h = 0.5 * self.omega * t;
-        let (s1, c1) = h.sin_cos();
-        let (mut s, mut co) = (s1, c1);
-        for j in 1..=self.harmonics {
-            if j > 1 {
-                if j % 4 == 0 {
-                    (s, co) = (j as f64 * h).sin_cos();
-                } else {
-                    (s, co) = (s * c1 + co * s1, co * c1 - s * s1);
-                }
+        // cancellation near t = 0), ∫ cos = sin x/ωⱼ = 2 sin(x/2)cos(x/2)/ωⱼ,
+        // from the multiples of h = ωt/2: one sin_cos per call instead of
+        // two sines per harmonic (tabulating the quadrature rules of the
+        // constrained planner's moving samples spent 60 % of its time in
+        // the sines; perf, unicycle around a disc).
+        let (c, omega) = (self.c, self.omega);
+        multiples(0.5 * omega * t, self.harmonics, |j, s, co| {
+            let wj = j as f64 * omega;
+            out[2 * j - 1] = c * 2.0 * s * s / wj;
+            out[2 * j] = c * 2.0 * s * co / wj;
+        });
+    }
+}
+
+/// sin(jx), cos(jx) for j = 1..=n, passed to `f(j, sin, cos)`, by the
+/// angle-addition recurrence refreshed exactly every fourth multiple (the
+/// rounding error stays at the 1e-16 level).
+fn multiples(x: f64, n: usize, mut f: impl FnMut(usize, f64, f64)) {
+    let (s1, c1) = x.sin_cos();
+    let (mut s, mut co) = (s1, c1);
+    for j in 1..=n {
+        if j > 1 {
+            if j % 4 == 0 {
+                (s, co) = (j as f64 * x).sin_cos();
+            } else {
+                (s, co) = (s * c1 + co * s1, co * c1 - s * s1);
             }
-            let wj = j as f64 * self.omega;
-            out[2 * j - 1] = self.c * 2.0 * s * s / wj;
-            out[2 * j] = self.c * 2.0 * s * co / wj;
         }
+        f(j, s, co);
     }
 }
 
