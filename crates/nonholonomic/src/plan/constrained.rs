@@ -533,7 +533,6 @@ impl<'c> Sampler<'c> {
             };
         let by_eval: Vec<Option<&(Vec<f64>, DMatrix<f64>)>> =
             ev.place.iter().map(|&k| sens.get(k)).collect();
-        let eval: Vec<(f64, usize)> = ev.place.iter().map(|&k| (times[k], k)).collect();
         let (endpoint, jk) = by_eval[self.times.len() - 1].cloned().ok_or("no samples")?;
         let c = solver.goal.error(&endpoint);
         let j = match solver.goal.jacobian(&endpoint) {
@@ -547,9 +546,9 @@ impl<'c> Sampler<'c> {
         let mut u = vec![0.0; param.nu()];
         let mut scratch = vec![0.0; n];
         // Every row's value and gradient at eval point i.
-        let mut rows_at = |i: usize| -> Option<Vec<(f64, Vec<f64>)>> {
+        let mut linearized_rows = |i: usize| -> Option<Vec<(f64, Vec<f64>)>> {
             let (q, s) = by_eval[i]?;
-            param.eval(eval[i].0, &lambda, &mut phi, &mut u);
+            param.eval(times[ev.place[i]], &lambda, &mut phi, &mut u);
             Some(
                 self.rows
                     .iter()
@@ -572,7 +571,11 @@ impl<'c> Sampler<'c> {
         let mut g = Vec::with_capacity(self.m());
         let mut gj = DMatrix::zeros(self.m(), p);
         for k in 0..self.times.len() {
-            for (row, (v, grad)) in rows_at(k).ok_or("no samples")?.into_iter().enumerate() {
+            for (row, (v, grad)) in linearized_rows(k)
+                .ok_or("no samples")?
+                .into_iter()
+                .enumerate()
+            {
                 g.push(v);
                 for (col, gv) in grad.iter().enumerate() {
                     gj[(k * r + row, col)] = *gv;
@@ -585,8 +588,8 @@ impl<'c> Sampler<'c> {
         // Hessian model only).
         let mut reduction = Vec::new();
         for (jm, &k) in moving.iter().enumerate() {
-            let lo = rows_at(self.times.len() + 2 * jm).ok_or("no samples")?;
-            let hi = rows_at(self.times.len() + 2 * jm + 1).ok_or("no samples")?;
+            let lo = linearized_rows(self.times.len() + 2 * jm).ok_or("no samples")?;
+            let hi = linearized_rows(self.times.len() + 2 * jm + 1).ok_or("no samples")?;
             for row in 0..r {
                 let i = k * r + row;
                 let g_tt = (lo[row].0 - 2.0 * g[i] + hi[row].0) / (delta * delta);
