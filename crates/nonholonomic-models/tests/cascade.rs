@@ -476,13 +476,37 @@ fn quadrature_samples_match_the_integrator() {
             rel(&end.state, &k_end) < 1e-13
                 && rel(end.jacobian.as_slice(), j_end.as_slice()) < 1e-12
         );
-        // Values only: the same states.
+        // First order and values only (the rule of the end point, the
+        // states at the times from its node values): the integrator's too,
+        // and the same states in both.
+        let first = map
+            .quadrature_flows_at(&lambda, &times, Order::Jacobian)
+            .expect("a quadrature map")
+            .expect("flows");
         let values = map
             .quadrature_flows_at(&lambda, &times, Order::Value)
             .expect("a quadrature map")
             .expect("flows");
-        for (a, b) in values.iter().zip(&flows) {
+        assert_eq!(first.len(), times.len() + 1, "{spec:?}");
+        for (k, (f, (q, s))) in first.iter().zip(&sens).enumerate() {
+            let t = times[k];
+            assert!(
+                rel(&f.state, q) < 1e-12,
+                "{spec:?} t = {t}: {:?} vs {q:?}",
+                f.state
+            );
+            assert!(
+                rel(f.jacobian.as_slice(), s.as_slice()) < 1e-11,
+                "{spec:?} t = {t}"
+            );
+        }
+        for (a, b) in values.iter().zip(&first) {
             assert!(rel(&a.state, &b.state) < 1e-15);
         }
+        let end = first.last().expect("end");
+        assert!(
+            rel(&end.state, &k_end) < 1e-15
+                && rel(end.jacobian.as_slice(), j_end.as_slice()) < 1e-15
+        );
     }
 }

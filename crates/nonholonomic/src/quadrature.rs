@@ -1,5 +1,7 @@
 //! Gauss–Legendre quadrature nodes and weights.
 
+use nalgebra::DMatrix;
+
 /// The 8-point Gauss–Legendre rule on [−1, 1] (exact for degree ≤ 15).
 pub(crate) fn gauss_legendre_8() -> ([f64; 8], [f64; 8]) {
     let x = [
@@ -62,6 +64,66 @@ pub(crate) fn gauss_legendre(n: usize) -> (Vec<f64>, Vec<f64>) {
     (x, w)
 }
 
+/// P₀(x), …, P_{len−1}(x) by Bonnet's recurrence
+/// (k + 1)P_{k+1} = (2k + 1)x P_k − k P_{k−1}.
+pub(crate) fn legendre_values(x: f64, out: &mut [f64]) {
+    for k in 0..out.len() {
+        out[k] = match k {
+            0 => 1.0,
+            1 => x,
+            _ => {
+                let kf = (k - 1) as f64;
+                ((2.0 * kf + 1.0) * x * out[k - 1] - kf * out[k - 2]) / (kf + 1.0)
+            }
+        };
+    }
+}
+
+/// The table P_k(x_i) of the nodes `x` of an n-point Gauss–Legendre rule:
+/// entry (i, k), k = 0..n − 1, what [`partial_weights`] needs.
+pub(crate) fn legendre_table(x: &[f64]) -> DMatrix<f64> {
+    let n = x.len();
+    let mut table = DMatrix::zeros(n, n);
+    let mut row = vec![0.0; n];
+    for (i, xi) in x.iter().enumerate() {
+        legendre_values(*xi, &mut row);
+        for (k, v) in row.iter().enumerate() {
+            table[(i, k)] = *v;
+        }
+    }
+    table
+}
+
+/// The weights Wᵢ(x) = ∫₋₁ˣ ℓᵢ of the Lagrange polynomials ℓᵢ of the
+/// n-point Gauss–Legendre nodes (weights `w`, [`legendre_table`] `table`),
+/// column s for x = `xs[s]`: Σᵢ Wᵢ(x) f(xᵢ) is ∫₋₁ˣ of the interpolant of f
+/// at the nodes, exact for degree ≤ n − 1 and spectrally accurate for
+/// smooth f. With ℓᵢ = Σₖ (2k + 1)/2 · wᵢ Pₖ(xᵢ) Pₖ (the rule is exact for
+/// ℓᵢPₖ) and ∫₋₁ˣ Pₖ = (P_{k+1}(x) − P_{k−1}(x))/(2k + 1) for k ≥ 1,
+///
+/// ```text
+/// Wᵢ(x) = wᵢ/2 · [x + 1 + Σ_{k=1}^{n−1} Pₖ(xᵢ)(P_{k+1}(x) − P_{k−1}(x))],
+/// ```
+///
+/// so W(−1) = 0 and W(1) = w; one matrix product for all the xs.
+pub(crate) fn partial_weights(w: &[f64], table: &DMatrix<f64>, xs: &[f64]) -> DMatrix<f64> {
+    let n = w.len();
+    let mut d = DMatrix::zeros(n, xs.len());
+    let mut p = vec![0.0; n + 1];
+    for (s, &x) in xs.iter().enumerate() {
+        legendre_values(x, &mut p);
+        d[(0, s)] = x + 1.0;
+        for k in 1..n {
+            d[(k, s)] = p[k + 1] - p[k - 1];
+        }
+    }
+    let mut out = table * d;
+    for (i, wi) in w.iter().enumerate() {
+        out.row_mut(i).scale_mut(0.5 * wi);
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     #[test]
@@ -85,6 +147,38 @@ mod tests {
                     "n = {n}, degree {d}: {q} vs {exact}"
                 );
             }
+        }
+    }
+
+    /// ∫₋₁ˣ of a polynomial of degree < n from its values at the nodes, at
+    /// interior points and at the ends, and of cos 3x to rounding from 24
+    /// nodes (the fewest the quadrature map gives a 2-harmonic basis).
+    #[test]
+    fn partial_weights_integrate_the_interpolant() {
+        for n in [4, 8, 16, 24, 64, 96] {
+            let (x, w) = super::gauss_legendre(n);
+            let table = super::legendre_table(&x);
+            let xs = [-1.0, -0.999, -0.3, 0.0, 0.41, 0.998, 1.0];
+            let all = super::partial_weights(&w, &table, &xs);
+            for (s, &xe) in xs.iter().enumerate() {
+                let wt: Vec<f64> = all.column(s).iter().copied().collect();
+                for d in 0..n.min(20) {
+                    let q: f64 = x.iter().zip(&wt).map(|(x, w)| w * x.powi(d as i32)).sum();
+                    let exact =
+                        (xe.powi(d as i32 + 1) - (-1.0f64).powi(d as i32 + 1)) / (d as f64 + 1.0);
+                    assert!(
+                        (q - exact).abs() < 1e-14,
+                        "n = {n}, degree {d}, x = {xe}: {q} vs {exact}"
+                    );
+                }
+                if n >= 24 {
+                    let q: f64 = x.iter().zip(&wt).map(|(x, w)| w * (3.0 * x).cos()).sum();
+                    let exact = ((3.0 * xe).sin() - (-3.0f64).sin()) / 3.0;
+                    assert!((q - exact).abs() < 1e-14, "n = {n}, cos at {xe}");
+                }
+            }
+            let end = all.column(xs.len() - 1);
+            assert!(end.iter().zip(&w).all(|(a, b)| (a - b).abs() < 1e-15));
         }
     }
 }

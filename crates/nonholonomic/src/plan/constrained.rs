@@ -91,7 +91,9 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::constraints::{CHECK_POINTS, ConstraintReport, Constraints, Row, check_grid};
+use super::constraints::{
+    CHECK_POINTS, Checked, ConstraintReport, Constraints, Row, VIOLATION_TOL, check_grid,
+};
 use super::linalg::{Svd, norm};
 use super::qp;
 use super::solver::{Iterate, Solver};
@@ -120,6 +122,9 @@ const STALL_WINDOW: usize = 8;
 /// Intervals of the coarse check that screens candidates before the full
 /// one.
 const COARSE_POINTS: usize = 250;
+/// Intervals of the quadrature screen of the unconstrained plan
+/// ([`Sampler::screen`]).
+const SCREEN_POINTS: usize = 100;
 /// Half-width (in samples) of the cluster added around a violated minimum.
 const CLUSTER: i32 = 2;
 /// Sampled minima below this fraction of the constraints' scale get a
@@ -468,6 +473,73 @@ impl<'c> Sampler<'c> {
             .iter()
             .map(|(row, _)| self.constraints.value(*row, q, &u))
             .collect()
+    }
+
+    /// The first look at a plan's constraints by the quadrature map: γ at
+    /// [`SCREEN_POINTS`] + 1 equally spaced times (one evaluation of the
+    /// quadrature states, no integration), the smallest margins found there
+    /// and the violated local minima, each at the vertex of the parabola
+    /// through its neighbours (where the planner starts moving samples);
+    /// `None` when the map integrates.
+    fn screen<M: ControlAffine + ?Sized>(
+        &self,
+        solver: &Solver<'_, M>,
+        lambda: &[f64],
+    ) -> Option<Checked> {
+        let t_end = self.horizon;
+        let times: Vec<f64> = (0..=SCREEN_POINTS)
+            .map(|k| (t_end * k as f64 / SCREEN_POINTS as f64).min(t_end))
+            .collect();
+        let flows = solver
+            .map
+            .quadrature_flows_at(lambda, &times, Order::Value)?
+            .ok()?;
+        let param = solver.map.param();
+        let values: Vec<Vec<f64>> = times
+            .iter()
+            .zip(&flows)
+            .map(|(t, f)| {
+                let v = self.rows_at(param, lambda, *t, &f.state);
+                v.into_iter()
+                    .map(|x| if x.is_nan() { f64::NEG_INFINITY } else { x })
+                    .collect()
+            })
+            .collect();
+        let mut margins = self.constraints.margins_template();
+        let mut low_times = Vec::new();
+        let last = times.len() - 1;
+        for (r, (_, k)) in self.rows.iter().enumerate() {
+            let at = |i: usize| values[i][r];
+            for i in 0..=last {
+                let v = at(i);
+                if v < margins[*k].margin {
+                    margins[*k].margin = v;
+                    margins[*k].t = times[i];
+                }
+                let left = if i > 0 { at(i - 1) } else { f64::INFINITY };
+                let right = if i < last { at(i + 1) } else { f64::INFINITY };
+                if !(v <= left && v < right && v < 0.0) {
+                    continue;
+                }
+                let t = if i > 0 && i < last {
+                    let h = times[i + 1] - times[i];
+                    let curvature = left - 2.0 * v + right;
+                    if curvature > 0.0 && curvature.is_finite() {
+                        (times[i] + 0.5 * h * (left - right) / curvature)
+                            .clamp(times[i - 1], times[i + 1])
+                    } else {
+                        times[i]
+                    }
+                } else {
+                    times[i]
+                };
+                low_times.push(t);
+            }
+        }
+        Some(Checked {
+            report: ConstraintReport::from_margins(margins, times.len()),
+            low_times,
+        })
     }
 
     /// (e, γ) at λ from a state-only evaluation, with the values on the
@@ -1185,13 +1257,23 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
         r.constraints = Some(c);
         r
     };
-    let first = match solver.staged_check(constraints, &report.lambda) {
-        Ok(c) => c,
-        Err(_) => {
-            // The unconstrained plan cannot even be integrated densely; its
-            // own status stands.
-            return report;
-        }
+    let mut s = Sampler::new(constraints, solver.map.param().horizon());
+    // The quadrature screen first: a plan that breaks a limit there by more
+    // than the tolerance goes to the constrained planner without the dense
+    // check (which only a plan that may be returned as it is needs).
+    let screened = s
+        .screen(solver, &report.lambda)
+        .filter(|c| solver.opts.refine_energy || c.report.max_constraint_violation > VIOLATION_TOL);
+    let first = match screened {
+        Some(c) => c,
+        None => match solver.staged_check(constraints, &report.lambda) {
+            Ok(c) => c,
+            Err(_) => {
+                // The unconstrained plan cannot even be integrated densely;
+                // its own status stands.
+                return report;
+            }
+        },
     };
     if report.status == PlanStatus::Converged
         && first.report.satisfied()
@@ -1199,7 +1281,6 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
     {
         return with_check(report, first.report);
     }
-    let mut s = Sampler::new(constraints, solver.map.param().horizon());
     s.track(&first.low_times);
     let mut lambda = report.lambda.clone();
     let mut last_check = first;

@@ -426,7 +426,7 @@ impl Constraints {
         }
     }
 
-    fn margins_template(&self) -> Vec<ConstraintMargin> {
+    pub(crate) fn margins_template(&self) -> Vec<ConstraintMargin> {
         let mut out = Vec::new();
         for (bounds, kind) in [
             (&self.state_bounds, ConstraintKind::StateBound),
@@ -647,12 +647,20 @@ pub(crate) fn check_grid<M: ControlAffine + ?Sized>(
             }
         }
     }
-    let worst = margins
-        .iter()
-        .map(|m| m.margin)
-        .fold(f64::INFINITY, f64::min);
     Ok(Checked {
-        report: ConstraintReport {
+        report: ConstraintReport::from_margins(margins, ts.len()),
+        low_times,
+    })
+}
+
+impl ConstraintReport {
+    /// The report of the smallest `margins` found on `points` time points.
+    pub(crate) fn from_margins(margins: Vec<ConstraintMargin>, points: usize) -> Self {
+        let worst = margins
+            .iter()
+            .map(|m| m.margin)
+            .fold(f64::INFINITY, f64::min);
+        Self {
             constraints: margins,
             max_constraint_violation: if worst.is_finite() {
                 (-worst).max(0.0)
@@ -661,12 +669,11 @@ pub(crate) fn check_grid<M: ControlAffine + ?Sized>(
             } else {
                 0.0
             },
-            checked_points: ts.len(),
+            checked_points: points,
             tolerance: VIOLATION_TOL,
             planner_samples: 0,
-        },
-        low_times,
-    })
+        }
+    }
 }
 
 #[cfg(test)]

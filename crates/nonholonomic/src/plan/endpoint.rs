@@ -7,7 +7,7 @@ use std::sync::{Arc, Mutex};
 use crate::error::{Error, Result, check_vector};
 use crate::param::Parametrization;
 use crate::sim::cascade::{
-    MAX_TABLE, Order, QuadratureRule, RuleSize, cascade_endpoint, cascade_flows_at,
+    MAX_TABLE, Order, QuadratureRule, RuleSize, Stops, cascade_endpoint, cascade_flows_at,
 };
 use crate::sim::{self, IntegratorOptions, Mode};
 use crate::system::{Cascade, ControlAffine, detect_cascade};
@@ -21,11 +21,13 @@ struct Quadrature {
     base: Arc<QuadratureRule>,
     /// The last few larger rules controls needed, newest last.
     larger: RuleCache<()>,
-    /// The last few rules with sample stops, with their times, newest last:
-    /// a constrained planner asks for the same samples on every iterate of
-    /// a round, and building the rule (φ and ∫φ at every node) was 18 % of
-    /// a constrained T02 plan (perf).
-    stopped: RuleCache<Vec<f64>>,
+    /// The last few sample stops, with their times and rule size, newest
+    /// last: a constrained planner asks for the same samples on every
+    /// iterate of a round.
+    stopped: Cache<(Vec<f64>, RuleSize), Stops>,
+    /// The last few rules with sample times as panel edges, with their
+    /// stops (for second-order flows, [`QuadratureRule::with_edges`]).
+    edged: Cache<(Vec<f64>, RuleSize), (QuadratureRule, Stops)>,
 }
 
 /// The a-priori rules shared between plans, by their basis'
@@ -34,8 +36,10 @@ struct Quadrature {
 /// every plan of a batch on the same basis.
 static SHARED_RULES: RuleCache<(String, RuleSize)> = Mutex::new(Vec::new());
 
-/// Rules with their keys, newest last ([`cached`]).
-type RuleCache<K> = Mutex<Vec<(K, Arc<QuadratureRule>)>>;
+/// Values with their keys, newest last ([`cached`]).
+type Cache<K, V> = Mutex<Vec<(K, Arc<V>)>>;
+/// Rules with their keys.
+type RuleCache<K> = Cache<K, QuadratureRule>;
 
 /// Keep at most this many shared rules.
 const MAX_SHARED_RULES: usize = 16;
@@ -57,16 +61,16 @@ fn shared_rule(param: &Parametrization, size: RuleSize) -> Arc<QuadratureRule> {
 /// Keep at most this many rules in each of [`Quadrature`]'s caches.
 const CACHED_RULES: usize = 4;
 
-/// The cached rule that `matches`, or a new one from `build` (built
-/// without the lock, so that other threads' plans go on meanwhile), kept as
-/// the newest of at most `capacity`.
-fn cached<K>(
-    cache: &RuleCache<K>,
+/// The cached value (a rule) that `matches`, or a new one from `build`
+/// (built without the lock, so that other threads' plans go on meanwhile),
+/// kept as the newest of at most `capacity`.
+fn cached<K, V>(
+    cache: &Cache<K, V>,
     capacity: usize,
-    matches: impl Fn(&K, &QuadratureRule) -> bool,
-    build: impl FnOnce() -> (K, QuadratureRule),
-) -> Arc<QuadratureRule> {
-    let find = |rules: &Vec<(K, Arc<QuadratureRule>)>| {
+    matches: impl Fn(&K, &V) -> bool,
+    build: impl FnOnce() -> (K, V),
+) -> Arc<V> {
+    let find = |rules: &Vec<(K, Arc<V>)>| {
         rules
             .iter()
             .find(|(k, r)| matches(k, r))
@@ -140,6 +144,7 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
                     base: shared_rule(self.param, base),
                     larger: Mutex::new(Vec::new()),
                     stopped: Mutex::new(Vec::new()),
+                    edged: Mutex::new(Vec::new()),
                 });
                 Ok(self)
             }
@@ -191,6 +196,26 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
         let u_max = q.base.max_input(lambda, self.param.nu());
         Some(Ok((q, QuadratureRule::size_for(self.param, u_max))))
     }
+    /// The rule of `size` for the map `q`: its a-priori rule when that
+    /// covers the size, else a larger one, shared between plans where the
+    /// basis allows it (the larger rules of a plan's first iterates, sized
+    /// for its largest inputs, come back in every plan of a batch), else
+    /// kept by this map.
+    fn rule_of(&self, q: &Quadrature, size: RuleSize) -> Arc<QuadratureRule> {
+        if q.base.size.covers(&size) {
+            return q.base.clone();
+        }
+        if self.param.basis().cache_key().is_some() {
+            shared_rule(self.param, size)
+        } else {
+            cached(
+                &q.larger,
+                CACHED_RULES,
+                |_, r| r.size == size,
+                || ((), QuadratureRule::new(self.param, size)),
+            )
+        }
+    }
     /// The quadrature evaluation at λ, with the rule sized for this control.
     fn quadrature_eval(
         &self,
@@ -201,34 +226,17 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             Ok(qs) => qs,
             Err(e) => return Some(Err(e)),
         };
-        let run = |rule: &QuadratureRule| {
-            cascade_endpoint(
-                self.sys, &q.cascade, self.param, rule, lambda, &self.q0, order,
-            )
-        };
-        if q.base.size.covers(&size) {
-            return Some(run(&q.base));
-        }
-        // Shared between plans where the basis allows it (the larger rules
-        // of a plan's first iterates, sized for its largest inputs, come
-        // back in every plan of a batch), else kept by this map.
-        let rule = if self.param.basis().cache_key().is_some() {
-            shared_rule(self.param, size)
-        } else {
-            cached(
-                &q.larger,
-                CACHED_RULES,
-                |_, r| r.size == size,
-                || ((), QuadratureRule::new(self.param, size)),
-            )
-        };
-        Some(run(&rule))
+        let rule = self.rule_of(q, size);
+        Some(cascade_endpoint(
+            self.sys, &q.cascade, self.param, &rule, lambda, &self.q0, order,
+        ))
     }
     /// The quadrature flows (q, and J, ∇²q as asked by `order`) at each of
-    /// `times` (non-decreasing, within [0, T]), then at T, from one rule
-    /// with the times as panel edges, sized for this control like the end
-    /// point's ([`crate::sim::cascade::cascade_flows_at`]); `None` when the
-    /// map integrates.
+    /// `times` (non-decreasing, within [0, T]), then at T, from the rule
+    /// sized for this control like the end point's, the states at the times
+    /// from its node values ([`Stops`],
+    /// [`crate::sim::cascade::cascade_flows_at`]); `None` when the map
+    /// integrates.
     pub fn quadrature_flows_at(
         &self,
         lambda: &[f64],
@@ -239,22 +247,43 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             Ok(qs) => qs,
             Err(e) => return Some(Err(e)),
         };
-        let size = if q.base.size.covers(&size) {
-            q.base.size
-        } else {
-            size
-        };
-        let rule = cached(
+        let rule = self.rule_of(q, size);
+        let size = rule.size;
+        if order == Order::Hessian {
+            let edged = cached(
+                &q.edged,
+                CACHED_RULES,
+                |(t, s), _| *s == size && t.as_slice() == times,
+                || {
+                    let rule = QuadratureRule::with_edges(self.param, size, times);
+                    let stops = Stops::new(self.param, &rule, times, None);
+                    ((times.to_vec(), size), (rule, stops))
+                },
+            );
+            let (rule, stops) = &*edged;
+            return Some(cascade_flows_at(
+                self.sys, &q.cascade, self.param, rule, stops, lambda, &self.q0, order,
+            ));
+        }
+        let stops = cached(
             &q.stopped,
             CACHED_RULES,
-            |t, r| r.size == size && t.as_slice() == times,
+            |(t, s), _| *s == size && t.as_slice() == times,
             || {
-                let rule = QuadratureRule::with_stops(self.param, size, times);
-                (times.to_vec(), rule)
+                let stopped = q.stopped.lock().unwrap_or_else(|e| e.into_inner());
+                // The largest (a Hessian asks for the active times only).
+                let earlier = stopped
+                    .iter()
+                    .filter(|((_, s), _)| *s == size)
+                    .max_by_key(|(_, e)| e.len());
+                let earlier = earlier.map(|(_, e)| e.clone());
+                drop(stopped);
+                let stops = Stops::new(self.param, &rule, times, earlier.as_deref());
+                ((times.to_vec(), size), stops)
             },
         );
         Some(cascade_flows_at(
-            self.sys, &q.cascade, self.param, &rule, lambda, &self.q0, order,
+            self.sys, &q.cascade, self.param, &rule, &stops, lambda, &self.q0, order,
         ))
     }
     /// K(λ) by the adaptive integrator at the current options, whatever the

@@ -60,18 +60,25 @@ pub const MAX_TABLE: usize = 1 << 20;
 /// Nodes and weights of a Gauss–Legendre rule.
 type Rule = std::sync::Arc<(Vec<f64>, Vec<f64>)>;
 
+/// Values computed once per node count n.
+type PerNodes<T> = std::sync::OnceLock<std::sync::Mutex<Vec<Option<std::sync::Arc<T>>>>>;
+
+/// The value of `cache` for n, built by `build` the first time.
+fn per_nodes<T>(cache: &PerNodes<T>, n: usize, build: impl FnOnce() -> T) -> std::sync::Arc<T> {
+    let tables = cache.get_or_init(|| std::sync::Mutex::new(Vec::new()));
+    let mut tables = tables.lock().unwrap_or_else(|e| e.into_inner());
+    if n >= tables.len() {
+        tables.resize_with(n + 1, || None);
+    }
+    tables[n]
+        .get_or_insert_with(|| std::sync::Arc::new(build()))
+        .clone()
+}
+
 /// The n-point Gauss–Legendre rule, computed once per n.
 fn gauss_legendre(n: usize) -> Rule {
-    use std::sync::{Arc, Mutex, OnceLock};
-    static RULES: OnceLock<Mutex<Vec<Option<Rule>>>> = OnceLock::new();
-    let rules = RULES.get_or_init(|| Mutex::new(vec![None; MAX_NODES + 1]));
-    let mut rules = rules.lock().unwrap_or_else(|e| e.into_inner());
-    if n >= rules.len() {
-        rules.resize(n + 1, None);
-    }
-    rules[n]
-        .get_or_insert_with(|| Arc::new(crate::quadrature::gauss_legendre(n)))
-        .clone()
+    static RULES: PerNodes<(Vec<f64>, Vec<f64>)> = PerNodes::new();
+    per_nodes(&RULES, n, || crate::quadrature::gauss_legendre(n))
 }
 
 /// The size of a composite rule: panels per smooth piece of the basis and
@@ -105,9 +112,133 @@ pub struct QuadratureRule {
     int: Vec<f64>,
     /// ∫₀ᵀ φₖ.
     int_end: Vec<f64>,
-    /// Sample times of [`QuadratureRule::with_stops`]: (nodes before the
-    /// time, ∫₀ᵗφₖ), in order, one per requested time.
-    stops: Vec<(usize, Vec<f64>)>,
+    /// The panels, in order.
+    panels: Vec<Panel>,
+}
+
+/// One panel of a [`QuadratureRule`]: `nodes` Gauss–Legendre nodes on
+/// [a, b] from node `start` on.
+#[derive(Debug, Clone, Copy)]
+struct Panel {
+    start: usize,
+    nodes: usize,
+    a: f64,
+    b: f64,
+}
+
+/// Sample times of a [`QuadratureRule`] ([`cascade_flows_at`]): at each, the
+/// quadrature states are the sum over the panels before its panel plus the
+/// integral of the interpolant of the integrand at the nodes of its own
+/// panel (the weights of [`crate::quadrature::partial_weights`]), so the
+/// samples cost no field evaluations beyond the rule's own and the end point
+/// stays the rule's.
+#[derive(Debug, Clone, Default)]
+pub struct Stops {
+    list: Vec<Stop>,
+}
+
+/// One sample time of [`Stops`].
+#[derive(Debug, Clone)]
+struct Stop {
+    time: f64,
+    /// Nodes wholly before the time (those of the earlier panels).
+    before: usize,
+    /// The weights of the next `partial.len()` nodes (the panel holding the
+    /// time; empty at a panel edge).
+    partial: Vec<f64>,
+    /// ∫₀ᵗφₖ.
+    int: Vec<f64>,
+}
+
+impl Stops {
+    /// The stops of `rule` at `times` (non-decreasing, within [0, T]; times
+    /// within 1e-12·T of a panel edge stop there), taking those at the times
+    /// of `earlier` (stops of the same rule) from it: a constrained planner's
+    /// samples mostly stay where they were between iterates, and the
+    /// weights of a stop cost O(n²) for an n-node panel.
+    pub fn new(
+        param: &Parametrization,
+        rule: &QuadratureRule,
+        times: &[f64],
+        earlier: Option<&Stops>,
+    ) -> Self {
+        let basis = param.basis();
+        let t_end = param.horizon();
+        let tol = 1e-12 * t_end;
+        let earlier = earlier.map_or(&[][..], |e| &e.list[..]);
+        let mut from = 0;
+        // The stops, and for those inside a panel without an earlier one
+        // (index, panel, x ∈ (−1, 1)) to get their weights.
+        let mut todo: Vec<(usize, usize, f64)> = Vec::new();
+        let mut list: Vec<Stop> = Vec::with_capacity(times.len());
+        for &time in times {
+            // Both lists are sorted: walk the earlier one along.
+            from += earlier[from..].partition_point(|s| s.time < time);
+            if let Some(s) = earlier.get(from)
+                && s.time == time
+            {
+                list.push(s.clone());
+                continue;
+            }
+            let t = time.clamp(0.0, t_end);
+            let mut int = vec![0.0; basis.len()];
+            basis.integral(t, &mut int);
+            let k = rule.panels.partition_point(|pn| pn.b <= t + tol);
+            let before = match rule.panels.get(k) {
+                Some(pn) => {
+                    if t > pn.a + tol {
+                        let x = 2.0 * (t - pn.a) / (pn.b - pn.a) - 1.0;
+                        todo.push((list.len(), k, x));
+                    }
+                    pn.start
+                }
+                None => rule.len(),
+            };
+            list.push(Stop {
+                time,
+                before,
+                partial: Vec::new(),
+                int,
+            });
+        }
+        // The weights, one matrix product per panel.
+        let mut rest = &todo[..];
+        while let Some(&(_, k, _)) = rest.first() {
+            let same = rest.partition_point(|(_, kk, _)| *kk == k);
+            let (group, tail) = rest.split_at(same);
+            rest = tail;
+            let pn = rule.panels[k];
+            let xs: Vec<f64> = group.iter().map(|(_, _, x)| *x).collect();
+            let w = crate::quadrature::partial_weights(
+                &gauss_legendre(pn.nodes).1,
+                &legendre_table(pn.nodes),
+                &xs,
+            );
+            let h = 0.5 * (pn.b - pn.a);
+            for (c, (i, _, _)) in group.iter().enumerate() {
+                list[*i].partial = w.column(c).iter().map(|v| v * h).collect();
+            }
+        }
+        Self { list }
+    }
+
+    /// How many times.
+    pub fn len(&self) -> usize {
+        self.list.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.list.is_empty()
+    }
+}
+
+/// P_k(x_i) of the n-point Gauss–Legendre nodes, computed once per n.
+fn legendre_table(n: usize) -> std::sync::Arc<DMatrix<f64>> {
+    static TABLES: PerNodes<DMatrix<f64>> = PerNodes::new();
+    per_nodes(&TABLES, n, || {
+        crate::quadrature::legendre_table(&gauss_legendre(n).0)
+    })
 }
 
 impl QuadratureRule {
@@ -122,29 +253,18 @@ impl QuadratureRule {
     }
 
     /// The rule of `size` with the sample `times` (non-decreasing, within
-    /// [0, T]) as panel edges, so that the partial sums at each time are
-    /// the states there ([`cascade_flows_at`]). Each interval between edges
-    /// gets the nodes of its share of its piece's rule plus 4 (Gauss–Legendre
-    /// of n nodes is exact to degree 2n − 1, and the interval's phase is its
-    /// share of the piece's), split into panels of at most 96.
-    pub fn with_stops(param: &Parametrization, size: RuleSize, times: &[f64]) -> Self {
+    /// [0, T]) as panel edges, so that [`Stops`] there are partial sums of
+    /// whole panels: for second-order flows at a few times, where summing a
+    /// stop's Hessian node by node would double the cost of its panel. Each
+    /// interval between edges gets the nodes of its share of its piece's
+    /// rule plus 4 (Gauss–Legendre of n nodes is exact to degree 2n − 1,
+    /// and the interval's phase is its share of the piece's), split into
+    /// panels of at most 96.
+    pub fn with_edges(param: &Parametrization, size: RuleSize, times: &[f64]) -> Self {
         let basis = param.basis();
-        let p = basis.len();
-        let t_end = param.horizon();
-        let tol = 1e-12 * t_end;
+        let tol = 1e-12 * param.horizon();
         let per_piece = (size.panels * size.nodes) as f64;
         let mut rule = Self::empty(param, size);
-        let mut next = 0;
-        // The stops at the times up to `upto`, after the nodes so far.
-        let push_stops = |rule: &mut Self, upto: f64, next: &mut usize| {
-            while *next < times.len() && times[*next] <= upto + tol {
-                let mut int = vec![0.0; p];
-                basis.integral(times[*next].clamp(0.0, t_end), &mut int);
-                rule.stops.push((rule.weights.len(), int));
-                *next += 1;
-            }
-        };
-        push_stops(&mut rule, 0.0, &mut next);
         for piece in super::segment_grid(param).windows(2) {
             let (a0, b0) = (piece[0], piece[1]);
             let mut edges = vec![a0];
@@ -155,17 +275,15 @@ impl QuadratureRule {
                     .filter(|t| *t > a0 + tol && *t < b0 - tol),
             );
             edges.push(b0);
+            edges.dedup_by(|b, a| *b - *a <= tol);
             for e in edges.windows(2) {
                 let share = (e[1] - e[0]) / (b0 - a0);
                 let need = (per_piece * share).ceil() as usize + 4;
                 let panels = need.div_ceil(MAX_NODES - 8).max(1);
                 let nodes = need.div_ceil(panels).clamp(4, MAX_NODES);
                 rule.push_panels(basis, (e[0], e[1]), panels, nodes);
-                push_stops(&mut rule, e[1], &mut next);
             }
         }
-        // Times past T (by rounding) stop at T.
-        push_stops(&mut rule, f64::INFINITY, &mut next);
         rule
     }
 
@@ -180,7 +298,7 @@ impl QuadratureRule {
             phi: Vec::new(),
             int: Vec::new(),
             int_end,
-            stops: Vec::new(),
+            panels: Vec::new(),
         }
     }
 
@@ -197,6 +315,12 @@ impl QuadratureRule {
         let mut n = start;
         for c in 0..panels {
             let left = a + c as f64 * h;
+            self.panels.push(Panel {
+                start: n,
+                nodes,
+                a: left,
+                b: if c + 1 == panels { b } else { left + h },
+            });
             for (xi, wi) in gl.0.iter().zip(&gl.1) {
                 let t = left + 0.5 * (xi + 1.0) * h;
                 self.weights.push(0.5 * wi * h);
@@ -299,23 +423,25 @@ pub fn cascade_endpoint<M: ControlAffine + ?Sized>(
     q0: &[f64],
     order: Order,
 ) -> Result<SecondOrderFlow> {
-    let mut flows = cascade_flows_at(sys, cascade, param, rule, lambda, q0, order)?;
+    let none = Stops::default();
+    let mut flows = cascade_flows_at(sys, cascade, param, rule, &none, lambda, q0, order)?;
     flows.pop().ok_or_else(|| Error::Integration {
         t: param.horizon(),
         reason: "the quadrature produced no end point".into(),
     })
 }
 
-/// [`cascade_endpoint`] at the sample times of a rule built by
-/// [`QuadratureRule::with_stops`]: the flow (q, and J, ∇²q as asked by
-/// `order`) at each time, then the one at T (last) — the partial sums of the
-/// same rule, so a constraint sampled at tₖ and the goal come from one
-/// quadrature.
+/// [`cascade_endpoint`] at the sample times `stops` of `rule`: the flow (q,
+/// and J, ∇²q as asked by `order`) at each time, then the one at T (last) —
+/// partial sums of the same rule, so a constraint sampled at tₖ and the goal
+/// come from one quadrature (the integrator rows in closed form at tₖ).
+#[allow(clippy::too_many_arguments)]
 pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
     sys: &M,
     cascade: &Cascade,
     param: &Parametrization,
     rule: &QuadratureRule,
+    stops: &Stops,
     lambda: &[f64],
     q0: &[f64],
     order: Order,
@@ -352,26 +478,18 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
     };
     let quads = &cascade.quadratures;
     let nq = quads.len();
-    let mut state = q0.to_vec();
-    let mut jac = DMatrix::zeros(n, np);
-    let mut hess: Vec<DMatrix<f64>> = if order == Order::Hessian {
-        vec![DMatrix::zeros(np, np); n]
-    } else {
-        Vec::new()
+    // Per quadrature row: its state, then (order ≥ Jacobian) its J row.
+    let width = if order == Order::Value { 1 } else { 1 + np };
+    let mut total = Sums {
+        rows: vec![0.0; nq * width],
+        hess: if order == Order::Hessian {
+            vec![DMatrix::zeros(np, np); nq]
+        } else {
+            Vec::new()
+        },
     };
-    // Integrator states at T.
-    for &(i, j) in &cascade.integrators {
-        let lj = &lambda[j * p..(j + 1) * p];
-        state[i] = q0[i]
-            + lj.iter()
-                .zip(&rule.int_end)
-                .map(|(l, c)| l * c)
-                .sum::<f64>();
-        if order >= Order::Jacobian {
-            for k in 0..p {
-                jac[(i, j * p + k)] = rule.int_end[k];
-            }
-        }
+    for (r, &qi) in quads.iter().enumerate() {
+        total.rows[r * width] = q0[qi];
     }
     let mut q = q0.to_vec();
     let mut u = vec![0.0; m];
@@ -381,23 +499,29 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
     let mut dv = vec![0.0; nq * na];
     let mut dg = vec![0.0; nq * m * na];
     let mut d2v = vec![0.0; nq * na * na];
-    // Per node and quadrature state: c_j (m), E_{jj'} (m × m), H_{jj'} (m × m).
+    // Per node and quadrature row: c_j (m), E_{jj'} (m × m), H_{jj'} (m × m),
+    // and the integrand of the rows of `Sums` (v and ∂v/∂λ).
     let mut cj = vec![0.0; m];
-    let mut ejj = vec![0.0; m * m];
-    let mut hjj = vec![0.0; m * m];
+    let mut ejj = vec![0.0; nq * m * m];
+    let mut hjj = vec![0.0; nq * m * m];
+    let mut terms = vec![0.0; nq * width];
     let mut evaluations = 0u64;
-    let mut flows = Vec::with_capacity(rule.stops.len() + 1);
-    // The flow at a stop: the quadrature rows summed so far, the
-    // integrator rows at the stop's time.
-    let snapshot = |state: &[f64],
-                    jac: &DMatrix<f64>,
-                    hess: &[DMatrix<f64>],
-                    int: &[f64],
-                    evaluations: u64| {
-        let mut st = state.to_vec();
-        let mut jc = jac.clone();
+    let stops = &stops.list;
+    let mut flows = Vec::with_capacity(stops.len() + 1);
+    // The flow of `sums` at a time with ∫₀ᵗφ = `int`.
+    let finish = |sums: Sums, int: &[f64], evaluations: u64| {
+        let mut state = q0.to_vec();
+        let mut jacobian = DMatrix::zeros(n, np);
+        for (r, &qi) in quads.iter().enumerate() {
+            state[qi] = sums.rows[r * width];
+            if order >= Order::Jacobian {
+                for c in 0..np {
+                    jacobian[(qi, c)] = sums.rows[r * width + 1 + c];
+                }
+            }
+        }
         for &(i, j) in &cascade.integrators {
-            st[i] = q0[i]
+            state[i] = q0[i]
                 + lambda[j * p..(j + 1) * p]
                     .iter()
                     .zip(int)
@@ -405,28 +529,78 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
                     .sum::<f64>();
             if order >= Order::Jacobian {
                 for k in 0..p {
-                    jc[(i, j * p + k)] = int[k];
+                    jacobian[(i, j * p + k)] = int[k];
                 }
             }
         }
-        let mut hs = hess.to_vec();
-        for h in &mut hs {
-            mirror_blocks(h, m, p);
+        let mut hessians = Vec::new();
+        if order == Order::Hessian {
+            hessians = vec![DMatrix::zeros(np, np); n];
+            for (mut h, &qi) in sums.hess.into_iter().zip(quads) {
+                mirror_blocks(&mut h, m, p);
+                hessians[qi] = h;
+            }
         }
         SecondOrderFlow {
-            state: st,
-            jacobian: jc,
-            hessians: hs,
+            state,
+            jacobian,
+            hessians,
             evaluations,
         }
     };
-    let mut stop = 0;
-    while stop < rule.stops.len() && rule.stops[stop].0 == 0 {
-        flows.push(snapshot(&state, &jac, &hess, &rule.stops[stop].1, 0));
-        stop += 1;
-    }
-    for nn in 0..rule.len() {
-        let w = rule.weights[nn];
+    // Stops whose panel is under way (in order), with the sums before it,
+    // and the rows' terms at the panel's nodes so far (all open stops share
+    // the panel): a stop's rows are its sums plus Σᵢ Wᵢ·(terms at node i),
+    // its Hessians (few stops ask for them) are summed node by node.
+    let mut open: std::collections::VecDeque<(usize, Sums)> = Default::default();
+    let mut panel_terms: Vec<f64> = Vec::new();
+    let mut next = 0;
+    for nn in 0..=rule.len() {
+        // Twice: the stops inside the panel that ends here, then (after the
+        // stops that start here are opened) those at this edge.
+        for pass in 0..2 {
+            if pass == 1 {
+                if open.is_empty() {
+                    panel_terms.clear();
+                }
+                while next < stops.len() && stops[next].before == nn {
+                    open.push_back((next, total.clone()));
+                    next += 1;
+                }
+            }
+            // The stops that end here: those at this edge and those inside the
+            // panel that ends here, whose rows get Σᵢ Wᵢ·(terms at node i) by
+            // one matrix product (terms × weights).
+            let ending = open
+                .iter()
+                .take_while(|(s, _)| stops[*s].before + stops[*s].partial.len() == nn)
+                .count();
+            if ending > 0 {
+                let inside: Vec<usize> = (0..ending)
+                    .filter(|&i| !stops[open[i].0].partial.is_empty())
+                    .collect();
+                if let Some(&first) = inside.first() {
+                    let len = stops[open[first].0].partial.len();
+                    let t = DMatrix::from_column_slice(nq * width, len, &panel_terms);
+                    let mut w = DMatrix::zeros(len, inside.len());
+                    for (c, &i) in inside.iter().enumerate() {
+                        w.column_mut(c).copy_from_slice(&stops[open[i].0].partial);
+                    }
+                    let add = t * w;
+                    for (c, &i) in inside.iter().enumerate() {
+                        for (a, b) in open[i].1.rows.iter_mut().zip(add.column(c).iter()) {
+                            *a += b;
+                        }
+                    }
+                }
+                for (s, sums) in open.drain(..ending) {
+                    flows.push(finish(sums, &stops[s].int, evaluations));
+                }
+            }
+        }
+        if nn == rule.len() {
+            break;
+        }
         let phi = &rule.phi[nn * p..(nn + 1) * p];
         let int = &rule.int[nn * p..(nn + 1) * p];
         for (j, uj) in u.iter_mut().enumerate() {
@@ -447,8 +621,10 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
         evaluations += fl.node(
             &q, &u, quads, active, order, &mut v, &mut dv, &mut dg, &mut d2v,
         );
+        // ∂v/∂λ₍ⱼₖ₎ = G₍:ⱼ₎ φₖ + cⱼ Φₖ.
         for (r, &qi) in quads.iter().enumerate() {
-            state[qi] += w * v[r];
+            let t = &mut terms[r * width..(r + 1) * width];
+            t[0] = v[r];
             if order == Order::Value {
                 continue;
             }
@@ -456,31 +632,92 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
             for (a, &j) in input_of.iter().enumerate() {
                 cj[j] += dv[r * na + a];
             }
-            for (j, c) in cj.iter().enumerate() {
-                let gw = w * fl.g[qi * m + j];
-                let cw = w * c;
-                let row = j * p;
+            for j in 0..m {
+                let (gj, c) = (fl.g[qi * m + j], cj[j]);
                 for k in 0..p {
-                    jac[(qi, row + k)] += gw * phi[k] + cw * int[k];
+                    t[1 + j * p + k] = gj * phi[k] + c * int[k];
                 }
             }
-            if order != Order::Hessian {
-                continue;
-            }
+        }
+        if order == Order::Hessian {
             ejj.iter_mut().for_each(|c| *c = 0.0);
             hjj.iter_mut().for_each(|c| *c = 0.0);
-            for (b, &jb) in input_of.iter().enumerate() {
-                for j in 0..m {
-                    ejj[j * m + jb] += dg[(r * m + j) * na + b];
-                }
-                for (a, &ja) in input_of.iter().enumerate() {
-                    hjj[ja * m + jb] += d2v[(r * na + a) * na + b];
+            for r in 0..nq {
+                let (e, h) = (&mut ejj[r * m * m..], &mut hjj[r * m * m..]);
+                for (b, &jb) in input_of.iter().enumerate() {
+                    for j in 0..m {
+                        e[j * m + jb] += dg[(r * m + j) * na + b];
+                    }
+                    for (a, &ja) in input_of.iter().enumerate() {
+                        h[ja * m + jb] += d2v[(r * na + a) * na + b];
+                    }
                 }
             }
+        }
+        let node = NodeTerms {
+            m,
+            p,
+            ejj: &ejj,
+            hjj: &hjj,
+            phi,
+            int,
+        };
+        let w = rule.weights[nn];
+        for (a, b) in total.rows.iter_mut().zip(&terms) {
+            *a += w * b;
+        }
+        node.add_hessian(&mut total.hess, w);
+        if !open.is_empty() {
+            panel_terms.extend_from_slice(&terms);
+            if order == Order::Hessian {
+                for (s, sums) in open.iter_mut() {
+                    let stop = &stops[*s];
+                    node.add_hessian(&mut sums.hess, stop.partial[nn - stop.before]);
+                }
+            }
+        }
+    }
+    let end = finish(total, &rule.int_end, evaluations);
+    check_finite("integrated state", &end.state).map_err(|_| Error::Integration {
+        t: param.horizon(),
+        reason: "the state became non-finite".into(),
+    })?;
+    flows.push(end);
+    Ok(flows)
+}
+
+/// Running sums of a quadrature, per quadrature row: its state and J row
+/// (`rows`, row after row) and the upper blocks of its ∇²q.
+#[derive(Clone)]
+struct Sums {
+    rows: Vec<f64>,
+    hess: Vec<DMatrix<f64>>,
+}
+
+/// One node's second-order terms (module docs): per quadrature row Eⱼⱼ'
+/// and Hⱼⱼ', with φ and Φ at the node.
+struct NodeTerms<'a> {
+    m: usize,
+    p: usize,
+    ejj: &'a [f64],
+    hjj: &'a [f64],
+    phi: &'a [f64],
+    int: &'a [f64],
+}
+
+impl NodeTerms<'_> {
+    /// hess += w · (the node's ∂²v/∂λ², upper blocks) for each quadrature
+    /// row (nothing when `hess` is empty).
+    fn add_hessian(&self, hess: &mut [DMatrix<f64>], w: f64) {
+        let (m, p) = (self.m, self.p);
+        let np = m * p;
+        let (phi, int) = (self.phi, self.int);
+        for (r, hr) in hess.iter_mut().enumerate() {
+            let (ejj, hjj) = (&self.ejj[r * m * m..], &self.hjj[r * m * m..]);
             // Blocks (j, j2) with j ≤ j2 only (∇²K is symmetric; the lower
             // blocks are mirrored after the sum), on the raw column-major
-            // storage.
-            let h = hess[qi].as_mut_slice();
+            // storage: ∂²v/∂λ₍ⱼₖ₎∂λ₍ⱼ₂ₖ₂₎ = Hⱼⱼ₂ ΦₖΦₖ₂ + Eⱼⱼ₂ φₖΦₖ₂ + Eⱼ₂ⱼ Φₖφₖ₂.
+            let h = hr.as_mut_slice();
             for j in 0..m {
                 for j2 in j..m {
                     let (hh, e1, e2) = (
@@ -492,8 +729,6 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
                         continue;
                     }
                     for k2 in 0..p {
-                        // Column (j2, k2): rows (j, k) get
-                        // hh Φₖ Φₖ₂ + e1 φₖ Φₖ₂ + e2 Φₖ φₖ₂.
                         let (a, b) = (hh * int[k2] + e2 * phi[k2], e1 * int[k2]);
                         let col =
                             &mut h[(j2 * p + k2) * np + j * p..(j2 * p + k2) * np + j * p + p];
@@ -504,31 +739,7 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
                 }
             }
         }
-        while stop < rule.stops.len() && rule.stops[stop].0 == nn + 1 {
-            flows.push(snapshot(
-                &state,
-                &jac,
-                &hess,
-                &rule.stops[stop].1,
-                evaluations,
-            ));
-            stop += 1;
-        }
     }
-    for h in &mut hess {
-        mirror_blocks(h, m, p);
-    }
-    check_finite("integrated state", &state).map_err(|_| Error::Integration {
-        t: param.horizon(),
-        reason: "the state became non-finite".into(),
-    })?;
-    flows.push(SecondOrderFlow {
-        state,
-        jacobian: jac,
-        hessians: hess,
-        evaluations,
-    });
-    Ok(flows)
 }
 
 /// Copy the upper blocks (j ≤ j2) of a Hessian summed blockwise onto the
