@@ -187,11 +187,19 @@ fn solve<M: ControlAffine + ?Sized>(
     }
     // With limits, the minimum-energy SQP runs on the constrained problem
     // from the constrained pseudoinverse plan (see `enforce`).
-    let refine = solver.opts.refine_energy;
+    // The pseudoinverse plan is a starting point when the minimum-energy
+    // SQP follows, whose plan is verified: its own verification is skipped
+    // there. (Starting from the free minimum-energy plan instead took fewer
+    // SQP iterations on SRC T02 and the unicycle, 5.8–8.7× the free plan's
+    // instructions against 6.4–10.3×, but led the Chaplygin sphere around a
+    // disc to another local minimum, 1.2 % higher: bench/constraints.md.)
+    let (refine, verify) = (solver.opts.refine_energy, solver.opts.verify);
     solver.opts.refine_energy = false;
-    let report = run(solver, lambda)?;
+    solver.opts.verify = verify && !refine;
+    let report = run(solver, lambda);
     solver.opts.refine_energy = refine;
-    Ok(enforce(solver, report, constraints))
+    solver.opts.verify = verify;
+    Ok(enforce(solver, report?, constraints))
 }
 
 /// The report of a run that stopped with `failure` at `it`: its status and
