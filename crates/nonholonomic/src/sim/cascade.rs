@@ -129,7 +129,7 @@ struct Panel {
 /// Sample times of a [`QuadratureRule`] ([`cascade_flows_at`]): at each, the
 /// quadrature states are the sum over the panels before its panel plus the
 /// integral of the interpolant of the integrand at the nodes of its own
-/// panel (the weights of [`crate::quadrature::partial_weights`]), so the
+/// panel (the weights Wᵢ(t) = ∫ₐᵗ ℓᵢ of its Lagrange polynomials), so the
 /// samples cost no field evaluations beyond the rule's own and the end point
 /// stays the rule's.
 #[derive(Debug, Clone, Default)]
@@ -559,6 +559,9 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
         // Twice: the stops inside the panel that ends here, then (after the
         // stops that start here are opened) those at this edge.
         for pass in 0..2 {
+            if next == stops.len() && open.is_empty() {
+                break;
+            }
             if pass == 1 {
                 if open.is_empty() {
                     panel_terms.clear();
@@ -621,10 +624,19 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
         evaluations += fl.node(
             &q, &u, quads, active, order, &mut v, &mut dv, &mut dg, &mut d2v,
         );
-        // ∂v/∂λ₍ⱼₖ₎ = G₍:ⱼ₎ φₖ + cⱼ Φₖ.
+        // ∂v/∂λ₍ⱼₖ₎ = G₍:ⱼ₎ φₖ + cⱼ Φₖ: weighted into the sums at once when
+        // no stop needs the node's terms (the end point alone, 3 % of a
+        // pseudoinverse plan), else kept for the stops.
+        let w = rule.weights[nn];
+        let (target, scale) = if open.is_empty() {
+            (&mut total.rows, w)
+        } else {
+            terms.iter_mut().for_each(|t| *t = 0.0);
+            (&mut terms, 1.0)
+        };
         for (r, &qi) in quads.iter().enumerate() {
-            let t = &mut terms[r * width..(r + 1) * width];
-            t[0] = v[r];
+            let t = &mut target[r * width..(r + 1) * width];
+            t[0] += scale * v[r];
             if order == Order::Value {
                 continue;
             }
@@ -633,9 +645,9 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
                 cj[j] += dv[r * na + a];
             }
             for j in 0..m {
-                let (gj, c) = (fl.g[qi * m + j], cj[j]);
+                let (gj, c) = (scale * fl.g[qi * m + j], scale * cj[j]);
                 for k in 0..p {
-                    t[1 + j * p + k] = gj * phi[k] + c * int[k];
+                    t[1 + j * p + k] += gj * phi[k] + c * int[k];
                 }
             }
         }
@@ -662,12 +674,13 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
             phi,
             int,
         };
-        let w = rule.weights[nn];
-        for (a, b) in total.rows.iter_mut().zip(&terms) {
-            *a += w * b;
+        if order == Order::Hessian {
+            node.add_hessian(&mut total.hess, w);
         }
-        node.add_hessian(&mut total.hess, w);
         if !open.is_empty() {
+            for (a, b) in total.rows.iter_mut().zip(&terms) {
+                *a += w * b;
+            }
             panel_terms.extend_from_slice(&terms);
             if order == Order::Hessian {
                 for (s, sums) in open.iter_mut() {
