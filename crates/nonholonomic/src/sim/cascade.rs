@@ -559,9 +559,6 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
         // Twice: the stops inside the panel that ends here, then (after the
         // stops that start here are opened) those at this edge.
         for pass in 0..2 {
-            if next == stops.len() && open.is_empty() {
-                break;
-            }
             if pass == 1 {
                 if open.is_empty() {
                     panel_terms.clear();
@@ -624,19 +621,10 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
         evaluations += fl.node(
             &q, &u, quads, active, order, &mut v, &mut dv, &mut dg, &mut d2v,
         );
-        // ∂v/∂λ₍ⱼₖ₎ = G₍:ⱼ₎ φₖ + cⱼ Φₖ: weighted into the sums at once when
-        // no stop needs the node's terms (the end point alone, 3 % of a
-        // pseudoinverse plan), else kept for the stops.
-        let w = rule.weights[nn];
-        let (target, scale) = if open.is_empty() {
-            (&mut total.rows, w)
-        } else {
-            terms.iter_mut().for_each(|t| *t = 0.0);
-            (&mut terms, 1.0)
-        };
+        // ∂v/∂λ₍ⱼₖ₎ = G₍:ⱼ₎ φₖ + cⱼ Φₖ.
         for (r, &qi) in quads.iter().enumerate() {
-            let t = &mut target[r * width..(r + 1) * width];
-            t[0] += scale * v[r];
+            let t = &mut terms[r * width..(r + 1) * width];
+            t[0] = v[r];
             if order == Order::Value {
                 continue;
             }
@@ -645,9 +633,9 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
                 cj[j] += dv[r * na + a];
             }
             for j in 0..m {
-                let (gj, c) = (scale * fl.g[qi * m + j], scale * cj[j]);
+                let (gj, c) = (fl.g[qi * m + j], cj[j]);
                 for k in 0..p {
-                    t[1 + j * p + k] += gj * phi[k] + c * int[k];
+                    t[1 + j * p + k] = gj * phi[k] + c * int[k];
                 }
             }
         }
@@ -674,13 +662,12 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
             phi,
             int,
         };
-        if order == Order::Hessian {
-            node.add_hessian(&mut total.hess, w);
+        let w = rule.weights[nn];
+        for (a, b) in total.rows.iter_mut().zip(&terms) {
+            *a += w * b;
         }
+        node.add_hessian(&mut total.hess, w);
         if !open.is_empty() {
-            for (a, b) in total.rows.iter_mut().zip(&terms) {
-                *a += w * b;
-            }
             panel_terms.extend_from_slice(&terms);
             if order == Order::Hessian {
                 for (s, sums) in open.iter_mut() {
