@@ -19,10 +19,13 @@
 //!
 //! with exact first derivatives: ∂K/∂λ and ∂q(tₖ)/∂λ from one integration
 //! of the forward sensitivities sampled by its dense output — or, for a
-//! cascade system under the quadrature map, from one quadrature with the
-//! samples as panel edges (`EndpointMap::quadrature_flows_at`) — ∇h by AD,
-//! ∂u/∂λ = φ. The dense check and the verification of the end point always
-//! integrate (DOP853), independently of the quadrature.
+//! cascade system under the quadrature map, from the end point's own rule,
+//! the samples' states by integrating the interpolant of the integrand at
+//! the nodes of their panel (`EndpointMap::quadrature_flows_at`,
+//! `sim::cascade::Stops`) — ∇h by AD, ∂u/∂λ = φ. The unconstrained plan is
+//! screened the same way ([`Sampler::screen`]) before any dense check. The
+//! dense check and the verification of the end point always integrate
+//! (DOP853), independently of the quadrature.
 //!
 //! - **Feasibility (the pseudoinverse planner)**: the Newton method for
 //!   systems of equations and inequalities (Robinson 1972, Daniel 1973) —
