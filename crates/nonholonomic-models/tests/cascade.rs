@@ -503,6 +503,41 @@ fn quadrature_samples_match_the_integrator() {
         for (a, b) in values.iter().zip(&first) {
             assert!(rel(&a.state, &b.state) < 1e-15);
         }
+        // Second order at times inside the panels (the planner asks the
+        // Hessians at panel edges, `QuadratureRule::with_edges`; the stops'
+        // own node-by-node sums are checked here).
+        use nonholonomic::sim::cascade::{QuadratureRule, RuleSize, Stops, cascade_flows_at};
+        let cascade = detect_cascade(&m).expect("a cascade");
+        let rule = QuadratureRule::new(
+            &p,
+            RuleSize {
+                panels: 2,
+                nodes: 48,
+            },
+        );
+        let stops = Stops::new(&p, &rule, &times, None);
+        let inside = cascade_flows_at(
+            &m,
+            &cascade,
+            &p,
+            &rule,
+            &stops,
+            &lambda,
+            &q0,
+            Order::Hessian,
+        )
+        .expect("flows");
+        for (k, (f, s2)) in inside.iter().zip(&second).take(times.len()).enumerate() {
+            let t = times[k];
+            assert!(rel(&f.state, &s2.state) < 1e-12, "{spec:?} t = {t}");
+            assert!(
+                rel(f.jacobian.as_slice(), s2.jacobian.as_slice()) < 1e-11,
+                "{spec:?} t = {t}"
+            );
+            for (h, hd) in f.hessians.iter().zip(&s2.hessians) {
+                assert!(rel(h.as_slice(), hd.as_slice()) < 1e-9, "{spec:?} t = {t}");
+            }
+        }
         let end = first.last().expect("end");
         assert!(
             rel(&end.state, &k_end) < 1e-15

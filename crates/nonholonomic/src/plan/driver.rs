@@ -186,13 +186,13 @@ fn solve<M: ControlAffine + ?Sized>(
         return run(solver, lambda);
     }
     // With limits, the minimum-energy SQP runs on the constrained problem
-    // from the constrained pseudoinverse plan (see `enforce`).
-    // The pseudoinverse plan is a starting point when the minimum-energy
-    // SQP follows, whose plan is verified: its own verification is skipped
-    // there. (Starting from the free minimum-energy plan instead took fewer
-    // SQP iterations on SRC T02 and the unicycle, 5.8–8.7× the free plan's
-    // instructions against 6.4–10.3×, but led the Chaplygin sphere around a
-    // disc to another local minimum, 1.2 % higher: bench/constraints.md.)
+    // from the constrained pseudoinverse plan (see `enforce`); that plan is
+    // only its starting point, and the SQP's plan is verified, so the
+    // pseudoinverse plan's own verification is skipped there. (Starting from
+    // the free minimum-energy plan instead took fewer SQP iterations on SRC
+    // T02 and the unicycle, 5.8–8.7× the free plan's instructions against
+    // 6.1–10.3×, but led the Chaplygin sphere around a disc to another local
+    // minimum, 1.2 % higher: bench/constraints.md.)
     let (refine, verify) = (solver.opts.refine_energy, solver.opts.verify);
     solver.opts.refine_energy = false;
     solver.opts.verify = verify && !refine;
