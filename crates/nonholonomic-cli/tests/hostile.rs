@@ -209,6 +209,40 @@ fn converged_means_reached_whatever_the_users_integrator_tolerance() {
 }
 
 #[test]
+fn a_control_file_is_read_to_the_last_bit() {
+    // 0.23071732627455319 and its neighbour 0.2307173262745532 are two
+    // doubles; a reader without exact float parsing took the first for the
+    // second (and the simulation of a saved plan drifted by an ulp).
+    let f = temp("exact.json");
+    let text = r#"{"basis": "fourier", "horizon": 1.0, "harmonics": 2, "coefficients": [[1.5707963267948966, 2.3295233763760663, 0.03335266158272857, 0.062261164271997224, -0.03724899287050685], [-0.7853981633974482, 0.3775913141366987, 2.3026616631769974, 0.23071732627455319, 0.008651337402261372]]}"#;
+    std::fs::write(&f, text).expect("write");
+    let o = run(&["simulate", "--control", f.to_str().expect("path"), "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let written: serde_json::Value = serde_json::from_str(text).expect("json");
+    let bits = |v: &serde_json::Value| -> Vec<u64> {
+        v["coefficients"]
+            .as_array()
+            .expect("rows")
+            .iter()
+            .flat_map(|r| {
+                r.as_array()
+                    .expect("row")
+                    .iter()
+                    .map(|c| c.as_f64().expect("f64").to_bits())
+            })
+            .collect()
+    };
+    assert_eq!(bits(&v["control"]), bits(&written));
+    assert_eq!(
+        v["control"]["coefficients"][1][3]
+            .as_f64()
+            .map(f64::to_bits),
+        Some(0.230_717_326_274_553_19_f64.to_bits())
+    );
+}
+
+#[test]
 fn a_plan_file_is_simulated_on_its_own_model_and_parameters() {
     let plan = temp("t10.json");
     let o = run(&["plan", "--task", "T10", "--json"]);
