@@ -3,6 +3,7 @@
 //! `simulate` at rtol 1e-13 on 4000 intervals, finer than the planner's
 //! 1000-point check) with the constraints written out here in closed form.
 
+use nonholonomic::param::BasisSpec;
 use nonholonomic::plan::{ConstraintKind, PathConstraint, PlanStatus};
 use nonholonomic::sim::{self, IntegratorOptions};
 use nonholonomic::system::ControlAffine;
@@ -116,6 +117,37 @@ fn src_t02_keeps_theta2_and_the_joint_rates_within_their_limits() {
             let r = p.refinement.as_ref().expect("a refinement");
             assert!(r.kkt_residual < 1e-6, "{r:?}");
             assert!(cs[0].margin < 1e-6, "{cs:?}");
+        }
+    }
+}
+
+#[test]
+fn src_t02_on_piecewise_bases_touches_the_limit_at_a_kink_and_is_a_kkt_point() {
+    // θ2 = π/2 + ∫ s2 is piecewise linear under the piecewise-constant basis:
+    // its maximum sits on a breakpoint, a kink of γ(t) where a moving
+    // sample's parabola means nothing. The breakpoints are fixed samples,
+    // so the SQP converges to a KKT point there (it stalled at KKT residual
+    // 0.8, 1.5% more energy, before).
+    let (model, task) = Model::for_task("T02", &[]).expect("T02");
+    for basis in [
+        BasisSpec::PiecewiseConstant { segments: 10 },
+        BasisSpec::PiecewiseLinear { segments: 10 },
+    ] {
+        let req = PlanRequest {
+            bounds: src_limits(),
+            basis: Some(basis),
+            ..free_request(&task, true)
+        };
+        let p = task_plan(model.plan(&req).expect("plans"));
+        assert_eq!(p.status, PlanStatus::Converged, "{basis:?}: {}", p.message);
+        recheck(&model, &p, &src_checks());
+        let r = p.refinement.as_ref().expect("a refinement");
+        assert!(r.kkt_residual < 1e-6, "{basis:?}: {r:?}");
+        assert!(r.energy_after < r.energy_before, "{basis:?}: {r:?}");
+        let cs = p.constraints.as_ref().expect("the constraint report");
+        assert!(cs[0].margin < 1e-6, "{basis:?}: {cs:?}");
+        if matches!(basis, BasisSpec::PiecewiseConstant { .. }) {
+            assert!((cs[0].t - 0.3).abs() < 1e-6, "{cs:?}");
         }
     }
 }

@@ -71,7 +71,12 @@
 //!   check finds the dip converge linearly (the gap halves per iteration);
 //!   moving samples without the curvature term roll the touching point
 //!   along the limit. With both, T02's SQP converges superlinearly in one
-//!   check round (10 iterations, was 23 in five rounds).
+//!   check round (10 iterations, was 23 in five rounds). The basis's
+//!   breakpoints (piecewise bases), where γ(t) has a kink and a stencil's
+//!   parabola means nothing, are fixed samples instead, and a moving sample
+//!   that comes within δ of one ends there (T02 on 10 constant pieces: a
+//!   KKT point at residual 6e-12 with θ2 touching its limit on a
+//!   breakpoint; it had stalled at residual 0.8 with 1.5% more energy).
 //! - **Semi-infinite check (exchange)**: the result is checked on the dense
 //!   grid ([`super::constraints::check`]: ≥ 1000 points and every integrator
 //!   step, each near-active local minimum located exactly between its
@@ -209,22 +214,33 @@ struct Sampler<'c> {
     /// Moving samples, each following a near-active local minimum of the
     /// constraints ([`Sampler::follow`]).
     tracked: Vec<f64>,
-    /// Every sample time, sorted, the last one T: the union of the three.
+    /// The basis's breakpoints inside (0, T), where γ(t) has a kink (the
+    /// inputs of a piecewise basis jump or bend there): fixed samples, and
+    /// no moving sample's stencil may straddle one ([`Sampler::at_kink`]).
+    kinks: Vec<f64>,
+    /// Every sample time, sorted, the last one T: the union of the grid,
+    /// the fixed and the moving samples and the kinks.
     times: Vec<f64>,
     horizon: f64,
 }
 
 impl<'c> Sampler<'c> {
-    fn new(constraints: &'c Constraints, horizon: f64) -> Self {
+    fn new(constraints: &'c Constraints, horizon: f64, kinks: Vec<f64>) -> Self {
         let grid = (0..=PLAN_SAMPLES)
             .map(|k| (horizon * k as f64 / PLAN_SAMPLES as f64).min(horizon))
             .collect();
+        let mut kinks: Vec<f64> = kinks
+            .into_iter()
+            .filter(|b| *b > 0.0 && *b < horizon)
+            .collect();
+        kinks.sort_by(f64::total_cmp);
         let mut s = Self {
             constraints,
             rows: constraints.rows(),
             grid,
             fixed: Vec::new(),
             tracked: Vec::new(),
+            kinks,
             times: Vec::new(),
             horizon,
         };
@@ -244,12 +260,28 @@ impl<'c> Sampler<'c> {
         let mut all: Vec<f64> = grid
             .map(|(_, t)| *t)
             .chain(self.fixed.iter().copied())
+            .chain(self.kinks.iter().copied())
             .chain(self.tracked.iter().copied())
             .collect();
         all.sort_by(f64::total_cmp);
         let tol = 1e-12 * self.horizon;
         all.dedup_by(|b, a| (*b - *a).abs() <= tol);
         self.times = all;
+    }
+
+    /// The kink whose distance to t is at most the stencil's half-width
+    /// δ = [`TRACK_STEP`]·T, if any: a moving sample there would take its
+    /// curvature (the parabola's vertex and the reduction's γ_tt) across the
+    /// kink, which is meaningless; the kink's own fixed sample holds a
+    /// minimum there instead (exactly where the minimum is the kink, to
+    /// O(γ_tt δ²) where it is a smooth one closer than δ).
+    fn at_kink(&self, t: f64) -> Option<f64> {
+        let delta = TRACK_STEP * self.horizon;
+        let k = self.kinks.partition_point(|b| *b < t - delta);
+        self.kinks
+            .get(k)
+            .copied()
+            .filter(|b| (b - t).abs() <= delta)
     }
 
     /// The index of the sample time nearest to t.
@@ -274,7 +306,7 @@ impl<'c> Sampler<'c> {
         let delta = self.horizon / (2.0 * CHECK_POINTS as f64);
         for &t in ts {
             let t = t.clamp(0.0, self.horizon);
-            if self.tracked.iter().any(|s| (s - t).abs() <= near) {
+            if self.tracked.iter().any(|s| (s - t).abs() <= near) || self.at_kink(t).is_some() {
                 for k in -CLUSTER..=CLUSTER {
                     let c = (t + k as f64 * delta).clamp(0.0, self.horizon);
                     if self
@@ -348,6 +380,9 @@ impl<'c> Sampler<'c> {
                 } else {
                     tk
                 };
+                if self.at_kink(t).is_some() {
+                    continue;
+                }
                 self.tracked.push(t);
                 changed = true;
             }
@@ -372,8 +407,15 @@ impl<'c> Sampler<'c> {
             if t != c
                 && let Some(j) = self.tracked.iter().position(|s| *s == c)
             {
-                moved[k] = t;
-                self.tracked[j] = t;
+                // A sample that reaches a kink ends there: its multiplier
+                // goes to the kink's fixed sample.
+                if let Some(b) = self.at_kink(t) {
+                    moved[k] = b;
+                    self.tracked.remove(j);
+                } else {
+                    moved[k] = t;
+                    self.tracked[j] = t;
+                }
                 changed = true;
             }
         }
@@ -1260,7 +1302,8 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
         r.constraints = Some(c);
         r
     };
-    let mut s = Sampler::new(constraints, solver.map.param().horizon());
+    let param = solver.map.param();
+    let mut s = Sampler::new(constraints, param.horizon(), param.basis().breakpoints());
     // The quadrature screen first: a plan that breaks a limit there by more
     // than the tolerance goes to the constrained planner without the dense
     // check (which only a plan that may be returned as it is needs).
@@ -1463,7 +1506,7 @@ mod tests {
     #[test]
     fn moving_samples_carry_their_multipliers() {
         let c = one_bound();
-        let mut s = Sampler::new(&c, 1.0);
+        let mut s = Sampler::new(&c, 1.0, Vec::new());
         assert_eq!(s.times.len(), PLAN_SAMPLES + 1);
         assert_eq!(s.times.last(), Some(&1.0));
         assert_eq!(s.track(&[0.4321]), 1);
