@@ -28,6 +28,11 @@ use pyo3::types::{PyBytes, PyDict};
 use rayon::prelude::*;
 use serde::Serialize;
 
+/// mimalloc for the Rust side's allocations, as in the CLI (whose docs give
+/// the measured gain); Python's own objects keep Python's allocator.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// Why a native call failed: a facade error, or a Rust panic (a bug).
 enum Failure {
     Api(ApiError),

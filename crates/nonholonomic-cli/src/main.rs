@@ -14,6 +14,17 @@ mod stdout;
 
 use std::process::ExitCode;
 
+/// mimalloc instead of the system allocator: the planners allocate many
+/// short-lived vectors and matrices per iterate (flows at sample times,
+/// constraint rows), and glibc's malloc/free were 17 % of a constrained T02
+/// plan's instructions. Measured by `bench/constraints-instructions.sh`
+/// (millions of instructions per minimum-energy plan, glibc → mimalloc):
+/// T02 free 3.24 → 3.10, with 3 bounds 19.74 → 17.18; the unicycle around a
+/// disc 4.57 → 4.42 and 37.61 → 33.97; the doorway 4.97 → 4.81 and
+/// 50.92 → 45.77.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use clap::{CommandFactory, FromArgMatches};
 
 /// Outcome of a command that ran.
