@@ -584,6 +584,7 @@ impl<'c> Sampler<'c> {
         Some(Checked {
             report: ConstraintReport::from_margins(margins, times.len()),
             low_times,
+            end: None,
         })
     }
 
@@ -1398,17 +1399,15 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
         };
         lambda = lin.lambda.clone();
         let mut it = solver.iterate_of(&lin);
-        match solver.verify(&mut it) {
-            Ok(true) => {}
-            Ok(false) => continue,
-            Err(f) => {
-                failure = Some(f.to_string());
-                break;
-            }
-        }
         // The full check at once: with the moving samples a round's plan
         // nearly always passes, and the coarse screen would only add its
-        // own cost (a quarter of the full check's).
+        // own cost (a quarter of the full check's). Where its integration
+        // is the verification's (the quadrature map's, at the default
+        // tolerance), its end point verifies the plan: one integration
+        // instead of two (−0.5 M instructions on T02).
+        let shared = solver.opts.verify
+            && !it.verified
+            && solver.verification_integrator() == solver.base_integrator();
         let checked = match solver.dense_check(constraints, &lambda, CHECK_POINTS) {
             Ok(c) => c,
             Err(e) => {
@@ -1417,6 +1416,18 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
             }
         };
         if checked.report.satisfied() {
+            let verified = match checked.end.clone() {
+                Some(k) if shared => solver.accept_verified(&mut it, k),
+                _ => solver.verify(&mut it),
+            };
+            match verified {
+                Ok(true) => {}
+                Ok(false) => continue,
+                Err(f) => {
+                    failure = Some(f.to_string());
+                    break;
+                }
+            }
             let mut c = checked.report;
             c.planner_samples = s.times.len();
             let verification = Verification {

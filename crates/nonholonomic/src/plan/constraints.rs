@@ -560,6 +560,9 @@ fn brent_minimum(
 pub(crate) struct Checked {
     pub report: ConstraintReport,
     pub low_times: Vec<f64>,
+    /// The integrated state at T (`None` from a check that did not
+    /// integrate).
+    pub end: Option<Vec<f64>>,
 }
 
 /// Check every constraint along u = Φλ on the dense grid: [`CHECK_POINTS`]
@@ -650,6 +653,13 @@ pub(crate) fn check_grid<M: ControlAffine + ?Sized>(
     Ok(Checked {
         report: ConstraintReport::from_margins(margins, ts.len()),
         low_times,
+        end: qs
+            .last()
+            .filter(|_| {
+                ts.last()
+                    .is_some_and(|t| (t - t_end).abs() <= 1e-14 * t_end.max(1.0))
+            })
+            .cloned(),
     })
 }
 

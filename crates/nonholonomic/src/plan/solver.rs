@@ -258,11 +258,29 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             });
             return Ok(true);
         }
-        let work = *self.map.options();
-        let tight = self.check_options(&work);
+        let tight = self.verification_integrator();
         let sys = self.map.system();
         let k = sim::endpoint(sys, self.map.param(), &it.lambda, self.map.start(), &tight)
             .map_err(IterationFailure::VerificationIntegration)?;
+        self.accept_verified(it, k)
+    }
+
+    /// The options of the verification integration ([`Solver::verify`]).
+    pub(super) fn verification_integrator(&self) -> IntegratorOptions {
+        self.check_options(self.map.options())
+    }
+
+    /// [`Solver::verify`] with the end point `k` of `it` already integrated
+    /// at [`Solver::verification_integrator`]'s options (by the constrained
+    /// planner's dense check, when its options are those).
+    pub(super) fn accept_verified(
+        &mut self,
+        it: &mut Iterate,
+        k: Vec<f64>,
+    ) -> std::result::Result<bool, IterationFailure> {
+        let work = *self.map.options();
+        let tight = self.check_options(&work);
+        let sys = self.map.system();
         let e = self.goal.error(&k);
         if norm(&e) <= self.opts.tol {
             self.verification = Some(Verification {
