@@ -538,6 +538,38 @@ fn quadrature_samples_match_the_integrator() {
                 assert!(rel(h.as_slice(), hd.as_slice()) < 1e-9, "{spec:?} t = {t}");
             }
         }
+        // The stops without weights (their panels' terms summed through
+        // Legendre coefficients): the same states and J, and the same
+        // second-order sums (weighted on the fly); the map's screen path too.
+        let shaped = Stops::shapes(&p, &rule, &times);
+        for order in [Order::Value, Order::Jacobian, Order::Hessian] {
+            let by_shapes = cascade_flows_at(&m, &cascade, &p, &rule, &shaped, &lambda, &q0, order)
+                .expect("flows");
+            let by_weights = cascade_flows_at(&m, &cascade, &p, &rule, &stops, &lambda, &q0, order)
+                .expect("flows");
+            assert_eq!(by_shapes.len(), times.len() + 1);
+            for (k, (a, b)) in by_shapes.iter().zip(&by_weights).enumerate() {
+                let t = times[k.min(times.len() - 1)];
+                assert!(
+                    rel(&a.state, &b.state) < 1e-14,
+                    "{spec:?} {order:?} t = {t}"
+                );
+                assert!(
+                    rel(a.jacobian.as_slice(), b.jacobian.as_slice()) < 1e-13,
+                    "{spec:?} {order:?} t = {t}"
+                );
+                for (h, hb) in a.hessians.iter().zip(&b.hessians) {
+                    assert!(rel(h.as_slice(), hb.as_slice()) < 1e-13, "{spec:?} t = {t}");
+                }
+            }
+        }
+        let screened = map
+            .quadrature_states_at(&lambda, &times)
+            .expect("a quadrature map")
+            .expect("states");
+        for (q, f) in screened.iter().zip(&values) {
+            assert!(rel(q, &f.state) < 1e-14, "{spec:?}");
+        }
         let end = first.last().expect("end");
         assert!(
             rel(&end.state, &k_end) < 1e-15

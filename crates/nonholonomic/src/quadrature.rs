@@ -111,17 +111,36 @@ pub(crate) fn partial_weights(w: &[f64], table: &DMatrix<f64>, xs: &[f64]) -> DM
     let mut d = DMatrix::zeros(n, xs.len());
     let mut p = vec![0.0; n + 1];
     for (s, &x) in xs.iter().enumerate() {
-        legendre_values(x, &mut p);
-        d[(0, s)] = x + 1.0;
-        for k in 1..n {
-            d[(k, s)] = p[k + 1] - p[k - 1];
-        }
+        legendre_integrals(x, &mut p, d.column_mut(s).as_mut_slice());
     }
     let mut out = table * d;
     for (i, wi) in w.iter().enumerate() {
         out.row_mut(i).scale_mut(0.5 * wi);
     }
     out
+}
+
+/// The vector d(x) of [`partial_weights`] — W(x) = diag(w/2)·P·d(x) with
+/// P = [`legendre_table`], d₀ = x + 1, dₖ = P_{k+1}(x) − P_{k−1}(x) — into
+/// `out` (n values; `scratch` holds n + 1): O(n) per x, so that
+/// Σᵢ Wᵢ(x) fᵢ = (fᵀ diag(w/2) P)·d(x) costs O(n) per x once the Legendre
+/// coefficients fᵀ diag(w/2) P of the values f are known.
+pub(crate) fn legendre_integrals(x: f64, scratch: &mut [f64], out: &mut [f64]) {
+    legendre_values(x, scratch);
+    out[0] = x + 1.0;
+    for k in 1..out.len() {
+        out[k] = scratch[k + 1] - scratch[k - 1];
+    }
+}
+
+/// diag(w/2)·P: [`partial_weights`] is this times the d(x) of
+/// [`legendre_integrals`].
+pub(crate) fn weights_of_shapes(w: &[f64], table: &DMatrix<f64>) -> DMatrix<f64> {
+    let mut a = table.clone();
+    for (i, wi) in w.iter().enumerate() {
+        a.row_mut(i).scale_mut(0.5 * wi);
+    }
+    a
 }
 
 #[cfg(test)]

@@ -535,16 +535,13 @@ impl<'c> Sampler<'c> {
         let times: Vec<f64> = (0..=SCREEN_POINTS)
             .map(|k| (t_end * k as f64 / SCREEN_POINTS as f64).min(t_end))
             .collect();
-        let flows = solver
-            .map
-            .quadrature_flows_at(lambda, &times, Order::Value)?
-            .ok()?;
+        let states = solver.map.quadrature_states_at(lambda, &times)?.ok()?;
         let param = solver.map.param();
         let values: Vec<Vec<f64>> = times
             .iter()
-            .zip(&flows)
-            .map(|(t, f)| {
-                let v = self.rows_at(param, lambda, *t, &f.state);
+            .zip(&states)
+            .map(|(t, q)| {
+                let v = self.rows_at(param, lambda, *t, q);
                 v.into_iter()
                     .map(|x| if x.is_nan() { f64::NEG_INFINITY } else { x })
                     .collect()

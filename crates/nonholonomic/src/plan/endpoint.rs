@@ -286,6 +286,37 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             self.sys, &q.cascade, self.param, &rule, &stops, lambda, &self.q0, order,
         ))
     }
+    /// The quadrature states at each of `times` (non-decreasing, within
+    /// [0, T]), then at T, like [`EndpointMap::quadrature_flows_at`] with
+    /// [`Order::Value`] but through [`Stops::shapes`], uncached: for many
+    /// times evaluated once (the constrained planner's screen of a plan),
+    /// whose stops' weights would cost more than the pass. `None` when the
+    /// map integrates.
+    pub fn quadrature_states_at(
+        &self,
+        lambda: &[f64],
+        times: &[f64],
+    ) -> Option<Result<Vec<Vec<f64>>>> {
+        let (q, size) = match self.quadrature_size(lambda)? {
+            Ok(qs) => qs,
+            Err(e) => return Some(Err(e)),
+        };
+        let rule = self.rule_of(q, size);
+        let stops = Stops::shapes(self.param, &rule, times);
+        Some(
+            cascade_flows_at(
+                self.sys,
+                &q.cascade,
+                self.param,
+                &rule,
+                &stops,
+                lambda,
+                &self.q0,
+                Order::Value,
+            )
+            .map(|flows| flows.into_iter().map(|f| f.state).collect()),
+        )
+    }
     /// K(λ) by the adaptive integrator at the current options, whatever the
     /// method: the independent check of a quadrature end point.
     pub fn eval_integrated(&self, lambda: &[f64]) -> Result<Vec<f64>> {

@@ -143,9 +143,13 @@ struct Stop {
     time: f64,
     /// Nodes wholly before the time (those of the earlier panels).
     before: usize,
-    /// The weights of the next `partial.len()` nodes (the panel holding the
-    /// time; empty at a panel edge).
+    /// Nodes of the panel holding the time (0 at a panel edge).
+    nodes: usize,
+    /// The weights Wᵢ(t) of those nodes ([`Stops::new`]), or empty.
     partial: Vec<f64>,
+    /// Else h·d(x) of [`crate::quadrature::legendre_integrals`]
+    /// ([`Stops::shapes`]): the weights are diag(w/2)·P·shape.
+    shape: Vec<f64>,
     /// ∫₀ᵗφₖ.
     int: Vec<f64>,
 }
@@ -180,26 +184,11 @@ impl Stops {
                 list.push(s.clone());
                 continue;
             }
-            let t = time.clamp(0.0, t_end);
-            let mut int = vec![0.0; basis.len()];
-            basis.integral(t, &mut int);
-            let k = rule.panels.partition_point(|pn| pn.b <= t + tol);
-            let before = match rule.panels.get(k) {
-                Some(pn) => {
-                    if t > pn.a + tol {
-                        let x = 2.0 * (t - pn.a) / (pn.b - pn.a) - 1.0;
-                        todo.push((list.len(), k, x));
-                    }
-                    pn.start
-                }
-                None => rule.len(),
-            };
-            list.push(Stop {
-                time,
-                before,
-                partial: Vec::new(),
-                int,
-            });
+            let (stop, inside) = Stop::at(basis, rule, time, tol);
+            if let Some((k, x)) = inside {
+                todo.push((list.len(), k, x));
+            }
+            list.push(stop);
         }
         // The weights, one matrix product per panel.
         let mut rest = &todo[..];
@@ -222,6 +211,48 @@ impl Stops {
         Self { list }
     }
 
+    /// The stops of `rule` at `times` (as in [`Stops::new`]) without their
+    /// weights: each keeps the O(n) vector d(x) of its panel instead, and
+    /// [`cascade_flows_at`] sums its panel's terms through their Legendre
+    /// coefficients (one n × n product per panel for all its stops, against
+    /// one per stop for the weights). For many new times evaluated once (the
+    /// constrained planner's quadrature screen: 101 times in a 64-node
+    /// panel), where computing the weights would cost more than the pass.
+    pub fn shapes(param: &Parametrization, rule: &QuadratureRule, times: &[f64]) -> Self {
+        let basis = param.basis();
+        let tol = 1e-12 * param.horizon();
+        let mut scratch = Vec::new();
+        let list = times
+            .iter()
+            .map(|&time| {
+                let (mut stop, inside) = Stop::at(basis, rule, time, tol);
+                if let Some((k, x)) = inside {
+                    let pn = rule.panels[k];
+                    scratch.resize(pn.nodes + 1, 0.0);
+                    stop.shape = vec![0.0; pn.nodes];
+                    crate::quadrature::legendre_integrals(x, &mut scratch, &mut stop.shape);
+                    let h = 0.5 * (pn.b - pn.a);
+                    stop.shape.iter_mut().for_each(|v| *v *= h);
+                }
+                stop
+            })
+            .collect();
+        Self { list }
+    }
+
+    /// These stops with the weights of those that have only their shapes.
+    fn weighted(&self) -> Self {
+        let mut out = self.clone();
+        for s in out.list.iter_mut().filter(|s| !s.shape.is_empty()) {
+            let a = shape_weights(s.nodes);
+            s.partial = (&*a * nalgebra::DVector::from_column_slice(&s.shape))
+                .as_slice()
+                .to_vec();
+            s.shape.clear();
+        }
+        out
+    }
+
     /// How many times.
     pub fn len(&self) -> usize {
         self.list.len()
@@ -231,6 +262,51 @@ impl Stops {
     pub fn is_empty(&self) -> bool {
         self.list.is_empty()
     }
+}
+
+impl Stop {
+    /// The stop of `rule` at `time` without weights, with (panel, x ∈ (−1, 1))
+    /// when the time is inside a panel (within `tol` of an edge it is at the
+    /// edge).
+    fn at(
+        basis: &dyn crate::param::Basis,
+        rule: &QuadratureRule,
+        time: f64,
+        tol: f64,
+    ) -> (Self, Option<(usize, f64)>) {
+        let t = time.clamp(0.0, basis.horizon());
+        let mut int = vec![0.0; basis.len()];
+        basis.integral(t, &mut int);
+        let k = rule.panels.partition_point(|pn| pn.b <= t + tol);
+        let (before, inside) = match rule.panels.get(k) {
+            Some(pn) if t > pn.a + tol => {
+                let x = 2.0 * (t - pn.a) / (pn.b - pn.a) - 1.0;
+                (pn.start, Some((k, x)))
+            }
+            Some(pn) => (pn.start, None),
+            None => (rule.len(), None),
+        };
+        let nodes = inside.map_or(0, |(k, _)| rule.panels[k].nodes);
+        let stop = Stop {
+            time,
+            before,
+            nodes,
+            partial: Vec::new(),
+            shape: Vec::new(),
+            int,
+        };
+        (stop, inside)
+    }
+}
+
+/// diag(w/2)·P of the n-point Gauss–Legendre rule, computed once per n: the
+/// weights of a stop from its shape, and the Legendre coefficients of a
+/// panel's terms.
+fn shape_weights(n: usize) -> std::sync::Arc<DMatrix<f64>> {
+    static TABLES: PerNodes<DMatrix<f64>> = PerNodes::new();
+    per_nodes(&TABLES, n, || {
+        crate::quadrature::weights_of_shapes(&gauss_legendre(n).1, &legendre_table(n))
+    })
 }
 
 /// P_k(x_i) of the n-point Gauss–Legendre nodes, computed once per n.
@@ -506,7 +582,14 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
     let mut hjj = vec![0.0; nq * m * m];
     let mut terms = vec![0.0; nq * width];
     let mut evaluations = 0u64;
-    let stops = &stops.list;
+    // Second-order sums inside a panel go node by node with the weights.
+    let weighted;
+    let stops = if order == Order::Hessian && stops.list.iter().any(|s| !s.shape.is_empty()) {
+        weighted = stops.weighted();
+        &weighted.list
+    } else {
+        &stops.list
+    };
     let mut flows = Vec::with_capacity(stops.len() + 1);
     // The flow of `sums` at a time with ∫₀ᵗφ = `int`.
     let finish = |sums: Sums, int: &[f64], evaluations: u64| {
@@ -573,21 +656,39 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
             // one matrix product (terms × weights).
             let ending = open
                 .iter()
-                .take_while(|(s, _)| stops[*s].before + stops[*s].partial.len() == nn)
+                .take_while(|(s, _)| stops[*s].before + stops[*s].nodes == nn)
                 .count();
             if ending > 0 {
-                let inside: Vec<usize> = (0..ending)
-                    .filter(|&i| !stops[open[i].0].partial.is_empty())
-                    .collect();
-                if let Some(&first) = inside.first() {
-                    let len = stops[open[first].0].partial.len();
-                    let t = DMatrix::from_column_slice(nq * width, len, &panel_terms);
+                let (inside, shaped): (Vec<usize>, Vec<usize>) = (0..ending)
+                    .filter(|&i| stops[open[i].0].nodes > 0)
+                    .partition(|&i| stops[open[i].0].shape.is_empty());
+                let len = inside
+                    .first()
+                    .or(shaped.first())
+                    .map_or(0, |&i| stops[open[i].0].nodes);
+                let t =
+                    DMatrix::from_column_slice(nq * width, len, &panel_terms[..nq * width * len]);
+                if !inside.is_empty() {
                     let mut w = DMatrix::zeros(len, inside.len());
                     for (c, &i) in inside.iter().enumerate() {
                         w.column_mut(c).copy_from_slice(&stops[open[i].0].partial);
                     }
-                    let add = t * w;
+                    let add = &t * w;
                     for (c, &i) in inside.iter().enumerate() {
+                        for (a, b) in open[i].1.rows.iter_mut().zip(add.column(c).iter()) {
+                            *a += b;
+                        }
+                    }
+                }
+                if !shaped.is_empty() {
+                    // Through the Legendre coefficients of the terms.
+                    let coefficients = &t * &*shape_weights(len);
+                    let mut d = DMatrix::zeros(len, shaped.len());
+                    for (c, &i) in shaped.iter().enumerate() {
+                        d.column_mut(c).copy_from_slice(&stops[open[i].0].shape);
+                    }
+                    let add = coefficients * d;
+                    for (c, &i) in shaped.iter().enumerate() {
                         for (a, b) in open[i].1.rows.iter_mut().zip(add.column(c).iter()) {
                             *a += b;
                         }
