@@ -109,9 +109,8 @@ pub(crate) fn legendre_table(x: &[f64]) -> DMatrix<f64> {
 pub(crate) fn partial_weights(w: &[f64], table: &DMatrix<f64>, xs: &[f64]) -> DMatrix<f64> {
     let n = w.len();
     let mut d = DMatrix::zeros(n, xs.len());
-    let mut p = vec![0.0; n + 1];
     for (s, &x) in xs.iter().enumerate() {
-        legendre_integrals(x, &mut p, d.column_mut(s).as_mut_slice());
+        legendre_integrals(x, d.column_mut(s).as_mut_slice());
     }
     let mut out = table * d;
     for (i, wi) in w.iter().enumerate() {
@@ -122,14 +121,21 @@ pub(crate) fn partial_weights(w: &[f64], table: &DMatrix<f64>, xs: &[f64]) -> DM
 
 /// The vector d(x) of [`partial_weights`] — W(x) = diag(w/2)·P·d(x) with
 /// P = [`legendre_table`], d₀ = x + 1, dₖ = P_{k+1}(x) − P_{k−1}(x) — into
-/// `out` (n values; `scratch` holds n + 1): O(n) per x, so that
+/// `out` (n values): O(n) per x, so that
 /// Σᵢ Wᵢ(x) fᵢ = (fᵀ diag(w/2) P)·d(x) costs O(n) per x once the Legendre
 /// coefficients fᵀ diag(w/2) P of the values f are known.
-pub(crate) fn legendre_integrals(x: f64, scratch: &mut [f64], out: &mut [f64]) {
-    legendre_values(x, scratch);
-    out[0] = x + 1.0;
-    for k in 1..out.len() {
-        out[k] = scratch[k + 1] - scratch[k - 1];
+pub(crate) fn legendre_integrals(x: f64, out: &mut [f64]) {
+    // P_{k+1} = ((2k + 1) x P_k − k P_{k−1})/(k + 1), run along with d.
+    let Some(first) = out.first_mut() else {
+        return;
+    };
+    *first = x + 1.0;
+    let (mut below, mut at) = (1.0, x);
+    for (k, o) in out.iter_mut().enumerate().skip(1) {
+        let kf = k as f64;
+        let above = ((2.0 * kf + 1.0) * x * at - kf * below) / (kf + 1.0);
+        *o = above - below;
+        (below, at) = (at, above);
     }
 }
 

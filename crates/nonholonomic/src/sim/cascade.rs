@@ -221,16 +221,14 @@ impl Stops {
     pub fn shapes(param: &Parametrization, rule: &QuadratureRule, times: &[f64]) -> Self {
         let basis = param.basis();
         let tol = 1e-12 * param.horizon();
-        let mut scratch = Vec::new();
         let list = times
             .iter()
             .map(|&time| {
                 let (mut stop, inside) = Stop::at(basis, rule, time, tol);
                 if let Some((k, x)) = inside {
                     let pn = rule.panels[k];
-                    scratch.resize(pn.nodes + 1, 0.0);
                     stop.shape = vec![0.0; pn.nodes];
-                    crate::quadrature::legendre_integrals(x, &mut scratch, &mut stop.shape);
+                    crate::quadrature::legendre_integrals(x, &mut stop.shape);
                     let h = 0.5 * (pn.b - pn.a);
                     stop.shape.iter_mut().for_each(|v| *v *= h);
                 }
@@ -666,14 +664,17 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
                     .first()
                     .or(shaped.first())
                     .map_or(0, |&i| stops[open[i].0].nodes);
-                let t =
-                    DMatrix::from_column_slice(nq * width, len, &panel_terms[..nq * width * len]);
+                let rows = nq * width;
+                let terms_here = &panel_terms[..rows * len];
                 if !inside.is_empty() {
+                    // One matrix product (matrixmultiply's kernel: faster
+                    // than `add_product` here, doorway +13 % with it).
+                    let t = DMatrix::from_column_slice(rows, len, terms_here);
                     let mut w = DMatrix::zeros(len, inside.len());
                     for (c, &i) in inside.iter().enumerate() {
                         w.column_mut(c).copy_from_slice(&stops[open[i].0].partial);
                     }
-                    let add = &t * w;
+                    let add = t * w;
                     for (c, &i) in inside.iter().enumerate() {
                         for (a, b) in open[i].1.rows.iter_mut().zip(add.column(c).iter()) {
                             *a += b;
@@ -682,16 +683,16 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
                 }
                 if !shaped.is_empty() {
                     // Through the Legendre coefficients of the terms.
-                    let coefficients = &t * &*shape_weights(len);
-                    let mut d = DMatrix::zeros(len, shaped.len());
-                    for (c, &i) in shaped.iter().enumerate() {
-                        d.column_mut(c).copy_from_slice(&stops[open[i].0].shape);
-                    }
-                    let add = coefficients * d;
-                    for (c, &i) in shaped.iter().enumerate() {
-                        for (a, b) in open[i].1.rows.iter_mut().zip(add.column(c).iter()) {
-                            *a += b;
-                        }
+                    let mut coefficients = vec![0.0; rows * len];
+                    add_product(
+                        terms_here,
+                        rows,
+                        shape_weights(len).as_slice(),
+                        &mut coefficients,
+                    );
+                    for &i in &shaped {
+                        let (s, sums) = &mut open[i];
+                        add_product(&coefficients, rows, &stops[*s].shape, &mut sums.rows);
                     }
                 }
                 for (s, sums) in open.drain(..ending) {
@@ -785,6 +786,26 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
     })?;
     flows.push(end);
     Ok(flows)
+}
+
+/// out += a·b for column-major a (`rows` rows), b and out: the shaped stops'
+/// sums, a value pass's few rows. By hand: nalgebra's product of a one-row
+/// matrix by a 64 × 64 one took ~18 instructions per multiply-add
+/// (callgrind, the screen of T02's plan), these loops ~2; for the weighted
+/// stops' wider products matrixmultiply's kernel (through nalgebra) is the
+/// faster.
+fn add_product(a: &[f64], rows: usize, b: &[f64], out: &mut [f64]) {
+    let inner = a.len() / rows.max(1);
+    if inner == 0 {
+        return;
+    }
+    for (bc, oc) in b.chunks_exact(inner).zip(out.chunks_exact_mut(rows)) {
+        for (ac, bv) in a.chunks_exact(rows).zip(bc) {
+            for (o, av) in oc.iter_mut().zip(ac) {
+                *o += av * bv;
+            }
+        }
+    }
 }
 
 /// Running sums of a quadrature, per quadrature row: its state and J row
