@@ -660,60 +660,52 @@ impl<'c> Sampler<'c> {
         let mut phi = vec![0.0; param.basis().len()];
         let mut u = vec![0.0; param.nu()];
         let mut scratch = vec![0.0; n];
-        // Every row's value and gradient at eval point i.
-        let mut linearized_rows = |i: usize| -> Option<Vec<(f64, Vec<f64>)>> {
+        // Every row's value and gradient (row-major) at eval point i.
+        let mut linearize_at = |i: usize, values: &mut [f64], grads: &mut [f64]| -> Option<()> {
             let (q, s) = by_eval[i]?;
             param.eval(times[ev.place[i]], &lambda, &mut phi, &mut u);
-            Some(
-                self.rows
-                    .iter()
-                    .map(|(row, _)| {
-                        let mut grad = vec![0.0; p];
-                        let v = self.constraints.linearize(
-                            *row,
-                            q,
-                            s,
-                            &u,
-                            &phi,
-                            &mut grad,
-                            &mut scratch,
-                        );
-                        (v, grad)
-                    })
-                    .collect(),
-            )
-        };
-        let mut g = Vec::with_capacity(self.m());
-        let mut gj = DMatrix::zeros(self.m(), p);
-        for k in 0..self.times.len() {
-            for (row, (v, grad)) in linearized_rows(k)
-                .ok_or("no samples")?
-                .into_iter()
-                .enumerate()
+            for (((row, _), v), grad) in self
+                .rows
+                .iter()
+                .zip(values.iter_mut())
+                .zip(grads.chunks_exact_mut(p))
             {
-                g.push(v);
-                for (col, gv) in grad.iter().enumerate() {
-                    gj[(k * r + row, col)] = *gv;
-                }
+                *v = self
+                    .constraints
+                    .linearize(*row, q, s, &u, &phi, grad, &mut scratch);
             }
+            Some(())
+        };
+        let samples = self.times.len();
+        let mut g = vec![0.0; self.m()];
+        let mut grads = vec![0.0; self.m() * p];
+        for k in 0..samples {
+            linearize_at(
+                k,
+                &mut g[k * r..(k + 1) * r],
+                &mut grads[k * r * p..(k + 1) * r * p],
+            )
+            .ok_or("no samples")?;
         }
+        let gj = DMatrix::from_row_slice(self.m(), p, &grads);
         // The local reduction's curvature data of the moving samples:
         // γ_tλ and γ_tt by central differences in t of the exact values
         // and gradients at t ± δ (errors O(δ²) ~ 1e-6 relative, in the
         // Hessian model only).
         let mut reduction = Vec::new();
+        let (mut lo, mut hi) = (vec![0.0; r], vec![0.0; r]);
+        let (mut lo_grads, mut hi_grads) = (vec![0.0; r * p], vec![0.0; r * p]);
         for (jm, &k) in moving.iter().enumerate() {
-            let lo = linearized_rows(self.times.len() + 2 * jm).ok_or("no samples")?;
-            let hi = linearized_rows(self.times.len() + 2 * jm + 1).ok_or("no samples")?;
+            linearize_at(samples + 2 * jm, &mut lo, &mut lo_grads).ok_or("no samples")?;
+            linearize_at(samples + 2 * jm + 1, &mut hi, &mut hi_grads).ok_or("no samples")?;
             for row in 0..r {
                 let i = k * r + row;
-                let g_tt = (lo[row].0 - 2.0 * g[i] + hi[row].0) / (delta * delta);
+                let g_tt = (lo[row] - 2.0 * g[i] + hi[row]) / (delta * delta);
                 let g_tl = DVector::from_iterator(
                     p,
-                    lo[row]
-                        .1
+                    lo_grads[row * p..(row + 1) * p]
                         .iter()
-                        .zip(&hi[row].1)
+                        .zip(&hi_grads[row * p..(row + 1) * p])
                         .map(|(a, b)| (b - a) / (2.0 * delta)),
                 );
                 reduction.push((i, g_tl, g_tt));
