@@ -509,15 +509,23 @@ impl<'c> Sampler<'c> {
         }
     }
 
-    /// Every row's value at the state q and time t under λ.
-    fn rows_at(&self, param: &Parametrization, lambda: &[f64], t: f64, q: &[f64]) -> Vec<f64> {
-        let mut phi = vec![0.0; param.basis().len()];
-        let mut u = vec![0.0; param.nu()];
-        param.eval(t, lambda, &mut phi, &mut u);
-        self.rows
-            .iter()
-            .map(|(row, _)| self.constraints.value(*row, q, &u))
-            .collect()
+    /// Every row's value at the state q and time t under λ into `out`
+    /// (`phi` and `u` hold the basis and the inputs there).
+    #[allow(clippy::too_many_arguments)]
+    fn rows_into(
+        &self,
+        param: &Parametrization,
+        lambda: &[f64],
+        t: f64,
+        q: &[f64],
+        phi: &mut [f64],
+        u: &mut [f64],
+        out: &mut [f64],
+    ) {
+        param.eval(t, lambda, phi, u);
+        for ((row, _), o) in self.rows.iter().zip(out.iter_mut()) {
+            *o = self.constraints.value(*row, q, u);
+        }
     }
 
     /// The first look at a plan's constraints by the quadrature map: γ at
@@ -537,14 +545,17 @@ impl<'c> Sampler<'c> {
             .collect();
         let states = solver.map.quadrature_states_at(lambda, &times)?.ok()?;
         let param = solver.map.param();
+        let (mut phi, mut u) = (vec![0.0; param.basis().len()], vec![0.0; param.nu()]);
         let values: Vec<Vec<f64>> = times
             .iter()
             .zip(&states)
             .map(|(t, q)| {
-                let v = self.rows_at(param, lambda, *t, q);
-                v.into_iter()
-                    .map(|x| if x.is_nan() { f64::NEG_INFINITY } else { x })
-                    .collect()
+                let mut v = vec![0.0; self.rows.len()];
+                self.rows_into(param, lambda, *t, q, &mut phi, &mut u, &mut v);
+                v.iter_mut()
+                    .filter(|x| x.is_nan())
+                    .for_each(|x| *x = f64::NEG_INFINITY);
+                v
             })
             .collect();
         let mut margins = self.constraints.margins_template();
@@ -596,13 +607,23 @@ impl<'c> Sampler<'c> {
         let qs = Self::states_at(solver, lambda, &ev.times)?;
         let c = solver.goal.error(qs.last()?);
         let param = solver.map.param();
-        let at = |i: usize| {
+        let r = self.rows.len();
+        let (mut phi, mut u) = (vec![0.0; param.basis().len()], vec![0.0; param.nu()]);
+        let mut at = |i: usize, out: &mut [f64]| {
             let k = ev.place[i];
-            self.rows_at(param, lambda, ev.times[k], &qs[k])
+            self.rows_into(param, lambda, ev.times[k], &qs[k], &mut phi, &mut u, out);
         };
-        let g: Vec<f64> = (0..ev.samples).flat_map(at).collect();
+        let mut g = vec![0.0; ev.samples * r];
+        for (i, out) in g.chunks_exact_mut(r.max(1)).enumerate() {
+            at(i, out);
+        }
         let stencils: Vec<(Vec<f64>, Vec<f64>)> = (0..ev.moving.len())
-            .map(|j| (at(ev.samples + 2 * j), at(ev.samples + 2 * j + 1)))
+            .map(|j| {
+                let (mut lo, mut hi) = (vec![0.0; r], vec![0.0; r]);
+                at(ev.samples + 2 * j, &mut lo);
+                at(ev.samples + 2 * j + 1, &mut hi);
+                (lo, hi)
+            })
             .collect();
         let finite = c
             .iter()
