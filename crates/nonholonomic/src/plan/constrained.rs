@@ -140,6 +140,13 @@ const CLUSTER: i32 = 2;
 const TRACK_NEAR: f64 = 1e-3;
 /// Half-width of a moving sample's stencil, as a fraction of T.
 const TRACK_STEP: f64 = 1e-3;
+/// The constrained SQP stops at a QP step d with stationarity residual
+/// ‖2λ + Jᵀμ − Gᵀπ‖∞ and ‖d‖∞ both at most KKT_TOL·max(1, ‖2λ‖∞): the
+/// energy is then within ~KKT_TOL² of the sampled problem's minimum, and the
+/// last iterates converge with a ratio ~1e-2 (the moving samples' curvature
+/// is O(δ²) accurate), so 1e-9 had cost an extra iteration whenever rounding
+/// put the residual just above it (T02: 9 iterations or 8).
+const KKT_TOL: f64 = 1e-8;
 /// Armijo constant.
 const ARMIJO: f64 = 1e-4;
 /// Step halvings per line search.
@@ -793,39 +800,22 @@ fn convexify(w: &DMatrix<f64>, a: &DMatrix<f64>) -> DMatrix<f64> {
     }
     let p = w.nrows();
     if a.nrows() > 0 && a.iter().all(|v| v.is_finite()) {
-        let svd = a.clone().svd(false, true);
-        if let Some(vt) = svd.v_t {
-            let smax = svd.singular_values.amax();
-            let keep: Vec<usize> = (0..svd.singular_values.len())
-                .filter(|&i| svd.singular_values[i] > 1e-10 * smax)
-                .collect();
-            let mut v = DMatrix::zeros(p, keep.len());
-            for (c, &i) in keep.iter().enumerate() {
-                v.set_column(c, &vt.row(i).transpose());
+        let z = null_space(a);
+        let proj = DMatrix::identity(p, p) - &z * z.transpose();
+        let scale = w.amax().max(2.0);
+        let mut base = w.clone();
+        if z.ncols() > 0 {
+            let reduced = z.transpose() * w * &z;
+            let lmin = reduced.symmetric_eigen().eigenvalues.min();
+            if lmin.is_finite() && lmin <= 1e-8 * scale {
+                let delta = lmin.abs().max(1e-4 * scale) - lmin;
+                base += &z * z.transpose() * delta;
             }
-            let proj = &v * v.transpose();
-            let scale = w.amax().max(2.0);
-            let mut base = w.clone();
-            if keep.len() < p {
-                // Z: the eigenvectors of I − P of eigenvalue 1.
-                let comp = (DMatrix::identity(p, p) - &proj).symmetric_eigen();
-                let cols: Vec<usize> = (0..p).filter(|&i| comp.eigenvalues[i] > 0.5).collect();
-                let mut z = DMatrix::zeros(p, cols.len());
-                for (c, &i) in cols.iter().enumerate() {
-                    z.set_column(c, &comp.eigenvectors.column(i));
-                }
-                let reduced = z.transpose() * w * &z;
-                let lmin = reduced.symmetric_eigen().eigenvalues.min();
-                if lmin.is_finite() && lmin <= 1e-8 * scale {
-                    let delta = lmin.abs().max(1e-4 * scale) - lmin;
-                    base += &z * z.transpose() * delta;
-                }
-            }
-            for f in [0.0, 1.0, 10.0, 100.0, 1e3, 1e4] {
-                let h = &base + &proj * (f * scale);
-                if h.clone().cholesky().is_some() {
-                    return h;
-                }
+        }
+        for f in [0.0, 1.0, 10.0, 100.0, 1e3, 1e4] {
+            let h = &base + &proj * (f * scale);
+            if h.clone().cholesky().is_some() {
+                return h;
             }
         }
     }
@@ -833,6 +823,26 @@ fn convexify(w: &DMatrix<f64>, a: &DMatrix<f64>) -> DMatrix<f64> {
     let lmax = eig.eigenvalues.amax().max(2.0);
     let d = eig.eigenvalues.map(|v| v.abs().max(1e-4 * lmax));
     &eig.eigenvectors * DMatrix::from_diagonal(&d) * eig.eigenvectors.transpose()
+}
+
+/// An orthonormal basis Z (p × (p − r)) of the complement of the row space
+/// of `a` (k × p, numerical rank r: |Rᵢᵢ| > 10⁻¹⁰|R₀₀|), the last p − r
+/// columns of the full Q of a column-pivoted Householder QR of aᵀ. O(p²k):
+/// it replaced an SVD of `a` and an eigendecomposition of I − P, which were
+/// most of [`convexify`]'s cost (the same Z up to a rotation, and
+/// everything `convexify` does is invariant under it).
+fn null_space(a: &DMatrix<f64>) -> DMatrix<f64> {
+    let p = a.ncols();
+    let qr = a.transpose().col_piv_qr();
+    let r = qr.r();
+    let n = r.nrows().min(r.ncols());
+    let top = if n > 0 { r[(0, 0)].abs() } else { 0.0 };
+    let rank = (0..n)
+        .filter(|&i| r[(i, i)].abs() > 1e-10 * top && top > 0.0)
+        .count();
+    let mut qt = DMatrix::identity(p, p);
+    qr.q_tr_mul(&mut qt);
+    qt.rows(rank, p - rank).transpose()
 }
 
 /// Minimum-energy data of a run.
@@ -1113,7 +1123,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             let gnorm = g.amax().max(1.0);
             let th = theta(&lin.c, &lin.g);
             let dnorm = sol.d.amax();
-            if dnorm <= 1e-12 * gnorm || (kkt_res <= 1e-9 * gnorm && dnorm <= 1e-8 * gnorm) {
+            if dnorm <= 1e-12 * gnorm || (kkt_res <= KKT_TOL * gnorm && dnorm <= KKT_TOL * gnorm) {
                 return SqpOutcome {
                     qp_ok: true,
                     lin,
