@@ -521,6 +521,10 @@ fn the_chaplygin_sphere_rolls_around_a_disc_with_bounded_rotor_torques() {
             assert!(free_clear < -1e-4, "{free_clear}");
             assert!(clear < 1e-5, "{clear}");
             assert!(p.control_energy > free.control_energy);
+            // A KKT point of the sampled problem (the QP's multipliers of
+            // the Lagrangian model, not those the convexification inflates).
+            let r = p.refinement.as_ref().expect("a refinement");
+            assert!(r.kkt_residual < 1e-6, "{r:?}");
         } else {
             assert!(free_torque < -0.05, "{free_torque}");
         }
@@ -533,4 +537,29 @@ fn the_chaplygin_sphere_rolls_around_a_disc_with_bounded_rotor_torques() {
         })
         .expect_err("limits need the exact planner");
     assert!(err.to_string().contains("jacobian"), "{err}");
+}
+
+/// The example's own maneuver (`plan --model
+/// examples/models/chaplygin-sphere-obstacle.toml --refine-energy`) refined
+/// to a KKT point of the sampled problem: with the QP's multipliers (which
+/// carry the convexification's ρPd) the SQP had stopped after 6 iterations
+/// at a KKT residual of 6.3e-2 with 3.3 % more energy.
+#[test]
+fn the_chaplygin_sphere_example_refines_to_a_kkt_point() {
+    use nonholonomic_models::api::PlanMethod;
+    let model = Model::new(&example("chaplygin-sphere-obstacle.toml"), &[]).expect("loads");
+    let req = PlanRequest {
+        method: PlanMethod::Jacobian,
+        refine_energy: true,
+        ..PlanRequest::default()
+    };
+    let p = match model.plan(&req).expect("plans") {
+        PlanOutcome::Maneuver(p) => p,
+        PlanOutcome::Task(_) => panic!("a maneuver was expected"),
+    };
+    assert_eq!(p.status, PlanStatus::Converged, "{}", p.message);
+    assert!(p.max_constraint_violation.expect("reported") <= 1e-6);
+    let r = p.refinement.as_ref().expect("a refinement");
+    assert!(r.kkt_residual < 1e-6, "{r:?}");
+    assert!(r.energy_after < 0.0740, "{r:?}");
 }

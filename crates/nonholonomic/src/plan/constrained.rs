@@ -794,9 +794,9 @@ fn least_squares_step(lin: &Lin) -> DVector<f64> {
 /// into the tangent directions, and gave steps along near-flat directions
 /// that the line search cut to 1e-4 on every other iteration (the sphere
 /// around a disc: 60 iterations to a KKT residual of 7e-3).
-fn convexify(w: &DMatrix<f64>, a: &DMatrix<f64>) -> DMatrix<f64> {
+fn convexify(w: &DMatrix<f64>, a: &DMatrix<f64>) -> (DMatrix<f64>, Option<DMatrix<f64>>) {
     if w.clone().cholesky().is_some() {
-        return w.clone();
+        return (w.clone(), None);
     }
     let p = w.nrows();
     if a.nrows() > 0 && a.iter().all(|v| v.is_finite()) {
@@ -813,16 +813,60 @@ fn convexify(w: &DMatrix<f64>, a: &DMatrix<f64>) -> DMatrix<f64> {
             }
         }
         for f in [0.0, 1.0, 10.0, 100.0, 1e3, 1e4] {
-            let h = &base + &proj * (f * scale);
+            let extra = &proj * (f * scale);
+            let h = &base + &extra;
             if h.clone().cholesky().is_some() {
-                return h;
+                return (h, (f > 0.0).then_some(extra));
             }
         }
     }
     let eig = w.clone().symmetric_eigen();
     let lmax = eig.eigenvalues.amax().max(2.0);
     let d = eig.eigenvalues.map(|v| v.abs().max(1e-4 * lmax));
-    &eig.eigenvectors * DMatrix::from_diagonal(&d) * eig.eigenvectors.transpose()
+    (
+        &eig.eigenvectors * DMatrix::from_diagonal(&d) * eig.eigenvectors.transpose(),
+        None,
+    )
+}
+
+/// The multipliers (μ, π) of the QP's solution d for the Lagrangian model
+/// H − E itself, E = ρP the term [`convexify`] added on a row space (which
+/// leaves d unchanged but not the QP's multipliers: they carry ρPd, large
+/// while the step restores feasibility): the least-squares solution of
+/// Jᵀμ − G_Aᵀπ_A = −((H − E)d + g) on the QP's active rows A, π kept ≥ 0.
+/// On the Chaplygin sphere around a disc the QP's own μ had reached 1e5
+/// (against ~7), inflating the next Lagrangian Hessian and the merit
+/// function's penalty: the SQP stopped after 6 iterations at a KKT residual
+/// of 6e-2 with energy 0.07413, and now reaches a KKT point (6.5e-9) with
+/// 0.07174 in 18.
+fn model_multipliers(
+    sol: &qp::QpSolution,
+    extra: &DMatrix<f64>,
+    j: &DMatrix<f64>,
+    gj: &DMatrix<f64>,
+) -> (DVector<f64>, DVector<f64>) {
+    let (k, p) = (j.nrows(), j.ncols());
+    let active: Vec<usize> = (0..sol.pi.len()).filter(|&i| sol.pi[i] > 0.0).collect();
+    // B = [Jᵀ, −G_Aᵀ]; B x = −(Hd + g) + E d = Jᵀμ − G_Aᵀπ_A + E d.
+    let mut b = DMatrix::zeros(p, k + active.len());
+    b.columns_mut(0, k).copy_from(&j.transpose());
+    for (a, &i) in active.iter().enumerate() {
+        b.set_column(k + a, &(-gj.row(i).transpose()));
+    }
+    let rhs = b.columns(0, k) * &sol.mu
+        - active.iter().fold(DVector::zeros(p), |acc, &i| {
+            acc + gj.row(i).transpose() * sol.pi[i]
+        })
+        + extra * &sol.d;
+    let Ok(x) = b.svd(true, true).solve(&rhs, 1e-12) else {
+        return (sol.mu.clone(), sol.pi.clone());
+    };
+    let mu = DVector::from_iterator(k, x.iter().take(k).copied());
+    let mut pi = DVector::zeros(sol.pi.len());
+    for (a, &i) in active.iter().enumerate() {
+        pi[i] = x[k + a].max(0.0);
+    }
+    (mu, pi)
 }
 
 /// An orthonormal basis Z (p × (p − r)) of the complement of the row space
@@ -1095,7 +1139,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             for (a, &i) in active.iter().enumerate() {
                 rows.set_row(lin.j.nrows() + a, &lin.gj.row(i));
             }
-            let mut h = convexify(&w, &rows);
+            let (mut h, extra) = convexify(&w, &rows);
             for k in 0..p {
                 h[(k, k)] += damping;
             }
@@ -1116,10 +1160,14 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                     };
                 }
             };
-            let stationarity = &g + lin.j.transpose() * &sol.mu - lin.gj.transpose() * &sol.pi;
+            let (sol_mu, sol_pi) = match &extra {
+                Some(e) => model_multipliers(&sol, e, &lin.j, &lin.gj),
+                None => (sol.mu.clone(), sol.pi.clone()),
+            };
+            let stationarity = &g + lin.j.transpose() * &sol_mu - lin.gj.transpose() * &sol_pi;
             kkt_res = stationarity.amax();
-            mu = sol.mu.as_slice().to_vec();
-            pi = sol.pi.as_slice().to_vec();
+            mu = sol_mu.as_slice().to_vec();
+            pi = sol_pi.as_slice().to_vec();
             let gnorm = g.amax().max(1.0);
             let th = theta(&lin.c, &lin.g);
             let dnorm = sol.d.amax();
@@ -1132,7 +1180,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                     mu,
                     message: format!(
                         "constrained SQP: KKT point of the sampled problem (residual {kkt_res:.1e}, {} sampled constraints active)",
-                        sol.pi.iter().filter(|v| **v > 0.0).count()
+                        sol_pi.iter().filter(|v| **v > 0.0).count()
                     ),
                     log,
                 };
@@ -1140,7 +1188,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             if iter == MAX_SQP_ITER {
                 break;
             }
-            rho = rho.max(1.1 * sol.mu.amax().max(sol.pi.amax()) + 1e-8);
+            rho = rho.max(1.1 * sol_mu.amax().max(sol_pi.amax()) + 1e-8);
             let e0 = energy(&lin.lambda);
             let merit0 = e0 + rho * th;
             let slope = g.dot(&sol.d) - rho * th;
