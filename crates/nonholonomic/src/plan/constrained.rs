@@ -858,8 +858,15 @@ fn model_multipliers(
             acc + gj.row(i).transpose() * sol.pi[i]
         })
         + extra * &sol.d;
-    let Ok(x) = b.svd(true, true).solve(&rhs, 1e-12) else {
-        return (sol.mu.clone(), sol.pi.clone());
+    // The normal equations (a few unknowns; these are estimates), the SVD
+    // where B is (nearly) rank deficient.
+    let bt = b.transpose();
+    let x = match (&bt * &b).cholesky() {
+        Some(ch) => ch.solve(&(&bt * &rhs)),
+        None => match b.svd(true, true).solve(&rhs, 1e-12) {
+            Ok(x) => x,
+            Err(_) => return (sol.mu.clone(), sol.pi.clone()),
+        },
     };
     let mu = DVector::from_iterator(k, x.iter().take(k).copied());
     let mut pi = DVector::zeros(sol.pi.len());

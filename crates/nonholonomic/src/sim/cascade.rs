@@ -666,7 +666,12 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
                     .map_or(0, |&i| stops[open[i].0].nodes);
                 let rows = nq * width;
                 let terms_here = &panel_terms[..rows * len];
-                if !inside.is_empty() {
+                if !inside.is_empty() && rows <= NAIVE_ROWS {
+                    for &i in &inside {
+                        let (s, sums) = &mut open[i];
+                        add_product(terms_here, rows, &stops[*s].partial, &mut sums.rows);
+                    }
+                } else if !inside.is_empty() {
                     // One matrix product (matrixmultiply's kernel: faster
                     // than `add_product` here, doorway +13 % with it).
                     let t = DMatrix::from_column_slice(rows, len, terms_here);
@@ -787,6 +792,11 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
     flows.push(end);
     Ok(flows)
 }
+
+/// nalgebra multiplies by its naive loops when a dimension is at most 5
+/// (matrixmultiply's kernel only above): the weighted stops' sums of that
+/// few rows (a value pass's, one per quadrature row) go by [`add_product`].
+const NAIVE_ROWS: usize = 5;
 
 /// out += a·b for column-major a (`rows` rows), b and out: the shaped stops'
 /// sums, a value pass's few rows. By hand: nalgebra's product of a one-row
