@@ -113,10 +113,15 @@ pub(crate) fn partial_weights(w: &[f64], table: &DMatrix<f64>, xs: &[f64]) -> DM
         legendre_integrals(x, d.column_mut(s).as_mut_slice());
     }
     let mut out = table * d;
-    for (i, wi) in w.iter().enumerate() {
-        out.row_mut(i).scale_mut(0.5 * wi);
-    }
+    scale_rows_by_half(&mut out, w);
     out
+}
+
+/// Row i of `m` times wᵢ/2 (the diag(w/2) of [`partial_weights`]).
+fn scale_rows_by_half(m: &mut DMatrix<f64>, w: &[f64]) {
+    for (i, wi) in w.iter().enumerate() {
+        m.row_mut(i).scale_mut(0.5 * wi);
+    }
 }
 
 /// The vector d(x) of [`partial_weights`] — W(x) = diag(w/2)·P·d(x) with
@@ -143,9 +148,7 @@ pub(crate) fn legendre_integrals(x: f64, out: &mut [f64]) {
 /// [`legendre_integrals`].
 pub(crate) fn weights_of_shapes(w: &[f64], table: &DMatrix<f64>) -> DMatrix<f64> {
     let mut a = table.clone();
-    for (i, wi) in w.iter().enumerate() {
-        a.row_mut(i).scale_mut(0.5 * wi);
-    }
+    scale_rows_by_half(&mut a, w);
     a
 }
 

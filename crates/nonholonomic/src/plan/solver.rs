@@ -279,7 +279,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         k: Vec<f64>,
     ) -> std::result::Result<bool, IterationFailure> {
         let work = *self.map.options();
-        let tight = self.check_options(&work);
+        let tight = self.verification_integrator();
         let sys = self.map.system();
         let e = self.goal.error(&k);
         if norm(&e) <= self.opts.tol {
