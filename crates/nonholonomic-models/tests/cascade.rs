@@ -575,5 +575,42 @@ fn quadrature_samples_match_the_integrator() {
             rel(&end.state, &k_end) < 1e-15
                 && rel(end.jacobian.as_slice(), j_end.as_slice()) < 1e-15
         );
+        // One pass with ∇²q only at some times (the constrained SQP's
+        // linearization with the curvature of its active samples), twice
+        // with other flagged times (the second pass reuses the first's
+        // stops where their panels are the same): J everywhere and ∇²q
+        // where flagged, the integrator's; no Hessians elsewhere; the end
+        // point with its Hessian.
+        for flagged in [[3usize, 9, 17], [3, 10, 17]] {
+            let mask: Vec<bool> = (0..times.len()).map(|k| flagged.contains(&k)).collect();
+            let masked = map
+                .quadrature_flows_with_hessians_at(&lambda, &times, &mask)
+                .expect("a quadrature map")
+                .expect("flows");
+            assert_eq!(masked.len(), times.len() + 1, "{spec:?}");
+            for (k, f) in masked.iter().take(times.len()).enumerate() {
+                let t = times[k];
+                assert!(rel(&f.state, &sens[k].0) < 1e-12, "{spec:?} t = {t}");
+                assert!(
+                    rel(f.jacobian.as_slice(), sens[k].1.as_slice()) < 1e-11,
+                    "{spec:?} t = {t}"
+                );
+                if mask[k] {
+                    assert_eq!(f.hessians.len(), q0.len(), "{spec:?} t = {t}");
+                    for (h, hd) in f.hessians.iter().zip(&second[k].hessians) {
+                        assert!(rel(h.as_slice(), hd.as_slice()) < 1e-9, "{spec:?} t = {t}");
+                    }
+                } else {
+                    assert!(f.hessians.is_empty(), "{spec:?} t = {t}");
+                }
+            }
+            let end = masked.last().expect("end");
+            let full_end = flows.last().expect("end");
+            assert!(rel(&end.state, &k_end) < 1e-13, "{spec:?}");
+            assert_eq!(end.hessians.len(), q0.len(), "{spec:?}");
+            for (h, hf) in end.hessians.iter().zip(&full_end.hessians) {
+                assert!(rel(h.as_slice(), hf.as_slice()) < 1e-12, "{spec:?}");
+            }
+        }
     }
 }

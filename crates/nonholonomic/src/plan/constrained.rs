@@ -59,7 +59,7 @@
 //!   (the reduction approach of semi-infinite programming; Hettich &
 //!   Kortanek, SIAM Review 35, 1993). After every accepted step a moving
 //!   sample takes a Newton step toward the minimum of its most active row
-//!   (the vertex of the parabola through t and t ± δ, δ = 10⁻³T), and a new
+//!   (the vertex of the parabola through t and t ± δ, δ = 10⁻⁴T), and a new
 //!   one starts at each near-active minimum over the samples that none
 //!   follows (`Sampler::follow`); grid samples within half an interval of
 //!   a moving one are left out. At the minimizer ∇g = ∂γ/∂λ (envelope
@@ -138,8 +138,13 @@ const CLUSTER: i32 = 2;
 /// Sampled minima below this fraction of the constraints' scale get a
 /// moving sample ([`Sampler::follow`]).
 const TRACK_NEAR: f64 = 1e-3;
-/// Half-width of a moving sample's stencil, as a fraction of T.
-const TRACK_STEP: f64 = 1e-3;
+/// Half-width of a moving sample's stencil, as a fraction of T. The
+/// parabola's vertex is off the minimum by O(δ²), which the SQP's last
+/// iterates polish away at a linear rate: 1e-4 (was 1e-3) took T02 with
+/// three bounds 9 → 8 SQP iterations, the disc 12 → 11, with the second
+/// differences' rounding (~1e-16/δ² ≈ 1e-8 relative) still far below the
+/// Hessian model's needs.
+const TRACK_STEP: f64 = 1e-4;
 /// The constrained SQP stops at a QP step d with stationarity residual
 /// ‖2λ + Jᵀμ − Gᵀπ‖∞ and ‖d‖∞ both at most KKT_TOL·max(1, ‖2λ‖∞): the
 /// energy is then within ~KKT_TOL² of the sampled problem's minimum, and the
@@ -167,6 +172,17 @@ struct Lin {
     /// the data of the local reduction's curvature term
     /// ([`Solver::lagrangian_hessian`]).
     reduction: Vec<(usize, DVector<f64>, f64)>,
+    /// The second-order flows for the Lagrangian Hessian, when the
+    /// linearization computed them ([`Sampler::linearize_curved`]).
+    curved: Option<Curved>,
+}
+
+/// Second-order flows at λ from the linearization's pass: at `times` (the
+/// samples whose rows had a positive multiplier), then at T (last).
+#[derive(Clone)]
+struct Curved {
+    times: Vec<f64>,
+    flows: Vec<sim::SecondOrderFlow>,
 }
 
 /// The evaluation points of a [`Sampler`]: the samples, then for each
@@ -345,7 +361,12 @@ impl<'c> Sampler<'c> {
     /// 2. each moving sample inside (δ, T − δ) takes one Newton step toward
     ///    the minimum of its most active row, from that row's values at t
     ///    and t ± δ (δ = [`TRACK_STEP`]·T; a parabola's vertex, so the step
-    ///    is exact to O(δ²) and a sample at the minimum stays there).
+    ///    is exact to O(δ²) and a sample at the minimum stays there); one
+    ///    whose row has no minimum there (γ concave or linear on the
+    ///    stencil) and is not near the limit is dropped (it had walked a
+    ///    grid interval per iterate displacing the grid samples: T02 with
+    ///    three bounds carried one for six iterates; the doorway 14 → 13
+    ///    SQP iterations).
     ///
     /// Samples that follow the touching points keep the sampled problem's
     /// constraint equal to the semi-infinite one, min_t γ(t, λ) ≥ 0, whose
@@ -403,6 +424,18 @@ impl<'c> Sampler<'c> {
                 continue;
             };
             let curvature = lo[row] - 2.0 * g0[row] + hi[row];
+            if curvature <= 0.0 && g0[row] >= near {
+                // No minimum here and nothing near the limit: the sample
+                // lost its minimum (the constraint lifted off). It would
+                // walk by a grid interval per iterate, displacing the grid
+                // samples; the grid takes over, and a new sample starts
+                // where a minimum comes near the limit again.
+                if let Some(j) = self.tracked.iter().position(|s| *s == c) {
+                    self.tracked.remove(j);
+                    changed = true;
+                }
+                continue;
+            }
             let step = if curvature > 0.0 {
                 delta * (lo[row] - hi[row]) / (2.0 * curvature)
             } else if lo[row] < hi[row] {
@@ -651,29 +684,81 @@ impl<'c> Sampler<'c> {
         solver: &Solver<'_, M>,
         lambda: Vec<f64>,
     ) -> Result<Lin, String> {
+        self.linearize_curved(solver, lambda, None)
+    }
+
+    /// [`Sampler::linearize`], and where the map is a quadrature and `pi`
+    /// (multipliers of the samples' rows) is given, in the same pass the
+    /// second-order flows at the samples with a positive multiplier and at
+    /// T ([`Curved`]: the Lagrangian Hessian at the new λ with the last
+    /// QP's multipliers, which [`Solver::lagrangian_hessian`] would
+    /// otherwise compute by a second pass; T02 with three bounds −17 %).
+    fn linearize_curved<M: ControlAffine + ?Sized>(
+        &self,
+        solver: &Solver<'_, M>,
+        lambda: Vec<f64>,
+        pi: Option<&[f64]>,
+    ) -> Result<Lin, String> {
         let map = &solver.map;
         let param = map.param();
         let ev = self.plan_evaluation();
         let delta = TRACK_STEP * self.horizon;
         let moving = &ev.moving;
         let times = &ev.times;
-        let sens: Vec<(Vec<f64>, DMatrix<f64>)> =
-            match map.quadrature_flows_at(&lambda, times, Order::Jacobian) {
-                Some(flows) => {
-                    let mut flows = flows.map_err(|e| e.to_string())?;
-                    flows.pop();
-                    flows.into_iter().map(|f| (f.state, f.jacobian)).collect()
+        let r = self.rows.len().max(1);
+        let curved_times: Vec<f64> = pi.map_or_else(Vec::new, |pi| {
+            let mut t: Vec<f64> = (0..pi.len().min(self.m()))
+                .filter(|&i| pi[i] > 0.0)
+                .map(|i| self.times[i / r])
+                .collect();
+            t.dedup();
+            t
+        });
+        let mut curved = None;
+        let flows = match pi {
+            Some(_) => {
+                let mask: Vec<bool> = times
+                    .iter()
+                    .map(|t| curved_times.binary_search_by(|c| c.total_cmp(t)).is_ok())
+                    .collect();
+                map.quadrature_flows_with_hessians_at(&lambda, times, &mask)
+                    .map(|f| f.map(|f| (f, mask)))
+            }
+            None => map
+                .quadrature_flows_at(&lambda, times, Order::Jacobian)
+                .map(|f| f.map(|f| (f, Vec::new()))),
+        };
+        let sens: Vec<(Vec<f64>, DMatrix<f64>)> = match flows {
+            Some(flows) => {
+                let (mut flows, mask) = flows.map_err(|e| e.to_string())?;
+                let end = flows.pop();
+                let mut with_hessians = Vec::new();
+                let mut sens = Vec::with_capacity(flows.len());
+                for (k, f) in flows.into_iter().enumerate() {
+                    sens.push((f.state.clone(), f.jacobian.clone()));
+                    if mask.get(k).copied().unwrap_or(false) {
+                        with_hessians.push(f);
+                    }
                 }
-                None => sim::sensitivities_at(
-                    map.system(),
-                    param,
-                    &lambda,
-                    map.start(),
-                    times,
-                    &solver.base_integrator(),
-                )
-                .map_err(|e| e.to_string())?,
-            };
+                if let Some(end) = end.filter(|_| pi.is_some()) {
+                    with_hessians.push(end);
+                    curved = Some(Curved {
+                        times: curved_times,
+                        flows: with_hessians,
+                    });
+                }
+                sens
+            }
+            None => sim::sensitivities_at(
+                map.system(),
+                param,
+                &lambda,
+                map.start(),
+                times,
+                &solver.base_integrator(),
+            )
+            .map_err(|e| e.to_string())?,
+        };
         let by_eval: Vec<Option<&(Vec<f64>, DMatrix<f64>)>> =
             ev.place.iter().map(|&k| sens.get(k)).collect();
         let (endpoint, jk) = by_eval[self.times.len() - 1].cloned().ok_or("no samples")?;
@@ -718,7 +803,7 @@ impl<'c> Sampler<'c> {
         let gj = DMatrix::from_row_slice(self.m(), p, &grads);
         // The local reduction's curvature data of the moving samples:
         // γ_tλ and γ_tt by central differences in t of the exact values
-        // and gradients at t ± δ (errors O(δ²) ~ 1e-6 relative, in the
+        // and gradients at t ± δ (errors O(δ²) ~ 1e-8 relative, in the
         // Hessian model only).
         let mut reduction = Vec::new();
         let (mut lo, mut hi) = (vec![0.0; r], vec![0.0; r]);
@@ -751,6 +836,7 @@ impl<'c> Sampler<'c> {
             g,
             gj,
             reduction,
+            curved,
         })
     }
 }
@@ -1058,18 +1144,31 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             ..full
         };
         let map = &self.map;
-        let flows = match map.quadrature_flows_at(&lin.lambda, &times, Order::Hessian) {
+        let precomputed = lin
+            .curved
+            .as_ref()
+            .filter(|c| c.times == times)
+            .map(|c| &c.flows);
+        let computed;
+        let flows = match precomputed {
             Some(flows) => flows,
-            None => sim::second_order_at(
-                map.system(),
-                map.param(),
-                &lin.lambda,
-                map.start(),
-                &times,
-                &loose,
-            ),
+            None => {
+                let flows = match map.quadrature_flows_at(&lin.lambda, &times, Order::Hessian) {
+                    Some(flows) => flows,
+                    None => sim::second_order_at(
+                        map.system(),
+                        map.param(),
+                        &lin.lambda,
+                        map.start(),
+                        &times,
+                        &loose,
+                    ),
+                };
+                let Ok(flows) = flows else { return identity };
+                computed = flows;
+                &computed
+            }
         };
-        let Ok(flows) = flows else { return identity };
         let Some(end) = flows.last() else {
             return identity;
         };
@@ -1288,7 +1387,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             if let Some(moved) = s.follow(&at_trial) {
                 pi = s.remap(&moved, &pi);
             }
-            let lz = s.linearize(self, trial);
+            let lz = s.linearize_curved(self, trial, Some(&pi));
             match lz {
                 Ok(l) => lin = l,
                 Err(e) => {

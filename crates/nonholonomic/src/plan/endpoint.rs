@@ -8,6 +8,7 @@ use crate::error::{Error, Result, check_vector};
 use crate::param::Parametrization;
 use crate::sim::cascade::{
     MAX_TABLE, Order, QuadratureRule, RuleSize, Stops, cascade_endpoint, cascade_flows_at,
+    cascade_flows_masked,
 };
 use crate::sim::{self, IntegratorOptions, Mode};
 use crate::system::{Cascade, ControlAffine, detect_cascade};
@@ -27,7 +28,7 @@ struct Quadrature {
     stopped: Cache<(Vec<f64>, RuleSize), Stops>,
     /// The last few rules with sample times as panel edges, with their
     /// stops (for second-order flows, [`QuadratureRule::with_edges`]).
-    edged: Cache<(Vec<f64>, RuleSize), (QuadratureRule, Stops)>,
+    edged: Cache<EdgedKey, (QuadratureRule, Stops)>,
 }
 
 /// The a-priori rules shared between plans, by their basis'
@@ -40,6 +41,8 @@ static SHARED_RULES: RuleCache<(String, RuleSize)> = Mutex::new(Vec::new());
 type Cache<K, V> = Mutex<Vec<(K, Arc<V>)>>;
 /// Rules with their keys.
 type RuleCache<K> = Cache<K, QuadratureRule>;
+/// An edged rule's key: its edges, its stops' times and its size.
+type EdgedKey = (Vec<f64>, Vec<f64>, RuleSize);
 
 /// Keep at most this many shared rules.
 const MAX_SHARED_RULES: usize = 16;
@@ -250,21 +253,71 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
         let rule = self.rule_of(q, size);
         let size = rule.size;
         if order == Order::Hessian {
-            let edged = cached(
-                &q.edged,
-                CACHED_RULES,
-                |(t, s), _| *s == size && t.as_slice() == times,
-                || {
-                    let rule = QuadratureRule::with_edges(self.param, size, times);
-                    let stops = Stops::new(self.param, &rule, times, None);
-                    ((times.to_vec(), size), (rule, stops))
-                },
-            );
-            let (rule, stops) = &*edged;
-            return Some(cascade_flows_at(
-                self.sys, &q.cascade, self.param, rule, stops, lambda, &self.q0, order,
-            ));
+            return Some(self.flows_on_edges(q, size, times, times, lambda, &[]));
         }
+        self.flows_on_rule(q, &rule, lambda, times, order, &[])
+    }
+
+    /// Second-order flows at `times` by the rule of `size` with `edges` as
+    /// panel edges ([`QuadratureRule::with_edges`]), ∇²q where `hessian_at`
+    /// says (at the edges, where it costs no node-by-node sums).
+    #[allow(clippy::too_many_arguments)]
+    fn flows_on_edges(
+        &self,
+        q: &Quadrature,
+        size: RuleSize,
+        edges: &[f64],
+        times: &[f64],
+        lambda: &[f64],
+        hessian_at: &[bool],
+    ) -> Result<Vec<sim::SecondOrderFlow>> {
+        let edged = cached(
+            &q.edged,
+            CACHED_RULES,
+            |(e, t, s), _| *s == size && e.as_slice() == edges && t.as_slice() == times,
+            || {
+                let rule = QuadratureRule::with_edges(self.param, size, edges);
+                // The newest stops of an edged rule of this size: those in
+                // the panels that the edges that moved leave unchanged are
+                // this rule's too.
+                let edged = q.edged.lock().unwrap_or_else(|e| e.into_inner());
+                let earlier = edged
+                    .iter()
+                    .rev()
+                    .find(|((_, _, s), _)| *s == size)
+                    .map(|(_, e)| e.clone());
+                drop(edged);
+                let stops = Stops::new(self.param, &rule, times, earlier.as_ref().map(|e| &e.1));
+                ((edges.to_vec(), times.to_vec(), size), (rule, stops))
+            },
+        );
+        let (rule, stops) = &*edged;
+        cascade_flows_masked(
+            self.sys,
+            &q.cascade,
+            self.param,
+            rule,
+            stops,
+            lambda,
+            &self.q0,
+            Order::Hessian,
+            hessian_at,
+        )
+    }
+
+    /// The flows at `times` by the rule sized for this control with stops
+    /// cached per list of times, ∇²q where `hessian_at` says
+    /// ([`crate::sim::cascade::cascade_flows_masked`]).
+    fn flows_on_rule(
+        &self,
+        q: &Quadrature,
+        rule: &QuadratureRule,
+        lambda: &[f64],
+        times: &[f64],
+        order: Order,
+        hessian_at: &[bool],
+    ) -> Option<Result<Vec<sim::SecondOrderFlow>>> {
+        let size = rule.size;
         let stops = cached(
             &q.stopped,
             CACHED_RULES,
@@ -278,13 +331,39 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
                     .max_by_key(|(_, e)| e.len());
                 let earlier = earlier.map(|(_, e)| e.clone());
                 drop(stopped);
-                let stops = Stops::new(self.param, &rule, times, earlier.as_deref());
+                let stops = Stops::new(self.param, rule, times, earlier.as_deref());
                 ((times.to_vec(), size), stops)
             },
         );
-        Some(cascade_flows_at(
-            self.sys, &q.cascade, self.param, &rule, &stops, lambda, &self.q0, order,
+        Some(cascade_flows_masked(
+            self.sys, &q.cascade, self.param, rule, &stops, lambda, &self.q0, order, hessian_at,
         ))
+    }
+
+    /// The quadrature flows at `times` (non-decreasing, within [0, T]), then
+    /// at T, like [`EndpointMap::quadrature_flows_at`] with [`Order::Jacobian`],
+    /// plus ∇²q at the times where `hessian_at` (one flag per time) is true
+    /// and at T, in one pass of the rule sized for this control with those
+    /// times as panel edges (the constrained SQP's linearization and
+    /// Lagrangian curvature together); `None` when the map integrates.
+    pub fn quadrature_flows_with_hessians_at(
+        &self,
+        lambda: &[f64],
+        times: &[f64],
+        hessian_at: &[bool],
+    ) -> Option<Result<Vec<sim::SecondOrderFlow>>> {
+        let (q, size) = match self.quadrature_size(lambda)? {
+            Ok(qs) => qs,
+            Err(e) => return Some(Err(e)),
+        };
+        let rule = self.rule_of(q, size);
+        let edges: Vec<f64> = times
+            .iter()
+            .zip(hessian_at)
+            .filter(|(_, h)| **h)
+            .map(|(t, _)| *t)
+            .collect();
+        Some(self.flows_on_edges(q, rule.size, &edges, times, lambda, hessian_at))
     }
     /// The quadrature states at each of `times` (non-decreasing, within
     /// [0, T]), then at T, like [`EndpointMap::quadrature_flows_at`] with

@@ -152,14 +152,20 @@ struct Stop {
     shape: Vec<f64>,
     /// ∫₀ᵗφₖ.
     int: Vec<f64>,
+    /// The ends of the panel holding the time (when `nodes` > 0): a stop at
+    /// the same time in a panel with the same ends and nodes, in any rule,
+    /// has the same weights.
+    panel: (f64, f64),
 }
 
 impl Stops {
     /// The stops of `rule` at `times` (non-decreasing, within [0, T]; times
     /// within 1e-12·T of a panel edge stop there), taking those at the times
-    /// of `earlier` (stops of the same rule) from it: a constrained planner's
-    /// samples mostly stay where they were between iterates, and the
-    /// weights of a stop cost O(n²) for an n-node panel.
+    /// of `earlier` from it where their panels are the same (stops of the
+    /// same rule, or of a rule with other edges elsewhere,
+    /// [`QuadratureRule::with_edges`]): a constrained planner's samples
+    /// mostly stay where they were between iterates, and the weights of a
+    /// stop cost O(n²) for an n-node panel.
     pub fn new(
         param: &Parametrization,
         rule: &QuadratureRule,
@@ -180,8 +186,12 @@ impl Stops {
             from += earlier[from..].partition_point(|s| s.time < time);
             if let Some(s) = earlier.get(from)
                 && s.time == time
+                && let Some(before) = s.start_in(rule, tol)
             {
-                list.push(s.clone());
+                list.push(Stop {
+                    before,
+                    ..s.clone()
+                });
                 continue;
             }
             let (stop, inside) = Stop::at(basis, rule, time, tol);
@@ -285,6 +295,7 @@ impl Stop {
             None => (rule.len(), None),
         };
         let nodes = inside.map_or(0, |(k, _)| rule.panels[k].nodes);
+        let panel = inside.map_or((t, t), |(k, _)| (rule.panels[k].a, rule.panels[k].b));
         let stop = Stop {
             time,
             before,
@@ -292,8 +303,27 @@ impl Stop {
             partial: Vec::new(),
             shape: Vec::new(),
             int,
+            panel,
         };
         (stop, inside)
+    }
+
+    /// The node index where this stop's panel starts in `rule`, if `rule`
+    /// holds the stop's time in a panel with the same ends and nodes (at an
+    /// edge of it when the stop is at an edge): the stop is then also
+    /// `rule`'s, with that `before`.
+    fn start_in(&self, rule: &QuadratureRule, tol: f64) -> Option<usize> {
+        let t = self
+            .time
+            .clamp(0.0, rule.panels.last().map_or(0.0, |pn| pn.b));
+        let k = rule.panels.partition_point(|pn| pn.b <= t + tol);
+        match rule.panels.get(k) {
+            Some(pn) if t > pn.a + tol => {
+                (self.nodes == pn.nodes && self.panel == (pn.a, pn.b)).then_some(pn.start)
+            }
+            Some(pn) => (self.nodes == 0).then_some(pn.start),
+            None => (self.nodes == 0).then_some(rule.len()),
+        }
     }
 }
 
@@ -520,6 +550,29 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
     q0: &[f64],
     order: Order,
 ) -> Result<Vec<SecondOrderFlow>> {
+    cascade_flows_masked(sys, cascade, param, rule, stops, lambda, q0, order, &[])
+}
+
+/// [`cascade_flows_at`] with [`Order::Hessian`] asked only where
+/// `hessian_at` is true (one flag per stop; the end point always has its
+/// ∇²q; empty: every stop): the other stops' flows have q and J and no
+/// Hessians. One pass gives a constrained planner's linearization at every
+/// sample and the Lagrangian's curvature at the active ones (a Jacobian
+/// pass plus a Hessian pass cost ~1.8× as much, T02 with three bounds).
+#[allow(clippy::too_many_arguments)]
+pub fn cascade_flows_masked<M: ControlAffine + ?Sized>(
+    sys: &M,
+    cascade: &Cascade,
+    param: &Parametrization,
+    rule: &QuadratureRule,
+    stops: &Stops,
+    lambda: &[f64],
+    q0: &[f64],
+    order: Order,
+    hessian_at: &[bool],
+) -> Result<Vec<SecondOrderFlow>> {
+    let wants_hessian =
+        |s: usize| order == Order::Hessian && hessian_at.get(s).copied().unwrap_or(true);
     super::validate(sys, param, lambda, q0)?;
     let (n, m) = (sys.nx(), sys.nu());
     let p = param.basis().len();
@@ -582,7 +635,7 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
     let mut evaluations = 0u64;
     // Second-order sums inside a panel go node by node with the weights.
     let weighted;
-    let stops = if order == Order::Hessian && stops.list.iter().any(|s| !s.shape.is_empty()) {
+    let stops = if (0..stops.len()).any(|s| wants_hessian(s) && !stops.list[s].shape.is_empty()) {
         weighted = stops.weighted();
         &weighted.list
     } else {
@@ -615,7 +668,7 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
             }
         }
         let mut hessians = Vec::new();
-        if order == Order::Hessian {
+        if order == Order::Hessian && !sums.hess.is_empty() {
             hessians = vec![DMatrix::zeros(np, np); n];
             for (mut h, &qi) in sums.hess.into_iter().zip(quads) {
                 mirror_blocks(&mut h, m, p);
@@ -645,7 +698,15 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
                     panel_terms.clear();
                 }
                 while next < stops.len() && stops[next].before == nn {
-                    open.push_back((next, total.clone()));
+                    let sums = if wants_hessian(next) || total.hess.is_empty() {
+                        total.clone()
+                    } else {
+                        Sums {
+                            rows: total.rows.clone(),
+                            hess: Vec::new(),
+                        }
+                    };
+                    open.push_back((next, sums));
                     next += 1;
                 }
             }
@@ -777,7 +838,7 @@ pub fn cascade_flows_at<M: ControlAffine + ?Sized>(
         if !open.is_empty() {
             panel_terms.extend_from_slice(&terms);
             if order == Order::Hessian {
-                for (s, sums) in open.iter_mut() {
+                for (s, sums) in open.iter_mut().filter(|(_, sums)| !sums.hess.is_empty()) {
                     let stop = &stops[*s];
                     node.add_hessian(&mut sums.hess, stop.partial[nn - stop.before]);
                 }
