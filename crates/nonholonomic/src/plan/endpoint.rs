@@ -324,11 +324,9 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             |(t, s), _| *s == size && t.as_slice() == times,
             || {
                 let stopped = q.stopped.lock().unwrap_or_else(|e| e.into_inner());
-                // The largest (a Hessian asks for the active times only).
-                let earlier = stopped
-                    .iter()
-                    .filter(|((_, s), _)| *s == size)
-                    .max_by_key(|(_, e)| e.len());
+                // The newest: the samples of the last iterate, most of
+                // which stay where they were.
+                let earlier = stopped.iter().rev().find(|((_, s), _)| *s == size);
                 let earlier = earlier.map(|(_, e)| e.clone());
                 drop(stopped);
                 let stops = Stops::new(self.param, rule, times, earlier.as_deref());
