@@ -77,6 +77,13 @@
 //!   that comes within δ of one ends there (T02 on 10 constant pieces: a
 //!   KKT point at residual 6e-12 with θ2 touching its limit on a
 //!   breakpoint; it had stalled at residual 0.8 with 1.5% more energy).
+//! - **Cycling**: where γ(t) is nearly flat along a limit (a path that
+//!   hugs an obstacle), its minima come and go as λ moves and a moving
+//!   sample can chase them for ever (the disc with 10 grid intervals cycled
+//!   with period 8). When the KKT residual has not fallen tenfold in
+//!   [`STALL_WINDOW`] iterations the moving samples become fixed ones for
+//!   the rest of that SQP ([`Sampler::freeze`]), which then converges on a
+//!   fixed finite problem; the check below guards the gaps.
 //! - **Semi-infinite check (exchange)**: the result is checked on the dense
 //!   grid ([`super::constraints::check`]: ≥ 1000 points and every integrator
 //!   step, each near-active local minimum located exactly between its
@@ -115,8 +122,12 @@ use crate::sim::cascade::Order;
 use crate::sim::{self, second_order_dim};
 use crate::system::ControlAffine;
 
-/// Equally spaced intervals of the planner's initial sample grid.
-pub const PLAN_SAMPLES: usize = 20;
+/// Equally spaced intervals of the planner's initial sample grid: every
+/// pass costs in proportion to its times (20 → 15: T02 with three bounds
+/// −7 %, the doorway −8 % instructions); with 10 the disc's touching points
+/// cycled (the freeze of [`Solver::minimize`] ends that, at 0.1 % more
+/// energy there).
+pub const PLAN_SAMPLES: usize = 15;
 /// Largest number of check-and-resample rounds.
 pub const MAX_ROUNDS: usize = 8;
 /// Largest number of feasibility (Newton) iterations per round.
@@ -125,7 +136,8 @@ const MAX_FEASIBILITY_ITER: usize = 80;
 const MAX_SQP_ITER: usize = 60;
 /// Sampled constraints count as satisfied at γ ≥ −SAMPLE_TOL.
 const SAMPLE_TOL: f64 = 1e-9;
-/// Iterations over which the feasibility iteration must make 1% progress.
+/// Iterations over which the feasibility iteration must make 1% progress,
+/// and the constrained SQP a tenfold one before its moving samples freeze.
 const STALL_WINDOW: usize = 8;
 /// Intervals of the coarse check that screens candidates before the full
 /// one.
@@ -467,6 +479,17 @@ impl<'c> Sampler<'c> {
         }
         self.merge();
         Some(moved)
+    }
+
+    /// The moving samples as fixed ones (with the grid times they had
+    /// displaced back); returns the previous times at their places (for
+    /// [`Sampler::remap`]).
+    fn freeze(&mut self) -> Vec<f64> {
+        let moved = self.times.clone();
+        self.fixed.append(&mut self.tracked);
+        self.fixed.sort_by(f64::total_cmp);
+        self.merge();
+        moved
     }
 
     /// Sample-indexed values (multipliers) carried from the previous times
@@ -1217,6 +1240,24 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
 
     /// SQP on min |λ|² over the sampled problem from the feasible `lin`.
     fn minimize(&mut self, s: &mut Sampler<'_>, start: Lin) -> SqpOutcome {
+        let mut frozen = None;
+        let mut out = self.minimize_from(s, start, &mut frozen);
+        if let Some(k) = frozen {
+            out.message.push_str(&format!(
+                "; the touching points cycled, so the moving samples were fixed after iteration {k} (a KKT point of the problem on fixed samples)"
+            ));
+        }
+        out
+    }
+
+    /// [`Solver::minimize`], with the iteration at which the moving samples
+    /// were frozen into `frozen`.
+    fn minimize_from(
+        &mut self,
+        s: &mut Sampler<'_>,
+        start: Lin,
+        frozen: &mut Option<usize>,
+    ) -> SqpOutcome {
         let p = start.lambda.len();
         let mut lin = start;
         // Least-squares goal multipliers to start with.
@@ -1232,6 +1273,9 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         let mut hessian_rtol = 1e-5;
         let mut pi: Vec<f64> = Vec::new();
         let mut damping = 0.0_f64;
+        // The best KKT residual so far and the iteration that reached it,
+        // and whether the moving samples were frozen (below).
+        let mut best = (f64::INFINITY, 0usize);
         for iter in 0..=MAX_SQP_ITER {
             let w = self.lagrangian_hessian(s, &lin, &mu, &pi, hessian_rtol);
             // The equality rows and the rows active in the last QP: W is
@@ -1384,7 +1428,23 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 0.0
             };
             hessian_rtol = (1e-3 * kkt_res / gnorm).clamp(1e-8, 1e-5);
-            if let Some(moved) = s.follow(&at_trial) {
+            if kkt_res < 0.1 * best.0 {
+                best = (kkt_res, iter);
+            }
+            if frozen.is_none() && iter >= best.1 + STALL_WINDOW {
+                // No tenfold progress in STALL_WINDOW iterations: the
+                // touching points cycle (a nearly flat γ(t), where minima
+                // come and go as λ moves: the disc with 10 samples cycled
+                // with period 8 for 60 iterations). The moving samples
+                // become fixed ones for the rest of this SQP, which then
+                // converges on a fixed finite problem; the dense check and
+                // its resampling take over between the samples.
+                *frozen = Some(iter + 1);
+                let moved = s.freeze();
+                pi = s.remap(&moved, &pi);
+            } else if frozen.is_none()
+                && let Some(moved) = s.follow(&at_trial)
+            {
                 pi = s.remap(&moved, &pi);
             }
             let lz = s.linearize_curved(self, trial, Some(&pi));
@@ -1713,5 +1773,32 @@ mod tests {
         assert_eq!(carried[s.index_of(0.43)], 3.0);
         assert_eq!(carried.iter().sum::<f64>(), 3.0);
         assert_eq!(s.index_of(0.4300000001), s.index_of(0.43));
+    }
+
+    #[test]
+    fn frozen_samples_stay_with_their_multipliers_and_free_the_grid() {
+        let c = one_bound();
+        let mut s = Sampler::new(&c, 1.0, Vec::new());
+        let spacing = 1.0 / PLAN_SAMPLES as f64;
+        // A moving sample next to a grid time displaces it.
+        let grid_time = 6.0 * spacing;
+        let t = grid_time + 0.2 * spacing;
+        assert_eq!(s.track(&[t]), 1);
+        assert!(!s.times.contains(&grid_time));
+        let pi: Vec<f64> = s
+            .times
+            .iter()
+            .map(|x| if *x == t { 2.5 } else { 0.0 })
+            .collect();
+        let moved = s.freeze();
+        // Fixed where it was, with its multiplier; the grid time is back,
+        // and nothing moves any more.
+        assert!(s.tracked.is_empty());
+        assert!(s.fixed.contains(&t) && s.times.contains(&t));
+        assert!(s.times.contains(&grid_time));
+        assert_eq!(s.times.len(), PLAN_SAMPLES + 2);
+        let carried = s.remap(&moved, &pi);
+        assert_eq!(carried[s.index_of(t)], 2.5);
+        assert_eq!(carried.iter().sum::<f64>(), 2.5);
     }
 }
