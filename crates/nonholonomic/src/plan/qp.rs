@@ -215,7 +215,7 @@ fn nnls(g: &DMatrix<f64>, t: &DVector<f64>) -> DVector<f64> {
         least_squares(sub, t)
     };
     for _outer in 0..3 * n + 10 {
-        let w = g.transpose() * (t - g * &x);
+        let w = g.tr_mul(&(t - g * &x));
         let next = (0..n)
             .filter(|&j| !passive[j] && !excluded[j] && w[j] > tol)
             .max_by(|&a, &b| w[a].total_cmp(&w[b]));
