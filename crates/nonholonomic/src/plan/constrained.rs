@@ -481,6 +481,19 @@ impl<'c> Sampler<'c> {
         Some(moved)
     }
 
+    /// The sample times (sorted, each once) with a row whose multiplier in
+    /// `pi` (one per sample row) is positive: where the Lagrangian Hessian
+    /// needs the constraints' curvature.
+    fn active_times(&self, pi: &[f64]) -> Vec<f64> {
+        let r = self.rows.len().max(1);
+        let mut t: Vec<f64> = (0..pi.len().min(self.m()))
+            .filter(|&i| pi[i] > 0.0)
+            .map(|i| self.times[i / r])
+            .collect();
+        t.dedup();
+        t
+    }
+
     /// The moving samples as fixed ones (with the grid times they had
     /// displaced back); returns the previous times at their places (for
     /// [`Sampler::remap`]).
@@ -728,15 +741,7 @@ impl<'c> Sampler<'c> {
         let delta = TRACK_STEP * self.horizon;
         let moving = &ev.moving;
         let times = &ev.times;
-        let r = self.rows.len().max(1);
-        let curved_times: Vec<f64> = pi.map_or_else(Vec::new, |pi| {
-            let mut t: Vec<f64> = (0..pi.len().min(self.m()))
-                .filter(|&i| pi[i] > 0.0)
-                .map(|i| self.times[i / r])
-                .collect();
-            t.dedup();
-            t
-        });
+        let curved_times = pi.map_or_else(Vec::new, |pi| self.active_times(pi));
         let mut curved = None;
         let flows = match pi {
             Some(_) => {
@@ -758,9 +763,11 @@ impl<'c> Sampler<'c> {
                 let mut with_hessians = Vec::new();
                 let mut sens = Vec::with_capacity(flows.len());
                 for (k, f) in flows.into_iter().enumerate() {
-                    sens.push((f.state.clone(), f.jacobian.clone()));
                     if mask.get(k).copied().unwrap_or(false) {
+                        sens.push((f.state.clone(), f.jacobian.clone()));
                         with_hessians.push(f);
+                    } else {
+                        sens.push((f.state, f.jacobian));
                     }
                 }
                 if let Some(end) = end.filter(|_| pi.is_some()) {
@@ -1158,8 +1165,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             return identity;
         }
         let r = s.rows.len().max(1);
-        let mut times: Vec<f64> = active.iter().map(|&i| s.times[i / r]).collect();
-        times.dedup();
+        let times = s.active_times(pi);
         let full = self.base_integrator();
         let loose = crate::sim::IntegratorOptions {
             rtol: full.rtol.max(hessian_rtol),
@@ -1273,8 +1279,9 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         let mut hessian_rtol = 1e-5;
         let mut pi: Vec<f64> = Vec::new();
         let mut damping = 0.0_f64;
-        // The best KKT residual so far and the iteration that reached it,
-        // and whether the moving samples were frozen (below).
+        // The best KKT residual so far (by tenfold steps) and the iteration
+        // that reached it: no new one in STALL_WINDOW iterations freezes
+        // the moving samples (below).
         let mut best = (f64::INFINITY, 0usize);
         for iter in 0..=MAX_SQP_ITER {
             let w = self.lagrangian_hessian(s, &lin, &mu, &pi, hessian_rtol);
