@@ -2,16 +2,26 @@
 
 use std::cell::RefCell;
 
-use nalgebra::DMatrix;
-use num_dual::Dual64;
+use nalgebra::{DMatrix, SVector};
+use num_dual::{Derivative, Dual64, DualSVec64};
 
 use super::ControlAffine;
 use crate::error::{Result, check_positive, check_vector};
 
+/// Directions per vector-dual pass of [`Evaluator::velocity_and_jacobian`].
+const LANES: usize = 5;
+/// A dual number carrying [`LANES`] directional derivatives.
+type Lanes = DualSVec64<LANES>;
+/// From this many coordinates the fields depend on, the Jacobian takes
+/// vector-dual passes ([`LANES`] directions each, the real parts computed
+/// once per pass) instead of one `Dual64` pass per coordinate.
+const VECTOR_FROM: usize = 3;
+
 /// Scratch buffers for evaluating q' = f(q) + G(q)u and A = ∂(f + Gu)/∂q.
 ///
-/// The Jacobian is exact: one forward-mode (`Dual64`) pass per state
-/// coordinate, no finite differences.
+/// The Jacobian is exact: forward-mode AD, one `Dual64` pass per state
+/// coordinate, or several coordinates per vector-dual (`DualSVec64`) pass;
+/// no finite differences.
 pub struct Evaluator<'a, M: ?Sized> {
     sys: &'a M,
     /// nx, nu and the coordinates the fields depend on, read once: this is
@@ -19,6 +29,8 @@ pub struct Evaluator<'a, M: ?Sized> {
     n: usize,
     m: usize,
     depends: Vec<bool>,
+    /// The coordinates the fields depend on.
+    dependent: Vec<usize>,
     scratch: RefCell<Scratch>,
 }
 
@@ -28,23 +40,31 @@ struct Scratch {
     qd: Vec<Dual64>,
     fd: Vec<Dual64>,
     gd: Vec<Dual64>,
+    qv: Vec<Lanes>,
+    fv: Vec<Lanes>,
+    gv: Vec<Lanes>,
 }
 
 impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
     /// New evaluator for `sys`.
     pub fn new(sys: &'a M) -> Self {
         let (n, m) = (sys.nx(), sys.nu());
+        let depends: Vec<bool> = (0..n).map(|k| sys.depends_on(k)).collect();
         Self {
             sys,
             n,
             m,
-            depends: (0..n).map(|k| sys.depends_on(k)).collect(),
+            dependent: (0..n).filter(|&k| depends[k]).collect(),
+            depends,
             scratch: RefCell::new(Scratch {
                 f: vec![0.0; n],
                 g: vec![0.0; n * m],
                 qd: vec![Dual64::from(0.0); n],
                 fd: vec![Dual64::from(0.0); n],
                 gd: vec![Dual64::from(0.0); n * m],
+                qv: vec![Lanes::from(0.0); n],
+                fv: vec![Lanes::from(0.0); n],
+                gv: vec![Lanes::from(0.0); n * m],
             }),
         }
     }
@@ -84,9 +104,14 @@ impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
         self.velocity_and_jacobian(q, u, None, None, a);
     }
 
-    /// q' = f + G u, G and A = ∂(f + G u)/∂q in one sweep: one forward-mode
-    /// pass per coordinate the fields depend on ([`ControlAffine::depends_on`]),
-    /// whose real parts also give the velocity.
+    /// q' = f + G u, G and A = ∂(f + G u)/∂q in one sweep: forward-mode
+    /// passes over the coordinates the fields depend on
+    /// ([`ControlAffine::depends_on`]), whose real parts also give the
+    /// velocity. With three or more such coordinates the passes carry five
+    /// directions each (`DualSVec64<5>`), so that the real part of every
+    /// operation is computed once per five derivatives instead of once per
+    /// derivative: the exact Chaplygin planner (10 coordinates, two passes
+    /// instead of ten) went from 313 to 233 M instructions, 24 → 16 ms.
     pub fn velocity_and_jacobian(
         &self,
         q: &[f64],
@@ -97,9 +122,52 @@ impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
     ) {
         let (n, m) = (self.n, self.m);
         let mut s = self.scratch.borrow_mut();
-        let Scratch { f, g, qd, fd, gd } = &mut *s;
+        let Scratch {
+            f,
+            g,
+            qd,
+            fd,
+            gd,
+            qv,
+            fv,
+            gv,
+        } = &mut *s;
         let mut have_values = false;
+        let vector = self.dependent.len() >= VECTOR_FROM;
+        if vector {
+            a.iter_mut().for_each(|v| *v = 0.0);
+            for chunk in self.dependent.chunks(LANES) {
+                for (v, x) in qv.iter_mut().zip(q) {
+                    *v = Lanes::from_re(*x);
+                }
+                for (lane, &k) in chunk.iter().enumerate() {
+                    let mut e = SVector::<f64, LANES>::zeros();
+                    e[lane] = 1.0;
+                    qv[k].eps = Derivative::some(e);
+                }
+                self.sys.fields(qv, fv, gv);
+                for i in 0..n {
+                    let mut d = fv[i].eps.0.unwrap_or_else(SVector::zeros);
+                    for j in 0..m {
+                        if let Some(e) = &gv[i * m + j].eps.0 {
+                            d += e * u[j];
+                        }
+                    }
+                    for (lane, &k) in chunk.iter().enumerate() {
+                        a[i * n + k] = d[lane];
+                    }
+                }
+                if !have_values {
+                    f.iter_mut().zip(fv.iter()).for_each(|(x, d)| *x = d.re);
+                    g.iter_mut().zip(gv.iter()).for_each(|(x, d)| *x = d.re);
+                    have_values = true;
+                }
+            }
+        }
         for k in 0..n {
+            if vector {
+                break;
+            }
             if !self.depends[k] {
                 for i in 0..n {
                     a[i * n + k] = 0.0;
@@ -228,4 +296,95 @@ pub fn velocity_jacobian_tangent_fd<M: ControlAffine + ?Sized>(
 fn row_major(m: &DMatrix<f64>) -> Vec<f64> {
     let (r, c) = m.shape();
     (0..r * c).map(|x| m[(x / c, x % c)]).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use num_dual::Dual64;
+
+    use super::{Evaluator, LANES, VECTOR_FROM, velocity_jacobian_fd};
+    use crate::system::{ControlAffine, Scalar};
+
+    /// Seven coupled states, six of them read by the fields (two vector-dual
+    /// passes of [`LANES`] directions, the second partly filled), with the
+    /// elementary functions a model uses.
+    struct Coupled;
+
+    impl ControlAffine for Coupled {
+        fn nx(&self) -> usize {
+            7
+        }
+        fn nu(&self) -> usize {
+            2
+        }
+        fn fields<S: Scalar>(&self, q: &[S], f: &mut [S], g: &mut [S]) {
+            let one = S::from(1.0);
+            f[0] = q[1].sin() * q[2] + q[3] * q[3];
+            f[1] = (q[0] * q[4]).cos() / (one + q[6] * q[6]);
+            f[2] = (q[2] * S::from(0.3)).exp() - q[6].sqrt();
+            f[3] = q[0] * q[1] * q[2] * q[3];
+            f[4] = q[4].atan2(one + q[0] * q[0]);
+            f[5] = q[6].ln() * q[1];
+            f[6] = S::from(0.0);
+            // State 5 is never read (its column of A is zero).
+            for (i, k) in [1, 2, 3, 4, 6, 0, 1].into_iter().enumerate() {
+                g[2 * i] = (q[k] * S::from(0.5)).tanh();
+                g[2 * i + 1] = q[k].powi(2) * q[4] + one;
+            }
+        }
+        fn depends_on(&self, i: usize) -> bool {
+            i != 5
+        }
+    }
+
+    /// The Jacobian of the vector-dual passes equals the one of a `Dual64`
+    /// pass per coordinate (the same arithmetic, lane by lane) and agrees
+    /// with central differences.
+    #[test]
+    fn vector_dual_jacobian_matches_scalar_duals_and_differences() {
+        const { assert!(LANES < 6 && VECTOR_FROM <= 6, "the test needs two passes") };
+        let sys = Coupled;
+        let (n, m) = (7, 2);
+        let q = [0.3, -0.7, 1.1, 0.4, -0.2, 0.9, 1.7];
+        let u = [0.8, -1.3];
+        let mut a = vec![0.0; n * n];
+        let mut v = vec![0.0; n];
+        let mut g = vec![0.0; n * m];
+        Evaluator::new(&sys).velocity_and_jacobian(&q, &u, Some(&mut v), Some(&mut g), &mut a);
+        let (mut fd, mut gd) = (vec![Dual64::from(0.0); n], vec![Dual64::from(0.0); n * m]);
+        for k in 0..n {
+            let qd: Vec<Dual64> = (0..n)
+                .map(|i| Dual64::new(q[i], if i == k { 1.0 } else { 0.0 }))
+                .collect();
+            sys.fields(&qd, &mut fd, &mut gd);
+            for i in 0..n {
+                let want = if sys.depends_on(k) {
+                    fd[i].eps + (0..m).map(|j| gd[i * m + j].eps * u[j]).sum::<f64>()
+                } else {
+                    0.0
+                };
+                let got = a[i * n + k];
+                assert!(
+                    (got - want).abs() <= 1e-15 * (1.0 + want.abs()),
+                    "A[{i}][{k}]: {got} vs {want}"
+                );
+            }
+            if k == 0 {
+                for i in 0..n {
+                    let vi = fd[i].re + (0..m).map(|j| gd[i * m + j].re * u[j]).sum::<f64>();
+                    assert_eq!(v[i], vi);
+                    for j in 0..m {
+                        assert_eq!(g[i * m + j], gd[i * m + j].re);
+                    }
+                }
+            }
+        }
+        let fdiff = velocity_jacobian_fd(&sys, &q, &u, 1e-6);
+        for (k, (x, y)) in a.iter().zip(&fdiff).enumerate() {
+            assert!(
+                (x - y).abs() < 1e-7 * (1.0 + y.abs()),
+                "entry {k}: {x} vs {y}"
+            );
+        }
+    }
 }
