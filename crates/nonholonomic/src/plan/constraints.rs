@@ -602,8 +602,15 @@ pub(crate) fn check_grid<M: ControlAffine + ?Sized>(
     let mut phi = vec![0.0; param.basis().len()];
     let mut u = vec![0.0; sys.nu()];
     let mut values = vec![vec![0.0; ts.len()]; rows.len()];
+    // The inputs only for input bounds (state bounds and path constraints
+    // read q alone): the disc example's check −0.44 M of 2.7 M instructions.
+    let inputs = rows
+        .iter()
+        .any(|(r, _)| matches!(r, Row::InputLower(..) | Row::InputUpper(..)));
     for (i, (t, q)) in ts.iter().zip(&qs).enumerate() {
-        param.eval(*t, lambda, &mut phi, &mut u);
+        if inputs {
+            param.eval(*t, lambda, &mut phi, &mut u);
+        }
         for (r, (row, k)) in rows.iter().enumerate() {
             let v = constraints.value(*row, q, &u);
             let v = if v.is_nan() { f64::NEG_INFINITY } else { v };
@@ -632,7 +639,9 @@ pub(crate) fn check_grid<M: ControlAffine + ?Sized>(
             let gamma = |t: f64| -> Result<f64> {
                 let mut pu = vec![0.0; phi.len()];
                 let mut uu = vec![0.0; u.len()];
-                param.eval(t, lambda, &mut pu, &mut uu);
+                if inputs {
+                    param.eval(t, lambda, &mut pu, &mut uu);
+                }
                 let q = match row {
                     Row::InputLower(..) | Row::InputUpper(..) => qs[i].clone(),
                     _ => sim::state_between(sys, param, lambda, (ts[ia], &qs[ia]), t, opts)?,
