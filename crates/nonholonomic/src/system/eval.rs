@@ -28,8 +28,6 @@ pub struct Evaluator<'a, M: ?Sized> {
     /// the innermost loop of every integration.
     n: usize,
     m: usize,
-    depends: Vec<bool>,
-    /// The coordinates the fields depend on.
     dependent: Vec<usize>,
     scratch: RefCell<Scratch>,
 }
@@ -49,13 +47,11 @@ impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
     /// New evaluator for `sys`.
     pub fn new(sys: &'a M) -> Self {
         let (n, m) = (sys.nx(), sys.nu());
-        let depends: Vec<bool> = (0..n).map(|k| sys.depends_on(k)).collect();
         Self {
             sys,
             n,
             m,
-            dependent: (0..n).filter(|&k| depends[k]).collect(),
-            depends,
+            dependent: (0..n).filter(|&k| sys.depends_on(k)).collect(),
             scratch: RefCell::new(Scratch {
                 f: vec![0.0; n],
                 g: vec![0.0; n * m],
@@ -133,9 +129,9 @@ impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
             gv,
         } = &mut *s;
         let mut have_values = false;
-        let vector = self.dependent.len() >= VECTOR_FROM;
-        if vector {
-            a.iter_mut().for_each(|v| *v = 0.0);
+        // The columns of the coordinates the fields do not read stay zero.
+        a.iter_mut().for_each(|v| *v = 0.0);
+        if self.dependent.len() >= VECTOR_FROM {
             for chunk in self.dependent.chunks(LANES) {
                 for (v, x) in qv.iter_mut().zip(q) {
                     *v = Lanes::from_re(*x);
@@ -163,32 +159,24 @@ impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
                     have_values = true;
                 }
             }
-        }
-        for k in 0..n {
-            if vector {
-                break;
-            }
-            if !self.depends[k] {
+        } else {
+            for &k in &self.dependent {
+                for (i, v) in qd.iter_mut().enumerate() {
+                    *v = Dual64::new(q[i], if i == k { 1.0 } else { 0.0 });
+                }
+                self.sys.fields(qd, fd, gd);
                 for i in 0..n {
-                    a[i * n + k] = 0.0;
+                    let mut d = fd[i].eps;
+                    for j in 0..m {
+                        d += gd[i * m + j].eps * u[j];
+                    }
+                    a[i * n + k] = d;
                 }
-                continue;
-            }
-            for (i, v) in qd.iter_mut().enumerate() {
-                *v = Dual64::new(q[i], if i == k { 1.0 } else { 0.0 });
-            }
-            self.sys.fields(qd, fd, gd);
-            for i in 0..n {
-                let mut d = fd[i].eps;
-                for j in 0..m {
-                    d += gd[i * m + j].eps * u[j];
+                if !have_values {
+                    f.iter_mut().zip(fd.iter()).for_each(|(x, d)| *x = d.re);
+                    g.iter_mut().zip(gd.iter()).for_each(|(x, d)| *x = d.re);
+                    have_values = true;
                 }
-                a[i * n + k] = d;
-            }
-            if !have_values {
-                f.iter_mut().zip(fd.iter()).for_each(|(x, d)| *x = d.re);
-                g.iter_mut().zip(gd.iter()).for_each(|(x, d)| *x = d.re);
-                have_values = true;
             }
         }
         if v_out.is_none() && g_out.is_none() {
