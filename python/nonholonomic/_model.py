@@ -28,6 +28,7 @@ _METHODS = ("pinv", "damped", "jacobian", "perturbation")
 _BASES = ("fourier", "legendre", "piecewise-constant", "piecewise-linear")
 _FAMILIES = ("sphere", "top")
 _ENDPOINTS = ("auto", "integrator", "quadrature")
+_JACOBIANS = ("auto", "forward", "adjoint")
 _MANEUVER_INITIAL = ("auto", "zero", "perturbative")
 
 
@@ -408,6 +409,7 @@ class Model:
         bounds: Any = None,
         constraints: Any = None,
         endpoint: str = "auto",
+        jacobian: str = "auto",
     ) -> PlanResult:
         """Plan (``nonholonomic plan``): steer from ``start`` to ``goal`` in
         time ``horizon`` by the Jacobian pseudoinverse iteration (``method``
@@ -432,6 +434,10 @@ class Model:
         ``endpoint``: how K(λ) and its derivatives are computed — ``"auto"``
         (quadrature where the system is a cascade, else the integrator),
         ``"integrator"`` or ``"quadrature"`` (``plan --endpoint``).
+        ``jacobian``: how the integrator computes the goal's Jacobian —
+        ``"auto"`` (the adjoint for goals with few outputs against many
+        coefficients, such as the Chaplygin maneuvers), ``"forward"``
+        (sensitivities) or ``"adjoint"`` (``plan --jacobian``).
 
         Non-convergence is the result's ``status``; bad input raises
         ``ValueError`` with the command line's message."""
@@ -443,6 +449,7 @@ class Model:
         )
         req.update(_limits(bounds, constraints))
         req["endpoint"] = _endpoint(endpoint)
+        req["jacobian"] = _jacobian(jacobian)
         return PlanResult(self._native.plan(req), self, req)
 
     def plan_many(
@@ -469,6 +476,7 @@ class Model:
         bounds: Any = None,
         constraints: Any = None,
         endpoint: str = "auto",
+        jacobian: str = "auto",
     ) -> BatchResult:
         """Plan B tasks in parallel in Rust (rayon, the GIL released):
         ``starts``/``goals`` of shape (B, n), or one start (or goal) of shape
@@ -498,6 +506,7 @@ class Model:
         )
         req.update(_limits(bounds, constraints))
         req["endpoint"] = _endpoint(endpoint)
+        req["jacobian"] = _jacobian(jacobian)
         if threads is not None:
             threads = int(threads)
             if threads < 1:
@@ -720,6 +729,12 @@ class Model:
 def _endpoint(name: str) -> str:
     if name not in _ENDPOINTS:
         raise ValueError(f"endpoint '{name}' is not one of {', '.join(_ENDPOINTS)}")
+    return name
+
+
+def _jacobian(name: str) -> str:
+    if name not in _JACOBIANS:
+        raise ValueError(f"jacobian '{name}' is not one of {', '.join(_JACOBIANS)}")
     return name
 
 

@@ -190,3 +190,18 @@ def test_plan_endpoint_methods(cli, endpoint):
         m.plan(endpoint="fast")
     with pytest.raises(ValueError, match="endpoint applies to task plans"):
         nh.Model("chaplygin-sphere").plan(endpoint=endpoint)
+
+
+@pytest.mark.parametrize("jacobian", ["forward", "adjoint"])
+def test_plan_jacobian_methods(cli, jacobian):
+    # The Chaplygin sphere's maneuver (8 outputs, 51 coefficients): `auto`
+    # takes the adjoint; both methods reach the same plan, as the CLI does.
+    m = nh.Model("chaplygin-sphere")
+    r = m.plan(jacobian=jacobian)
+    _, out, _ = cli("plan", "--model", "chaplygin-sphere", "--json", "--jacobian", jacobian)
+    same(r.to_dict(), out)
+    assert r.converged and r.endpoint_error <= 1e-10
+    auto = m.plan()
+    assert abs(auto.control_energy - r.control_energy) < 1e-6 * r.control_energy
+    with pytest.raises(ValueError, match="jacobian 'reverse' is not one of"):
+        m.plan(jacobian="reverse")

@@ -423,6 +423,19 @@ pub struct PlanArgs {
     /// manipulator, the integrator otherwise), integrator, or quadrature.
     #[arg(long, value_enum, default_value = "auto")]
     pub endpoint: EndpointArg,
+    /// Jacobian of the goal on the integrator: auto (the adjoint for goals
+    /// with few outputs against many coefficients, such as the Chaplygin
+    /// maneuvers), forward (sensitivities), or adjoint.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub jacobian: JacobianArg,
+}
+
+/// How the integrator computes the goal's Jacobian.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum JacobianArg {
+    Auto,
+    Forward,
+    Adjoint,
 }
 
 /// How the planner computes the end point and its derivatives.

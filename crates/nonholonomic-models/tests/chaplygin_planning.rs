@@ -707,3 +707,70 @@ fn sqp_refines_an_exact_sphere_maneuver_to_a_certified_minimum() {
     let err = independent_error(&robot, &q, &zf, &xf);
     assert!(err <= 1e-9, "RK4 re-simulation error {err:e}");
 }
+
+/// The exact planner's Jacobian of its 8 (sphere) or 11 (top) outputs by the
+/// discrete adjoint, which `JacobianMethod::Auto` takes there (issue 12),
+/// against the forward sensitivities composed with ∂e/∂q, at a nonzero
+/// torque; and the plans both methods reach.
+#[test]
+fn adjoint_output_jacobian_matches_forward_sensitivities() {
+    use nonholonomic::plan::{EndpointMap, JacobianMethod};
+    use nonholonomic_models::chaplygin::exact::{ManeuverGoal, torque_basis};
+    for robot in [sphere(), top()] {
+        let horizon = 4.0 * PI;
+        let param = torque_basis(&robot, horizon, 8).expect("basis");
+        let goal = ManeuverGoal::new(&robot, IDENTITY, [0.006, -0.006, 0.006], [0.0, 0.0]);
+        let mut q0 = vec![0.0; robot.nx()];
+        q0[0] = 1.0;
+        let lambda: Vec<f64> = (0..param.n_params())
+            .map(|i| 0.05 * ((i as f64) * 0.77).sin())
+            .collect();
+        let map = |j| {
+            EndpointMap::new(&robot, &param, &q0, IntegratorOptions::default())
+                .expect("map")
+                .with_jacobian(j)
+        };
+        let (ka, ja) = map(JacobianMethod::Adjoint)
+            .eval_output_jacobian(&lambda, &goal)
+            .expect("adjoint");
+        let (kf, jf) = map(JacobianMethod::Forward)
+            .eval_output_jacobian(&lambda, &goal)
+            .expect("forward");
+        assert_eq!(ja.shape(), (goal_dim(&robot), param.n_params()));
+        assert!(ka.iter().zip(&kf).all(|(a, b)| (a - b).abs() < 1e-10));
+        let diff = (&ja - &jf).abs().max();
+        assert!(
+            diff <= 1e-8 * jf.abs().max(),
+            "{diff:e} of {:e}",
+            jf.abs().max()
+        );
+
+        let plan = |j| {
+            let mut o = exact_opts(&robot, [0.006, -0.006, 0.006], [0.0, 0.0], horizon);
+            o.initial = InitialControl::Zero;
+            o.planner.jacobian = j;
+            plan_exact(&robot, &o, None).expect("plan").report
+        };
+        let (a, f) = (plan(JacobianMethod::Adjoint), plan(JacobianMethod::Forward));
+        assert!(
+            a.status.is_success() && f.status.is_success(),
+            "{} / {}",
+            a.message,
+            f.message
+        );
+        assert!(a.endpoint_error <= 1e-10 && f.endpoint_error <= 1e-10);
+        // From the singular zero torque the top's iterations may end at
+        // different solutions (4068 against 3863 here); the sphere's agree.
+        assert!(
+            !robot.is_sphere()
+                || (a.control_energy - f.control_energy).abs() <= 1e-6 * f.control_energy,
+            "{} vs {}",
+            a.control_energy,
+            f.control_energy
+        );
+    }
+}
+
+fn goal_dim(robot: &ChaplyginRobot) -> usize {
+    5 + robot.actuators() + if robot.is_sphere() { 0 } else { 3 }
+}

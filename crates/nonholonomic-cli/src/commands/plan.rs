@@ -3,13 +3,13 @@
 use std::path::Path;
 
 use anyhow::Result;
-use nonholonomic::plan::EndpointMethod;
+use nonholonomic::plan::{EndpointMethod, JacobianMethod};
 use nonholonomic_models::api::{self, Guess, PlanMethod, PlanRequest};
 use nonholonomic_viz::Format;
 
 use super::{CliResult, basis_request, maneuver_spec, print};
 use crate::Outcome;
-use crate::args::{EndpointArg, MethodArg, PlanArgs};
+use crate::args::{EndpointArg, JacobianArg, MethodArg, PlanArgs};
 use crate::input;
 use crate::output;
 
@@ -75,6 +75,11 @@ pub fn request(a: &PlanArgs, task: Option<&nonholonomic::plan::Task>) -> Result<
             EndpointArg::Auto => EndpointMethod::Auto,
             EndpointArg::Integrator => EndpointMethod::Integrator,
             EndpointArg::Quadrature => EndpointMethod::Quadrature,
+        },
+        jacobian: match a.jacobian {
+            JacobianArg::Auto => JacobianMethod::Auto,
+            JacobianArg::Forward => JacobianMethod::Forward,
+            JacobianArg::Adjoint => JacobianMethod::Adjoint,
         },
     })
 }

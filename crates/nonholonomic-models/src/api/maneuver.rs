@@ -732,6 +732,7 @@ pub(crate) fn plan(
         },
         perturbation: req.perturbation,
         refine_energy: req.refine_energy,
+        jacobian: req.jacobian,
         integrator: IntegratorOptions {
             max_steps: 200_000,
             ..integ

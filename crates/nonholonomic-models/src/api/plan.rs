@@ -8,7 +8,8 @@ use std::time::Instant;
 use nonholonomic::param::{BasisSpec, Control};
 use nonholonomic::plan::{
     self, ConstraintMargin, EndpointMethod, EnergyRefinement, InitialGuess, IterationRecord,
-    Method, PlanReport, PlanStatus, PlannerOptions, SingularStart, Task, Verification,
+    JacobianMethod, Method, PlanReport, PlanStatus, PlannerOptions, SingularStart, Task,
+    Verification,
 };
 use nonholonomic::sim::{self, IntegratorOptions};
 use serde::{Deserialize, Serialize};
@@ -105,6 +106,11 @@ pub struct PlanRequest {
     /// system such as the SRC manipulator, the integrator otherwise),
     /// `integrator` or `quadrature`.
     pub endpoint: EndpointMethod,
+    /// How the integrator computes the goal's Jacobian: `auto` (the adjoint
+    /// for few outputs against many coefficients, as the Chaplygin
+    /// maneuvers' 8 or 11 outputs against 51 coefficients), `forward`
+    /// (sensitivities) or `adjoint`.
+    pub jacobian: JacobianMethod,
 }
 
 impl Default for PlanRequest {
@@ -131,6 +137,7 @@ impl Default for PlanRequest {
             bounds: super::BoundsSpec::new(),
             constraints: Vec::new(),
             endpoint: EndpointMethod::Auto,
+            jacobian: JacobianMethod::Auto,
         }
     }
 }
@@ -415,6 +422,7 @@ impl Model {
             },
             guess,
             endpoint: req.endpoint,
+            jacobian: req.jacobian,
             ..PlannerOptions::default()
         };
         let mut times = Vec::with_capacity(req.repeat);

@@ -144,8 +144,9 @@ fn run_constrained<M: ControlAffine + ?Sized>(
     // `auto` uses the quadrature map of a cascade, for the constrained
     // planner's samples too (`EndpointMap::quadrature_flows_at`); the dense
     // check of the constraints and the verification integrate.
-    let map =
-        EndpointMap::new(sys, param, &task.start, opts.integrator)?.with_method(opts.endpoint)?;
+    let map = EndpointMap::new(sys, param, &task.start, opts.integrator)?
+        .with_method(opts.endpoint)?
+        .with_jacobian(opts.jacobian);
     let quadrature = map.method() == EndpointMethod::Quadrature;
     let mut solver = Solver {
         map,
@@ -165,7 +166,8 @@ fn run_constrained<M: ControlAffine + ?Sized>(
     // fields) is run again on the integrator: `auto` converges wherever the
     // integrator does.
     let mut solver = Solver {
-        map: EndpointMap::new(sys, param, &task.start, opts.integrator)?,
+        map: EndpointMap::new(sys, param, &task.start, opts.integrator)?
+            .with_jacobian(opts.jacobian),
         goal,
         opts: opts.clone(),
         history: Vec::new(),

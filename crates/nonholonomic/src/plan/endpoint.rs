@@ -13,7 +13,8 @@ use crate::sim::cascade::{
 use crate::sim::{self, IntegratorOptions, Mode};
 use crate::system::{Cascade, ControlAffine, detect_cascade};
 
-use super::EndpointMethod;
+use super::goal::Goal;
+use super::{EndpointMethod, JacobianMethod};
 
 /// The quadrature state of a cascade end-point map: the structure, the
 /// a-priori rule of the basis and the last larger rule a control needed.
@@ -95,6 +96,19 @@ fn cached<K, V>(
     rule
 }
 
+/// Whether [`JacobianMethod::Auto`] takes the adjoint for a goal of k
+/// outputs of an n-state system under p coefficients: when 2k ≤ p and the
+/// forward sensitivities would add n·p ≥ 200 states. Measured (lackey
+/// instructions per plan, adjoint against forward): the Chaplygin sphere
+/// (n = 15, k = 8) with 3, 4, 8 and 12 harmonics (p = 21 … 75) −4, −4, −13
+/// and −24 %, the top (k = 11, p = 51) −6 %; the SRC manipulator's T02 on
+/// the integrator (n = 5, k = 5) with 2, 8 and 16 harmonics (p = 10, 34, 66)
+/// +25, +2 and −9 % (there the fields are cheap, and the recording and the
+/// sweep cost what the sensitivity products save).
+pub(crate) fn adjoint_pays(n: usize, k: usize, p: usize) -> bool {
+    2 * k <= p && n * p >= 200
+}
+
 /// The end-point map of a system from a fixed start under a parametrized
 /// control: the object planners iterate on (seed 001, §3).
 ///
@@ -107,6 +121,7 @@ pub struct EndpointMap<'a, M: ?Sized> {
     q0: Vec<f64>,
     opts: IntegratorOptions,
     quadrature: Option<Quadrature>,
+    jacobian: JacobianMethod,
 }
 
 impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
@@ -124,7 +139,14 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             q0: q0.to_vec(),
             opts,
             quadrature: None,
+            jacobian: JacobianMethod::Auto,
         })
+    }
+    /// Choose how the integrator computes an output's Jacobian in
+    /// [`EndpointMap::eval_output_jacobian`] ([`JacobianMethod`]).
+    pub fn with_jacobian(mut self, jacobian: JacobianMethod) -> Self {
+        self.jacobian = jacobian;
+        self
     }
     /// Choose how K, J and the Hessians are computed ([`EndpointMethod`]):
     /// `Auto` uses the quadrature map of a detected cascade
@@ -444,6 +466,41 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             .jacobian
             .unwrap_or_else(|| DMatrix::zeros(self.sys.nx(), self.param.n_params()));
         Ok((f.state, j))
+    }
+    /// K(λ) and the Jacobian (∂e/∂q)·∂K/∂λ (k × m·p) of the error e of
+    /// `goal`: by the quadrature map or the forward sensitivities
+    /// composed with ∂e/∂q, or by the discrete adjoint of the state's
+    /// integration (k backward rows instead of m·p forward columns; see
+    /// [`JacobianMethod`]).
+    pub fn eval_output_jacobian(
+        &self,
+        lambda: &[f64],
+        goal: &dyn Goal,
+    ) -> Result<(Vec<f64>, DMatrix<f64>)> {
+        let adjoint = match self.jacobian {
+            JacobianMethod::Forward => false,
+            JacobianMethod::Adjoint => true,
+            JacobianMethod::Auto => adjoint_pays(self.sys.nx(), goal.dim(), self.param.n_params()),
+        };
+        if adjoint && self.quadrature.is_none() {
+            let recorded = sim::adjoint::output_sensitivity(
+                self.sys,
+                self.param,
+                lambda,
+                &self.q0,
+                &self.opts,
+                |q| goal.jacobian(q),
+            )?;
+            if let Some(r) = recorded {
+                return Ok((r.state, r.jacobian));
+            }
+        }
+        let (k, j) = self.eval_jacobian(lambda)?;
+        let j = match goal.jacobian(&k) {
+            Some(d) => d * j,
+            None => j,
+        };
+        Ok((k, j))
     }
     /// K(λ), J(λ) and the Hessians ∇²Kᵢ(λ) (p × p each) by forward-over-
     /// forward sensitivities ([`sim::second_order`]): what the SQP

@@ -133,6 +133,10 @@ pub struct PlannerOptions {
     /// How the end-point map and its derivatives are computed (default
     /// `auto`: quadrature for a detected cascade, the integrator otherwise).
     pub endpoint: EndpointMethod,
+    /// How the integrator's Jacobian of the goal's error is computed
+    /// (default `auto`: the adjoint for goals with few outputs against many
+    /// coefficients, forward sensitivities otherwise; [`JacobianMethod`]).
+    pub jacobian: JacobianMethod,
 }
 
 /// How the end-point map K(λ), J(λ) and the Hessians are computed.
@@ -162,6 +166,38 @@ impl EndpointMethod {
     }
 }
 
+/// How the integrator computes the Jacobian (∂e/∂q)·∂K/∂λ of the goal's
+/// error e (k outputs) in the Newton iteration (the quadrature map of a
+/// cascade has its own).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum JacobianMethod {
+    /// `Adjoint` when 2k ≤ p (p = m·pb coefficients) and the forward
+    /// sensitivities would add n·p ≥ 200 states, `Forward` otherwise
+    /// (measured crossover; the figures are in `plan/endpoint.rs`).
+    #[default]
+    Auto,
+    /// Forward sensitivities S = ∂q/∂λ integrated with the state (n × m·p
+    /// extra states, in the error control).
+    Forward,
+    /// The discrete adjoint of the state's integration
+    /// ([`crate::sim`]'s recorded steps swept backward with the k rows of
+    /// ∂e/∂q): a cost in k instead of m·p. Falls back to `Forward` where
+    /// the recording would be too large (over 64 MiB).
+    Adjoint,
+}
+
+impl JacobianMethod {
+    /// The serialized name: `auto`, `forward` or `adjoint`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Auto => "auto",
+            Self::Forward => "forward",
+            Self::Adjoint => "adjoint",
+        }
+    }
+}
+
 impl Default for PlannerOptions {
     fn default() -> Self {
         Self {
@@ -179,6 +215,7 @@ impl Default for PlannerOptions {
                 loop_amplitude: 2.0,
             },
             endpoint: EndpointMethod::Auto,
+            jacobian: JacobianMethod::Auto,
         }
     }
 }

@@ -63,9 +63,8 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
     /// current integrator options. A non-finite error is an integration
     /// failure.
     pub(super) fn evaluate(&self, lambda: Vec<f64>) -> Result<Iterate> {
-        let (endpoint, jacobian) = self.map.eval_jacobian(&lambda)?;
+        let (endpoint, jacobian) = self.map.eval_output_jacobian(&lambda, self.goal)?;
         let error = self.goal.error(&endpoint);
-        let jacobian = self.output_jacobian(&endpoint, jacobian);
         if error.iter().any(|v| !v.is_finite()) || jacobian.iter().any(|v| !v.is_finite()) {
             return Err(self.non_finite_endpoint());
         }

@@ -92,19 +92,47 @@ impl<'a, M: ControlAffine + ?Sized> Augmented<'a, M> {
 }
 
 impl<M: ControlAffine + ?Sized> Augmented<'_, M> {
+    /// The time at which the control is evaluated for t: inside the current
+    /// window, so that a breakpoint sees the one-sided limit.
+    fn control_time(&self, t: f64) -> f64 {
+        let (w0, w1) = self.window.get();
+        let eps = 1e-13 * self.param.horizon();
+        if w1 - w0 > 4.0 * eps {
+            t.clamp(w0 + eps, w1 - eps)
+        } else {
+            t
+        }
+    }
+
+    /// The basis values φ(t) at the control's time for t into `phi`.
+    pub(super) fn basis_at(&self, t: f64, phi: &mut [f64]) {
+        self.param.basis().eval(self.control_time(t), phi);
+    }
+
+    /// The state's right-hand side q' = f + G u at (t, q) into `dq`, with
+    /// what the discrete adjoint needs of it: the basis values φ(t) (the
+    /// control's derivative ∂uⱼ/∂λ on block j), A = ∂(f + Gu)/∂q and G.
+    pub(super) fn rhs_linearized(
+        &self,
+        t: f64,
+        q: &[f64],
+        dq: &mut [f64],
+        phi: &mut [f64],
+        a: &mut [f64],
+        g: &mut [f64],
+    ) {
+        let mut s = self.scratch.borrow_mut();
+        let u = &mut s.u;
+        self.param.eval(self.control_time(t), self.lambda, phi, u);
+        self.ev.velocity_and_jacobian(q, u, Some(dq), Some(g), a);
+    }
+
     /// The augmented right-hand side at time t.
     pub(super) fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
         let (n, m) = (self.ev.nx(), self.ev.nu());
         let mut s = self.scratch.borrow_mut();
         let Scratch { phi, u, a, g } = &mut *s;
-        let (w0, w1) = self.window.get();
-        let eps = 1e-13 * self.param.horizon();
-        let te = if w1 - w0 > 4.0 * eps {
-            t.clamp(w0 + eps, w1 - eps)
-        } else {
-            t
-        };
-        self.param.eval(te, self.lambda, phi, u);
+        self.param.eval(self.control_time(t), self.lambda, phi, u);
         let q = &y[..n];
         let (dq, dx) = dy.split_at_mut(n);
         if self.mode == Mode::State {

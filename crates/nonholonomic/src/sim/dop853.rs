@@ -13,7 +13,7 @@ use super::IntegratorOptions;
 use super::dop853_tableau::{A, B, BHH, C, DENSE_A, DENSE_C, DENSE_D, E};
 
 /// The nonzero entries (j, aₛⱼ) of each row of A, built at compile time.
-const NONZERO: [&[(usize, f64)]; 11] = {
+pub(super) const NONZERO: [&[(usize, f64)]; 11] = {
     const fn count(s: usize) -> usize {
         let (mut j, mut k) = (0, 0);
         while j < 11 {
@@ -85,6 +85,27 @@ pub struct Stats {
     pub accepted: u64,
     /// Rejected steps.
     pub rejected: u64,
+}
+
+/// What an evaluation of the right-hand side is for, as
+/// [`Dop853::integrate_tagged`] reports it: enough for a caller that records
+/// the linearization at every stage of the accepted steps (the discrete
+/// adjoint of [`crate::plan::JacobianMethod::Adjoint`]) to tell them from
+/// the evaluations it must ignore.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Call {
+    /// f(t₀, y₀) at the start of the integration: stage 1 of the first step.
+    Start,
+    /// The initial step-size guess's trial evaluation (not part of any step).
+    Trial,
+    /// Stage s (1 ≤ s ≤ 11, 0-based: k_{s+1}) of the step being attempted;
+    /// a rejected attempt's stages are overwritten by the next attempt's.
+    Stage(usize),
+    /// f(t + h, y₁) after the step of size `h` was accepted: that step is
+    /// final, and this evaluation is stage 1 of the next step (FSAL).
+    Accepted(f64),
+    /// An extra stage of the dense output (not part of the solution).
+    Dense,
 }
 
 /// Scratch space of the integrator for states of one dimension.
@@ -168,11 +189,42 @@ impl Dop853 {
         y: &mut [f64],
         opts: &IntegratorOptions,
         times: &[f64],
+        at: S,
+        observe: O,
+    ) -> Result<Stats, StepFailure>
+    where
+        F: FnMut(f64, &[f64], &mut [f64]),
+        O: FnMut(f64, &[f64]),
+        S: FnMut(usize, &[f64]),
+    {
+        self.integrate_tagged(
+            |_, t, y, dy| f(t, y, dy),
+            t0,
+            t1,
+            y,
+            opts,
+            times,
+            at,
+            observe,
+        )
+    }
+
+    /// [`Dop853::integrate_dense`] with every evaluation tagged by what it
+    /// is for ([`Call`]): `f(call, t, y, dy)`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn integrate_tagged<F, O, S>(
+        &mut self,
+        mut f: F,
+        t0: f64,
+        t1: f64,
+        y: &mut [f64],
+        opts: &IntegratorOptions,
+        times: &[f64],
         mut at: S,
         mut observe: O,
     ) -> Result<Stats, StepFailure>
     where
-        F: FnMut(f64, &[f64], &mut [f64]),
+        F: FnMut(Call, f64, &[f64], &mut [f64]),
         O: FnMut(f64, &[f64]),
         S: FnMut(usize, &[f64]),
     {
@@ -201,7 +253,7 @@ impl Dop853 {
         let dir = (t1 - t0).signum();
         let h_max = (t1 - t0).abs();
         let mut t = t0;
-        f(t, y, &mut self.k[..n]);
+        f(Call::Start, t, y, &mut self.k[..n]);
         stats.evaluations += 1;
         let mut h = self.initial_step(&mut f, t, y, dir, h_max, rtol, atol);
         stats.evaluations += 1;
@@ -248,7 +300,7 @@ impl Dop853 {
                         _ => {}
                     }
                 }
-                f(t + C[s] * h, &self.ystage, &mut rest[..n]);
+                f(Call::Stage(s), t + C[s] * h, &self.ystage, &mut rest[..n]);
             }
             stats.evaluations += 11;
             // 8th-order increment Σ bⱼkⱼ and 5th-order error Σ eⱼkⱼ over the
@@ -302,7 +354,12 @@ impl Dop853 {
             if err <= 1.0 {
                 stats.accepted += 1;
                 // FSAL: k₁ of the next step is k₁₃ = f(t + h, y_new).
-                f(t + h, &self.ynew, &mut self.k[12 * n..13 * n]);
+                f(
+                    Call::Accepted(h),
+                    t + h,
+                    &self.ynew,
+                    &mut self.k[12 * n..13 * n],
+                );
                 stats.evaluations += 1;
                 let t_end = if last { t1 } else { t + h };
                 let mut prepared = false;
@@ -353,7 +410,7 @@ impl Dop853 {
     /// θ' = 1 − θ (DOP853's `contd8`).
     fn prepare_dense<F>(&mut self, f: &mut F, t: f64, h: f64, y: &[f64])
     where
-        F: FnMut(f64, &[f64], &mut [f64]),
+        F: FnMut(Call, f64, &[f64], &mut [f64]),
     {
         let n = self.dim;
         for (e, row) in DENSE_A.iter().enumerate() {
@@ -368,7 +425,12 @@ impl Dop853 {
                     }
                 }
             }
-            f(t + DENSE_C[e] * h, &self.ystage, &mut rest[..n]);
+            f(
+                Call::Dense,
+                t + DENSE_C[e] * h,
+                &self.ystage,
+                &mut rest[..n],
+            );
         }
         let (k, cont) = (&self.k, &mut self.cont);
         for i in 0..n {
@@ -421,7 +483,7 @@ impl Dop853 {
         atol: f64,
     ) -> f64
     where
-        F: FnMut(f64, &[f64], &mut [f64]),
+        F: FnMut(Call, f64, &[f64], &mut [f64]),
     {
         let n = y.len() as f64;
         let (mut dnf, mut dny) = (0.0, 0.0);
@@ -441,7 +503,7 @@ impl Dop853 {
             *ys = y[i] + h * self.k[i];
         }
         let (k1, rest) = self.k.split_at_mut(dim);
-        f(t + h, &self.ystage, &mut rest[..dim]);
+        f(Call::Trial, t + h, &self.ystage, &mut rest[..dim]);
         let mut der2 = 0.0;
         for (i, yi) in y.iter().enumerate() {
             let sk = atol + rtol * yi.abs();

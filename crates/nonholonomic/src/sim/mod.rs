@@ -9,6 +9,7 @@
 //! design note src-manipulator.md §4 for how a fixed rule fakes convergence near
 //! singular controls).
 
+pub(crate) mod adjoint;
 mod augmented;
 pub mod cascade;
 mod dop853;
@@ -16,7 +17,7 @@ mod dop853_tableau;
 mod second_order;
 
 pub use augmented::Mode;
-pub use dop853::{Dop853, Stats, StepFailure};
+pub use dop853::{Call, Dop853, Stats, StepFailure};
 pub use second_order::{SecondOrderFlow, second_order, second_order_at, second_order_dim};
 
 use nalgebra::DMatrix;
