@@ -108,9 +108,10 @@ fn exact_plan_reaches_the_goal_and_resimulates() {
             .len()
             == 3
     );
+    // Within the goal tolerance (1e-10 on the output error's norm).
     let x = vec_of(&v["x_final"]);
     assert!(
-        (x[0] + 1e-6).abs() < 1e-12 && (x[1] - 1e-6).abs() < 1e-12,
+        (x[0] + 1e-6).abs() <= 1e-10 && (x[1] - 1e-6).abs() <= 1e-10,
         "{x:?}"
     );
     // Re-simulate the returned torques with `simulate --control`.

@@ -774,3 +774,21 @@ fn adjoint_output_jacobian_matches_forward_sensitivities() {
 fn goal_dim(robot: &ChaplyginRobot) -> usize {
     5 + robot.actuators() + if robot.is_sphere() { 0 } else { 3 }
 }
+
+/// The top's translation from zero torque leaves an error along its Γ·K
+/// direction (σ_min/σ_max ≈ 1e-10), where a full pseudoinverse step
+/// overshoots: halving the rejected pure step along its own direction
+/// before damping converges in 7 iterations (damped steps, which filter
+/// that direction out, took 27).
+#[test]
+fn a_rejected_pure_step_is_backtracked_before_damping() {
+    let robot = top();
+    let mut o = exact_opts(&robot, [0.0; 3], [-1e-6, 1e-6], 0.5);
+    o.initial = InitialControl::Zero;
+    let rep = plan_exact(&robot, &o, None).expect("plan").report;
+    assert!(rep.status.is_success(), "{}", rep.message);
+    assert!(rep.iterations <= 10, "{} iterations", rep.iterations);
+    let q = rk4(&robot, &rep.lambda, o.harmonics, o.horizon, 20_000);
+    let err = independent_error(&robot, &q, &[0.0; 3], &[-1e-6, 1e-6]);
+    assert!(err <= 1e-9, "RK4 re-simulation error {err:e}");
+}

@@ -2,8 +2,10 @@
 //! flow (11) of seed 001 with the Moore–Penrose pseudoinverse
 //! J⁺ = Jᵀ(JJᵀ)⁻¹ of eq. (14) (the minimum-energy solution (13) of the
 //! Jacobian equation (12)), its singularity-robust damped variant
-//! λ ← λ − Jᵀ(JJᵀ + μ²I)⁻¹ e, and the handling of a start at a singular
-//! control (σ_min/σ_max < `singular_tol`).
+//! λ ← λ − Jᵀ(JJᵀ + μ²I)⁻¹ e (on an ill-conditioned J, after a rejected
+//! pure step has been halved up to three times along its own direction),
+//! and the handling of a start
+//! at a singular control (σ_min/σ_max < `singular_tol`).
 
 use super::failure::IterationFailure;
 use super::guess::unit_direction;
@@ -17,6 +19,12 @@ const MAX_PERTURBATIONS: usize = 8;
 /// Relative size of the error outside the range of J below which a singular
 /// start is iterated on without perturbation.
 const IN_RANGE: f64 = 1e-6;
+/// Fractions of a rejected pure pseudoinverse step tried, in order, before
+/// damped steps, when σ_min/σ_max < [`ILL_CONDITIONED`].
+const BACKTRACK: [f64; 3] = [0.5, 0.25, 0.125];
+/// σ_min/σ_max below which the damped steps (μ ≥ 1e-6 σ_max) cannot move
+/// along the smallest singular directions.
+const ILL_CONDITIONED: f64 = 1e-6;
 /// Most damping increases tried in one iteration before reporting `Stalled`.
 const MAX_DAMPING_TRIES: usize = 14;
 
@@ -137,35 +145,62 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             // e_next ≈ C e² ≤ tol/10 (C = e/e_prev²), the trial is likely the last.
             let predicted = prev_en.map_or(f64::INFINITY, |p: f64| en / (p * p) * en * en);
             let final_phase = work.rtol <= self.base.rtol && predicted <= 0.1 * tol;
-            let try_step =
-                |solver: &mut Self, mu: f64, accept_up_to: f64| -> Option<(Iterate, f64)> {
-                    let d = it.svd.solve(&it.error, mu, solver.opts.singular_tol);
-                    let trial: Vec<f64> = it
-                        .lambda
-                        .iter()
-                        .zip(&d)
-                        .map(|(l, s)| l - gamma * s)
-                        .collect();
-                    let t = if final_phase {
-                        solver.evaluate_final_trial(trial, accept_up_to)?
-                    } else {
-                        solver.evaluate(trial).ok()?
-                    };
-                    (t.error_norm() < accept_up_to).then(|| (t, gamma * norm(&d)))
+            let try_step = |solver: &mut Self,
+                            mu: f64,
+                            frac: f64,
+                            accept_up_to: f64|
+             -> Option<(Iterate, f64)> {
+                let gamma = gamma * frac;
+                let d = it.svd.solve(&it.error, mu, solver.opts.singular_tol);
+                let trial: Vec<f64> = it
+                    .lambda
+                    .iter()
+                    .zip(&d)
+                    .map(|(l, s)| l - gamma * s)
+                    .collect();
+                let t = if final_phase {
+                    solver.evaluate_final_trial(trial, accept_up_to)?
+                } else {
+                    solver.evaluate(trial).ok()?
                 };
+                (t.error_norm() < accept_up_to).then(|| (t, gamma * norm(&d)))
+            };
             // Pseudoinverse method: the pure step (unless the control is nearly
-            // singular or the last step needed damping), then damped steps with
-            // growing μ; back to pure steps once μ < 1e-6 σ_max. Damped method:
+            // singular or the last step needed damping), then (on an
+            // ill-conditioned J) the pure step halved up to three times, then
+            // damped steps with growing μ;
+            // back to pure steps once μ < 1e-6 σ_max. Damped method:
             // adaptive μ throughout, never below 1e-12 σ_max.
             let mut accepted = None;
             let pseudo = self.opts.method == Method::Pseudoinverse;
             if pseudo && mu == 0.0 && ratio >= self.opts.singular_tol {
                 let bound = if nonmonotone_left > 0 { 10.0 * en } else { en };
-                accepted = try_step(self, 0.0, bound).map(|(t, s)| (t, s, 0.0));
+                accepted = try_step(self, 0.0, 1.0, bound).map(|(t, s)| (t, s, 0.0));
                 if let Some((t, _, _)) = &accepted
                     && t.error_norm() >= en
                 {
                     nonmonotone_left -= 1;
+                }
+                // On an ill-conditioned J (σ_min/σ_max < 1e-6) a rejected pure
+                // step is backtracked along its own direction before
+                // damping: the damped steps' filter σ²/(σ² + μ²), μ ≥ 1e-6
+                // σ_max, removes the components along the smaller singular
+                // values, so an error left in such a direction (the top's
+                // Γ·K, reachable at second order only, σ_min/σ_max ≈ 1e-10)
+                // fell by 1 % per iteration: the top translation from zero
+                // took 27 iterations, 20 of them damped, and takes 7 with
+                // this. (Backtracking on every J led the parked car's
+                // pseudoinverse plan, the constrained planner's start, to
+                // one it could not make feasible.)
+                if accepted.is_none() && ratio < ILL_CONDITIONED {
+                    for frac in BACKTRACK {
+                        // Half the decrease the linear model predicts.
+                        let bound = (1.0 - 0.5 * frac) * en;
+                        accepted = try_step(self, 0.0, frac, bound).map(|(t, s)| (t, s, 0.0));
+                        if accepted.is_some() {
+                            break;
+                        }
+                    }
                 }
             }
             if accepted.is_none() {
@@ -173,7 +208,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                     mu = 1e-3 * smax;
                 }
                 for _ in 0..MAX_DAMPING_TRIES {
-                    if let Some((t, s)) = try_step(self, mu, en) {
+                    if let Some((t, s)) = try_step(self, mu, 1.0, en) {
                         accepted = Some((t, s, mu));
                         mu /= 10.0;
                         break;
