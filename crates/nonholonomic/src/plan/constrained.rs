@@ -107,7 +107,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::constraints::{
-    CHECK_POINTS, Checked, ConstraintReport, Constraints, Row, VIOLATION_TOL, check_grid,
+    CHECK_POINTS, Checked, ConstraintReport, Constraints, Row, VIOLATION_TOL, as_margin, check_grid,
 };
 use super::linalg::{Svd, norm};
 use super::qp;
@@ -628,9 +628,7 @@ impl<'c> Sampler<'c> {
             .map(|(t, q)| {
                 let mut v = vec![0.0; self.rows.len()];
                 self.rows_into(param, lambda, *t, q, &mut phi, &mut u, &mut v);
-                v.iter_mut()
-                    .filter(|x| x.is_nan())
-                    .for_each(|x| *x = f64::NEG_INFINITY);
+                v.iter_mut().for_each(|x| *x = as_margin(*x));
                 v
             })
             .collect();

@@ -347,6 +347,13 @@ impl Constraints {
         out
     }
 
+    /// γ of `row` at (q, u) as a margin: a value that cannot be computed
+    /// (NaN, e.g. a path expression outside its domain) counts as an
+    /// unbounded violation, −∞, so that a check never passes it.
+    pub(crate) fn margin(&self, row: Row, q: &[f64], u: &[f64]) -> f64 {
+        as_margin(self.value(row, q, u))
+    }
+
     /// γ of `row` at (q, u).
     pub(crate) fn value(&self, row: Row, q: &[f64], u: &[f64]) -> f64 {
         match row {
@@ -461,6 +468,12 @@ const REFINE_BELOW: f64 = 1e-2;
 
 /// Largest number of function evaluations of that search.
 const SEARCH_EVALS: usize = 40;
+
+/// A constraint value as a margin: NaN (not computable) is −∞, a violation
+/// without bound.
+pub(crate) fn as_margin(v: f64) -> f64 {
+    if v.is_nan() { f64::NEG_INFINITY } else { v }
+}
 
 /// The minimum of f on [a, b] by Brent's method (successive parabolic
 /// interpolation safeguarded by golden-section steps; Brent 1973, ch. 5),
@@ -612,8 +625,7 @@ pub(crate) fn check_grid<M: ControlAffine + ?Sized>(
             param.eval(*t, lambda, &mut phi, &mut u);
         }
         for (r, (row, k)) in rows.iter().enumerate() {
-            let v = constraints.value(*row, q, &u);
-            let v = if v.is_nan() { f64::NEG_INFINITY } else { v };
+            let v = constraints.margin(*row, q, &u);
             values[r][i] = v;
             if v < margins[*k].margin {
                 margins[*k].margin = v;
@@ -646,8 +658,7 @@ pub(crate) fn check_grid<M: ControlAffine + ?Sized>(
                     Row::InputLower(..) | Row::InputUpper(..) => qs[i].clone(),
                     _ => sim::state_between(sys, param, lambda, (ts[ia], &qs[ia]), t, opts)?,
                 };
-                let v = constraints.value(row, &q, &uu);
-                Ok(if v.is_nan() { f64::NEG_INFINITY } else { v })
+                Ok(constraints.margin(row, &q, &uu))
             };
             let (tm, vm) = brent_minimum(gamma, ts[ia], ts[ib], (ts[i], vals[i]))?;
             if vm < margins[k].margin {
