@@ -8,7 +8,9 @@
 //! Divide a `sim/*` median by T = 4π ≈ 12.566 for the time per simulated
 //! second. `sim/endpoint_fourier` integrates the torques of the exact plan
 //! (8 harmonics per rotor) open loop; bench/peers/chaplygin.py times SciPy's
-//! solve_ivp on the same torques.
+//! solve_ivp on the same torques. `jacobian/*` is one evaluation of the
+//! sphere rotation's output Jacobian (8 × 51) at those torques, by forward
+//! sensitivities and by the discrete adjoint (`JacobianMethod`).
 
 use std::f64::consts::PI;
 
@@ -139,5 +141,35 @@ fn exact_planning(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, simulation, exact_planning);
+fn output_jacobian(c: &mut Criterion) {
+    use nonholonomic::plan::{EndpointMap, JacobianMethod};
+    use nonholonomic_models::chaplygin::exact::ManeuverGoal;
+    let robot = sphere();
+    let m = sphere_rotation();
+    let plan = plan_perturbative(&robot, &m).expect("perturbative plan");
+    let ex = plan_exact(&robot, &exact_opts(&robot, &m, &plan), Some(&plan)).expect("exact plan");
+    let param = torque_basis(&robot, plan.horizon, HARMONICS).expect("basis");
+    let goal = ManeuverGoal::new(&robot, IDENTITY, m.zf, m.xf);
+    let mut q0 = vec![0.0; robot.nx()];
+    q0[0] = 1.0;
+    let mut group = c.benchmark_group("jacobian");
+    group.sample_size(20);
+    for (name, method) in [
+        ("forward", JacobianMethod::Forward),
+        ("adjoint", JacobianMethod::Adjoint),
+    ] {
+        let map = EndpointMap::new(&robot, &param, &q0, IntegratorOptions::default())
+            .expect("map")
+            .with_jacobian(method);
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                map.eval_output_jacobian(black_box(&ex.report.lambda), &goal)
+                    .expect("jacobian")
+            });
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, simulation, exact_planning, output_jacobian);
 criterion_main!(benches);
