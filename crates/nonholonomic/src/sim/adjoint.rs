@@ -58,11 +58,13 @@ struct Recording {
     m: usize,
     steps: Vec<f64>,
     sizes: Vec<f64>,
+    /// Most entries of `steps`.
+    limit: usize,
     overflow: bool,
 }
 
 impl Recording {
-    fn new(n: usize, m: usize, pb: usize) -> Self {
+    fn new(n: usize, m: usize, pb: usize, limit: usize) -> Self {
         let record = pb + n * n + n * m;
         let mut steps = Vec::with_capacity(64 * STAGES * record);
         steps.resize(STAGES * record, 0.0);
@@ -73,6 +75,7 @@ impl Recording {
             m,
             steps,
             sizes: Vec::new(),
+            limit,
             overflow: false,
         }
     }
@@ -89,7 +92,7 @@ impl Recording {
     /// Close the open step (accepted, of size h) and open the next one.
     fn accept(&mut self, h: f64) {
         let size = STAGES * self.record;
-        if self.steps.len() + size > MAX_RECORDING {
+        if self.steps.len() + size > self.limit {
             // Keep recording into the same region (the result is dropped).
             self.overflow = true;
             return;
@@ -116,10 +119,27 @@ where
     M: ControlAffine + ?Sized,
     R: FnOnce(&[f64]) -> Option<DMatrix<f64>>,
 {
+    output_sensitivity_within(sys, param, lambda, q0, opts, rows, MAX_RECORDING)
+}
+
+/// [`output_sensitivity`] with a recording of at most `limit` entries.
+fn output_sensitivity_within<M, R>(
+    sys: &M,
+    param: &Parametrization,
+    lambda: &[f64],
+    q0: &[f64],
+    opts: &IntegratorOptions,
+    rows: R,
+    limit: usize,
+) -> Result<Option<OutputSensitivity>>
+where
+    M: ControlAffine + ?Sized,
+    R: FnOnce(&[f64]) -> Option<DMatrix<f64>>,
+{
     validate(sys, param, lambda, q0)?;
     let (n, m, pb) = (sys.nx(), sys.nu(), param.basis().len());
     let aug = Augmented::new(sys, param, lambda, Mode::State);
-    let mut rec = Recording::new(n, m, pb);
+    let mut rec = Recording::new(n, m, pb, limit);
     // The state, and z' = φ(t): the sensitivities' source term G·φ is not
     // seen by the state's error control (at rest under a zero control the
     // state is constant and DOP853 would cross the horizon in one step), so
@@ -330,6 +350,36 @@ mod tests {
     #[test]
     fn adjoint_output_jacobian_matches_forward_sensitivities_and_differences() {
         check(BasisSpec::Fourier { harmonics: 2 });
+    }
+
+    /// A recording beyond its limit is reported (`None`: the caller takes the
+    /// forward sensitivities), not truncated.
+    #[test]
+    fn an_oversized_recording_is_refused() {
+        let param = Parametrization::new(
+            BasisSpec::Fourier { harmonics: 2 }
+                .build(2.0)
+                .expect("basis"),
+            2,
+        );
+        let lambda = vec![0.3; param.n_params()];
+        let opts = IntegratorOptions::default();
+        let run = |limit| {
+            output_sensitivity_within(
+                &Unicycle,
+                &param,
+                &lambda,
+                &[0.0; 3],
+                &opts,
+                |_| None,
+                limit,
+            )
+            .expect("integrates")
+        };
+        // Stage records of 5 basis values, A (3 × 3) and G (3 × 2): 20 each.
+        assert!(run(3 * STAGES * 20).is_none());
+        let full = run(MAX_RECORDING).expect("recorded");
+        assert_eq!(full.jacobian.shape(), (3, param.n_params()));
     }
 
     /// Several smooth segments: the adjoint runs through their joints.
