@@ -13,7 +13,7 @@ use crate::sim::cascade::{
 use crate::sim::{self, IntegratorOptions, Mode};
 use crate::system::{Cascade, ControlAffine, detect_cascade};
 
-use super::goal::Goal;
+use super::goal::{Goal, output_jacobian};
 use super::{EndpointMethod, JacobianMethod};
 
 /// The quadrature state of a cascade end-point map: the structure, the
@@ -490,16 +490,14 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
                 &self.q0,
                 &self.opts,
                 |q| goal.jacobian(q),
+                sim::adjoint::MAX_RECORDING,
             )?;
             if let Some(r) = recorded {
                 return Ok((r.state, r.jacobian));
             }
         }
         let (k, j) = self.eval_jacobian(lambda)?;
-        let j = match goal.jacobian(&k) {
-            Some(d) => d * j,
-            None => j,
-        };
+        let j = output_jacobian(goal, &k, j);
         Ok((k, j))
     }
     /// K(λ), J(λ) and the Hessians ∇²Kᵢ(λ) (p × p each) by forward-over-

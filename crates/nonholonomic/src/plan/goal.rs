@@ -68,6 +68,15 @@ pub trait Goal: Sync {
     }
 }
 
+/// The Jacobian of `goal`'s error at the end point q from the end point's
+/// Jacobian J = ∂K/∂λ: (∂e/∂q)·J, or J itself when ∂e/∂q is the identity.
+pub(crate) fn output_jacobian(goal: &dyn Goal, q: &[f64], j: DMatrix<f64>) -> DMatrix<f64> {
+    match goal.jacobian(q) {
+        Some(d) => d * j,
+        None => j,
+    }
+}
+
 /// The goal q(T) = q_d, with angles reached modulo 2π unless lifted, in the
 /// tangent space of the model's [`ControlAffine::state_space`]:
 /// e(q) = q ⊖ q_d ([`StateSpace::difference`], k = tangent_dim entries).

@@ -187,17 +187,6 @@ pub enum JacobianMethod {
     Adjoint,
 }
 
-impl JacobianMethod {
-    /// The serialized name: `auto`, `forward` or `adjoint`.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Auto => "auto",
-            Self::Forward => "forward",
-            Self::Adjoint => "adjoint",
-        }
-    }
-}
-
 impl Default for PlannerOptions {
     fn default() -> Self {
         Self {

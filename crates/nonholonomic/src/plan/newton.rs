@@ -4,8 +4,8 @@
 //! Jacobian equation (12)), its singularity-robust damped variant
 //! λ ← λ − Jᵀ(JJᵀ + μ²I)⁻¹ e (on an ill-conditioned J, after a rejected
 //! pure step has been halved up to three times along its own direction),
-//! and the handling of a start
-//! at a singular control (σ_min/σ_max < `singular_tol`).
+//! and the handling of a start at a singular control
+//! (σ_min/σ_max < `singular_tol`).
 
 use super::failure::IterationFailure;
 use super::guess::unit_direction;
@@ -168,9 +168,9 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             // Pseudoinverse method: the pure step (unless the control is nearly
             // singular or the last step needed damping), then (on an
             // ill-conditioned J) the pure step halved up to three times, then
-            // damped steps with growing μ;
-            // back to pure steps once μ < 1e-6 σ_max. Damped method:
-            // adaptive μ throughout, never below 1e-12 σ_max.
+            // damped steps with growing μ; back to pure steps once
+            // μ < 1e-6 σ_max. Damped method: adaptive μ throughout, never
+            // below 1e-12 σ_max.
             let mut accepted = None;
             let pseudo = self.opts.method == Method::Pseudoinverse;
             if pseudo && mu == 0.0 && ratio >= self.opts.singular_tol {

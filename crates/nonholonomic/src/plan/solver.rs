@@ -12,7 +12,7 @@
 use nalgebra::DMatrix;
 
 use super::failure::IterationFailure;
-use super::goal::Goal;
+use super::goal::{Goal, output_jacobian};
 use super::linalg::{Svd, norm};
 use super::{
     EndpointMap, EndpointMethod, EnergyRefinement, IterationRecord, PlanReport, PlanStatus,
@@ -90,14 +90,6 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         Error::Integration {
             t: self.map.param().horizon(),
             reason: "the end point is not finite".into(),
-        }
-    }
-
-    /// The Jacobian of the goal's error, (∂e/∂q)·J.
-    fn output_jacobian(&self, endpoint: &[f64], j: DMatrix<f64>) -> DMatrix<f64> {
-        match self.goal.jacobian(endpoint) {
-            Some(d) => d * j,
-            None => j,
         }
     }
 
@@ -181,7 +173,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         let j = self.map.eval_jacobian(&lambda);
         self.map.set_options(work);
         let (_, jacobian) = j.ok()?;
-        let jacobian = self.output_jacobian(&endpoint, jacobian);
+        let jacobian = output_jacobian(self.goal, &endpoint, jacobian);
         if jacobian.iter().any(|v| !v.is_finite()) {
             return None;
         }

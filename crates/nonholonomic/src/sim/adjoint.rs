@@ -104,26 +104,10 @@ impl Recording {
 
 /// q(T) and C·∂q(T)/∂λ, C = `rows(q(T))` (k × n; `None`: the identity), by
 /// the discrete adjoint (module docs). `Ok(None)` when the recording would
-/// exceed [`MAX_RECORDING`] (very many steps): use the forward
-/// sensitivities then. The steps are those of a state-only integration at
-/// `opts`.
+/// exceed `limit` entries ([`MAX_RECORDING`] for the planners: very many
+/// steps): use the forward sensitivities then. The steps are those of a
+/// state-only integration at `opts`.
 pub(crate) fn output_sensitivity<M, R>(
-    sys: &M,
-    param: &Parametrization,
-    lambda: &[f64],
-    q0: &[f64],
-    opts: &IntegratorOptions,
-    rows: R,
-) -> Result<Option<OutputSensitivity>>
-where
-    M: ControlAffine + ?Sized,
-    R: FnOnce(&[f64]) -> Option<DMatrix<f64>>,
-{
-    output_sensitivity_within(sys, param, lambda, q0, opts, rows, MAX_RECORDING)
-}
-
-/// [`output_sensitivity`] with a recording of at most `limit` entries.
-fn output_sensitivity_within<M, R>(
     sys: &M,
     param: &Parametrization,
     lambda: &[f64],
@@ -308,9 +292,17 @@ mod tests {
         let q0 = [0.1, -0.2, 0.3];
         let opts = IntegratorOptions::default();
         let c = DMatrix::from_row_slice(2, 3, &[1.0, -2.0, 0.5, 0.0, 1.0, 3.0]);
-        let adj = output_sensitivity(&Unicycle, &param, &lambda, &q0, &opts, |_| Some(c.clone()))
-            .expect("adjoint")
-            .expect("recorded");
+        let adj = output_sensitivity(
+            &Unicycle,
+            &param,
+            &lambda,
+            &q0,
+            &opts,
+            |_| Some(c.clone()),
+            MAX_RECORDING,
+        )
+        .expect("adjoint")
+        .expect("recorded");
         let fwd = flow(&Unicycle, &param, &lambda, &q0, Mode::Sensitivity, &opts).expect("flow");
         let state = flow(&Unicycle, &param, &lambda, &q0, Mode::State, &opts).expect("flow");
         assert!((0..3).all(|i| (adj.state[i] - state.state[i]).abs() < 1e-11));
@@ -365,7 +357,7 @@ mod tests {
         let lambda = vec![0.3; param.n_params()];
         let opts = IntegratorOptions::default();
         let run = |limit| {
-            output_sensitivity_within(
+            output_sensitivity(
                 &Unicycle,
                 &param,
                 &lambda,
