@@ -706,6 +706,19 @@ fn sqp_refines_an_exact_sphere_maneuver_to_a_certified_minimum() {
     let q = rk4(&robot, &rep.lambda, o.harmonics, horizon, 40_000);
     let err = independent_error(&robot, &q, &zf, &xf);
     assert!(err <= 1e-9, "RK4 re-simulation error {err:e}");
+    // The Lagrangian Hessians came from the second-order discrete adjoint
+    // (JacobianMethod::Auto); the forward second-order sensitivities
+    // (27 · 28 / 2 · 15 more states) reach the same certified minimum.
+    o.planner.jacobian = nonholonomic::plan::JacobianMethod::Forward;
+    let fwd = plan_exact(&robot, &o, None).expect("plans").report;
+    let ff = fwd.refinement.as_ref().expect("refined");
+    assert_eq!(ff.reduced_hessian_pd, Some(true), "{}", ff.message);
+    assert!(
+        (fwd.control_energy - rep.control_energy).abs() <= 1e-9 * rep.control_energy,
+        "{} vs {}",
+        fwd.control_energy,
+        rep.control_energy
+    );
 }
 
 /// The exact planner's Jacobian of its 8 (sphere) or 11 (top) outputs by the

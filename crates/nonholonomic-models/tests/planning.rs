@@ -448,6 +448,64 @@ fn sqp_reaches_the_minimum_energies_of_the_src_task_set() {
     }
 }
 
+/// The SQP's Lagrangian Hessians on the integrator by the second-order
+/// discrete adjoint (`JacobianMethod::Auto`: a recorded forward-sensitivity
+/// integration swept backward) and by the forward second-order
+/// sensitivities (`Forward`) give the same minima, certified, on T01–T12
+/// and on the drift task T07 with 4 harmonics and a piecewise basis.
+#[test]
+fn sqp_hessians_by_the_adjoint_reach_the_forward_sensitivities_minima() {
+    use nonholonomic::plan::{EndpointMethod, JacobianMethod};
+    let cases: Vec<(BuiltinTask, Parametrization)> = src_tasks()
+        .into_iter()
+        .map(|bt| (bt, fourier(2, 1.0, 2)))
+        .chain([
+            (src_tasks()[6].clone(), fourier(4, 1.0, 2)),
+            (
+                src_tasks()[6].clone(),
+                Parametrization::new(
+                    BasisSpec::PiecewiseLinear { segments: 3 }
+                        .build(1.0)
+                        .expect("basis"),
+                    2,
+                ),
+            ),
+        ])
+        .collect();
+    for (bt, p) in &cases {
+        let m = build(&bt.model, &bt.params).expect("model");
+        let run = |jacobian| {
+            let opts = PlannerOptions {
+                refine_energy: true,
+                endpoint: EndpointMethod::Integrator,
+                jacobian,
+                ..PlannerOptions::default()
+            };
+            plan(&m, &bt.task, p, &opts).expect("valid")
+        };
+        let (a, f) = (run(JacobianMethod::Auto), run(JacobianMethod::Forward));
+        let name = format!(
+            "{} ({}, {} coefficients)",
+            bt.task.name,
+            p.basis().name(),
+            p.n_params()
+        );
+        for r in [&a, &f] {
+            assert_eq!(r.status, PlanStatus::Converged, "{name}: {}", r.message);
+            let s = r.refinement.as_ref().expect("refined");
+            assert_eq!(s.method, RefinementMethod::Sqp, "{name}: {}", s.message);
+            assert!(s.kkt_residual <= 1e-9, "{name}: KKT {:e}", s.kkt_residual);
+            assert_eq!(s.reduced_hessian_pd, Some(true), "{name}: {}", s.message);
+        }
+        assert!(
+            (a.control_energy - f.control_energy).abs() <= 1e-9 * f.control_energy,
+            "{name}: {} vs {}",
+            a.control_energy,
+            f.control_energy
+        );
+    }
+}
+
 #[test]
 fn sqp_refines_with_every_basis_and_more_harmonics() {
     let bt = &src_tasks()[6]; // T07, with drift

@@ -509,6 +509,28 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
         }
         sim::second_order(self.sys, self.param, lambda, &self.q0, &self.opts)
     }
+    /// K(λ) and J(λ) by the integrator's forward sensitivities with the
+    /// stage record from which the curvature Σᵢ wᵢ∇²Kᵢ follows by the
+    /// second-order discrete adjoint ([`sim::curvature`]): `None` on the
+    /// quadrature map, with [`JacobianMethod::Forward`] (which keeps the
+    /// forward second-order sensitivities) and when the record would exceed
+    /// [`sim::adjoint::MAX_RECORDING`] entries.
+    pub(crate) fn eval_recorded(
+        &self,
+        lambda: &[f64],
+    ) -> Result<Option<sim::curvature::RecordedFlow>> {
+        if self.quadrature.is_some() || self.jacobian == JacobianMethod::Forward {
+            return Ok(None);
+        }
+        sim::curvature::recorded_flow(
+            self.sys,
+            self.param,
+            lambda,
+            &self.q0,
+            &self.opts,
+            sim::adjoint::MAX_RECORDING,
+        )
+    }
     /// The function-space controllability Gramian M of eq. (7) along u = Φλ.
     pub fn gramian(&self, lambda: &[f64]) -> Result<DMatrix<f64>> {
         let f = sim::flow(

@@ -122,7 +122,17 @@ struct Point {
     jk: DMatrix<f64>,
     /// Dₑ (k × n), `None` for the identity.
     de: Option<DMatrix<f64>>,
-    hessians: crate::sim::SecondOrderFlow,
+    hessians: Curvature,
+}
+
+/// Where a point's curvature Σᵢ wᵢ∇²Kᵢ comes from.
+enum Curvature {
+    /// Every ∇²Kᵢ, from the quadrature map or the forward second-order
+    /// sensitivities.
+    Hessians(crate::sim::SecondOrderFlow),
+    /// The stage record of the forward sensitivities, swept backward for
+    /// each weight vector (the second-order discrete adjoint).
+    Recorded(crate::sim::curvature::RecordedFlow),
 }
 
 /// The factorization Jᵀ = [Y Z][R; 0].
@@ -183,7 +193,11 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 .map
                 .eval_second_order(&lambda)
                 .map_err(|e| e.to_string())?;
-            (so.state.clone(), so.jacobian.clone(), so)
+            (
+                so.state.clone(),
+                so.jacobian.clone(),
+                Curvature::Hessians(so),
+            )
         } else {
             let (endpoint, jk) = self.map.eval_jacobian(&lambda).map_err(|e| e.to_string())?;
             let loose = crate::sim::IntegratorOptions {
@@ -192,9 +206,9 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 ..full
             };
             self.map.set_options(loose);
-            let so = self.map.eval_second_order(&lambda);
+            let so = self.curvature_at(&lambda);
             self.map.set_options(full);
-            (endpoint, jk, so.map_err(|e| e.to_string())?)
+            (endpoint, jk, so?)
         };
         let c = self.goal.error(&endpoint);
         if c.iter().any(|v| !v.is_finite()) {
@@ -216,6 +230,27 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         })
     }
 
+    /// The integrator's curvature data at λ (at the map's current options):
+    /// the stage record of a forward-sensitivity integration for the
+    /// second-order adjoint sweep, or (with `JacobianMethod::Forward`, or a
+    /// record too large) the second-order forward sensitivities.
+    fn curvature_at(&self, lambda: &[f64]) -> Result<Curvature, String> {
+        if let Some(rec) = self.map.eval_recorded(lambda).map_err(|e| e.to_string())? {
+            return Ok(Curvature::Recorded(rec));
+        }
+        let (n, p) = (self.map.system().nx(), lambda.len());
+        let dim = second_order_dim(n, p);
+        if dim > MAX_SECOND_ORDER_DIM {
+            return Err(format!(
+                "the second-order sensitivities would have {dim} states (limit {MAX_SECOND_ORDER_DIM})"
+            ));
+        }
+        self.map
+            .eval_second_order(lambda)
+            .map(Curvature::Hessians)
+            .map_err(|e| e.to_string())
+    }
+
     /// Σᵢ μᵢ∇²cᵢ = Jₖᵀ(Σ μᵢ∇²eᵢ)Jₖ + Σⱼ (Dₑᵀμ)ⱼ ∇²Kⱼ.
     fn constraint_curvature(&self, pt: &Point, mu: &[f64]) -> DMatrix<f64> {
         let w: Vec<f64> = match &pt.de {
@@ -224,7 +259,10 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 .to_vec(),
             None => mu.to_vec(),
         };
-        let mut h = pt.hessians.contract(&w);
+        let mut h = match &pt.hessians {
+            Curvature::Hessians(so) => so.contract(&w),
+            Curvature::Recorded(rec) => rec.curvature(self.map.system(), &w),
+        };
         if let Some(he) = self.goal.weighted_hessian(&pt.endpoint, mu) {
             h += pt.jk.transpose() * he * &pt.jk;
         }
@@ -254,14 +292,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         log: &mut Vec<SqpIteration>,
     ) -> Result<SqpResult, String> {
         let p = start.lambda.len();
-        let n = self.map.system().nx();
         let k = start.error.len();
-        let dim = second_order_dim(n, p);
-        if dim > MAX_SECOND_ORDER_DIM && self.map.method() == EndpointMethod::Integrator {
-            return Err(format!(
-                "the second-order sensitivities would have {dim} states (limit {MAX_SECOND_ORDER_DIM})"
-            ));
-        }
         if k >= p {
             return Err(format!(
                 "{k} goal components and {p} parameters leave no freedom to minimise"
@@ -410,7 +441,16 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                     ),
                 );
             }
-            let noise = 16.0 * f64::EPSILON * merit0;
+            // The merit's noise: rounding of the energy and the end point's
+            // integration error (≈ atol + rtol·|q(T)| per component) times ρ,
+            // so that near the solution, where the predicted decrease falls
+            // below what the integrator resolves, a Newton step is not
+            // rejected for noise (T10 on the integrator had stopped at KKT
+            // 2.6e-6 that way).
+            let acc = self.map.options();
+            let qmax = inf_norm(&pt.endpoint).max(1.0);
+            let c_noise = pt.c.len() as f64 * (acc.atol + acc.rtol * qmax);
+            let noise = 16.0 * f64::EPSILON * merit0 + rho * c_noise;
             let merit = |lambda: &[f64], e: &[f64]| {
                 energy(lambda) + rho * e.iter().map(|v| v.abs()).sum::<f64>()
             };
@@ -511,6 +551,15 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         // eigenvalue within PD_TOL of zero is rounding, not curvature.
         let zero = PD_TOL * lmax.max(2.0);
         let pd = lmin > zero;
+        let target = KKT_TOL * (2.0 * inf_norm(&pt.lambda)).max(1.0);
+        let stopped = if kkt_residual > target {
+            format!(
+                "SQP: stopped where no step decreases the merit beyond the integration's \
+                 accuracy, at KKT residual {kkt_residual:.1e} (target {target:.1e}); "
+            )
+        } else {
+            String::new()
+        };
         let message = if pd {
             format!(
                 "SQP: strict local minimum (KKT residual {kkt_residual:.1e}, reduced Hessian \
@@ -527,6 +576,11 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 "SQP: KKT point (residual {kkt_residual:.1e}) whose reduced Hessian has a \
                  negative eigenvalue ({lmin:.3e}): a saddle point, not a local minimum"
             )
+        };
+        let message = if stopped.is_empty() {
+            message
+        } else {
+            format!("{stopped}{}", message.trim_start_matches("SQP: "))
         };
         let it = Iterate {
             lambda: pt.lambda.clone(),

@@ -29,7 +29,24 @@ use crate::param::Parametrization;
 use crate::system::ControlAffine;
 
 /// Stages of a DOP853 step that enter its solution.
-const STAGES: usize = 12;
+pub(super) const STAGES: usize = 12;
+
+/// For each stage s the later stages l that read kₛ, with aₗₛ: the sum
+/// Σ_{l>s} aₗₛ Ȳₗ of the adjoint sweeps.
+pub(super) fn stage_readers() -> Vec<Vec<(usize, f64)>> {
+    (0..STAGES)
+        .map(|s| {
+            (1..STAGES)
+                .filter_map(|l| {
+                    NONZERO[l - 1]
+                        .iter()
+                        .find(|(j, _)| *j == s)
+                        .map(|&(_, a)| (l, a))
+                })
+                .collect()
+        })
+        .collect()
+}
 
 /// Largest recording, in f64 entries (64 MiB): beyond it the caller is told
 /// to use the forward sensitivities instead.
@@ -197,19 +214,7 @@ fn sweep(rec: &Recording, c: &DMatrix<f64>) -> DMatrix<f64> {
     // wᵀ = Gₛᵀ k̄ₛᵀ (m × k) and the gradient's transpose (m·pb × k).
     let mut w = DMatrix::<f64>::zeros(m, k);
     let mut grad_t = DMatrix::<f64>::zeros(m * pb, k);
-    // For each stage s the later stages l that read kₛ, with aₗₛ.
-    let readers: Vec<Vec<(usize, f64)>> = (0..STAGES)
-        .map(|s| {
-            (1..STAGES)
-                .filter_map(|l| {
-                    NONZERO[l - 1]
-                        .iter()
-                        .find(|(j, _)| *j == s)
-                        .map(|&(_, a)| (l, a))
-                })
-                .collect()
-        })
-        .collect();
+    let readers = stage_readers();
     for (step, &h) in rec
         .steps
         .chunks_exact(STAGES * record)

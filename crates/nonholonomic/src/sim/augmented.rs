@@ -127,6 +127,14 @@ impl<M: ControlAffine + ?Sized> Augmented<'_, M> {
         self.ev.velocity_and_jacobian(q, u, Some(dq), Some(g), a);
     }
 
+    /// φ(t) and u(t) of the last [`Augmented::rhs`] evaluation into `phi`
+    /// and `u`.
+    pub(super) fn last_control(&self, phi: &mut [f64], u: &mut [f64]) {
+        let s = self.scratch.borrow();
+        phi.copy_from_slice(&s.phi);
+        u.copy_from_slice(&s.u);
+    }
+
     /// The augmented right-hand side at time t.
     pub(super) fn rhs(&self, t: f64, y: &[f64], dy: &mut [f64]) {
         let (n, m) = (self.ev.nx(), self.ev.nu());

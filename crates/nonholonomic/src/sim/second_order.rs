@@ -160,31 +160,18 @@ fn unpack(y: &[f64], n: usize, p: usize, evaluations: u64) -> SecondOrderFlow {
 }
 
 struct SecondOrderRhs<'a, M: ?Sized> {
-    sys: &'a M,
     param: &'a Parametrization,
     lambda: &'a [f64],
     n: usize,
     m: usize,
-    /// Coordinates the fields depend on.
-    dep: Vec<usize>,
     window: Cell<(f64, f64)>,
+    derivatives: RefCell<FieldDerivatives<'a, M>>,
     scratch: RefCell<Scratch>,
 }
 
 struct Scratch {
     phi: Vec<f64>,
     u: Vec<f64>,
-    qh: Vec<HyperDual64>,
-    fh: Vec<HyperDual64>,
-    gh: Vec<HyperDual64>,
-    f: Vec<f64>,
-    g: Vec<f64>,
-    /// A = ∂v/∂q, n × n row-major.
-    a: Vec<f64>,
-    /// ∂Gᵢⱼ/∂qₖ at [(i·m + j)·n + k].
-    dg: Vec<f64>,
-    /// ∂²vᵢ/∂qₖ∂qₗ at [(i·n + k)·n + l].
-    t2: Vec<f64>,
     /// (∇²vᵢ S) rows, n × p, for one i.
     ts: Vec<f64>,
     /// Σₖ ∂Gᵢⱼ/∂qₖ Sₖ, m × p, for one i.
@@ -193,41 +180,54 @@ struct Scratch {
     active: Vec<bool>,
 }
 
-impl<'a, M: ControlAffine + ?Sized> SecondOrderRhs<'a, M> {
-    fn new(sys: &'a M, param: &'a Parametrization, lambda: &'a [f64]) -> Self {
-        let (n, m, p) = (sys.nx(), sys.nu(), param.n_params());
+/// f, G, A = ∂v/∂q, ∂G/∂q and ∇²v of v = f + G u at a point, by hyper-dual
+/// passes (ε₁ = eₖ, ε₂ = eₗ), one per pair k ≤ l of the coordinates the
+/// fields depend on ([`ControlAffine::depends_on`]).
+pub(super) struct FieldDerivatives<'a, M: ?Sized> {
+    sys: &'a M,
+    n: usize,
+    m: usize,
+    /// Coordinates the fields depend on.
+    pub dep: Vec<usize>,
+    qh: Vec<HyperDual64>,
+    fh: Vec<HyperDual64>,
+    gh: Vec<HyperDual64>,
+    pub f: Vec<f64>,
+    pub g: Vec<f64>,
+    /// A = ∂v/∂q, n × n row-major.
+    pub a: Vec<f64>,
+    /// ∂Gᵢⱼ/∂qₖ at [(i·m + j)·n + k].
+    pub dg: Vec<f64>,
+    /// ∂²vᵢ/∂qₖ∂qₗ at [(i·n + k)·n + l].
+    pub t2: Vec<f64>,
+}
+
+impl<'a, M: ControlAffine + ?Sized> FieldDerivatives<'a, M> {
+    pub(super) fn new(sys: &'a M) -> Self {
+        let (n, m) = (sys.nx(), sys.nu());
         let zero = HyperDual64::from(0.0);
         Self {
             sys,
-            param,
-            lambda,
             n,
             m,
             dep: (0..n).filter(|&k| sys.depends_on(k)).collect(),
-            window: Cell::new((0.0, param.horizon())),
-            scratch: RefCell::new(Scratch {
-                phi: vec![0.0; param.basis().len()],
-                u: vec![0.0; m],
-                qh: vec![zero; n],
-                fh: vec![zero; n],
-                gh: vec![zero; n * m],
-                f: vec![0.0; n],
-                g: vec![0.0; n * m],
-                a: vec![0.0; n * n],
-                dg: vec![0.0; n * m * n],
-                t2: vec![0.0; n * n * n],
-                ts: vec![0.0; n * p],
-                r: vec![0.0; m * p],
-                active: vec![false; n],
-            }),
+            qh: vec![zero; n],
+            fh: vec![zero; n],
+            gh: vec![zero; n * m],
+            f: vec![0.0; n],
+            g: vec![0.0; n * m],
+            a: vec![0.0; n * n],
+            dg: vec![0.0; n * m * n],
+            t2: vec![0.0; n * n * n],
         }
     }
 
-    /// f, G, A, ∂G/∂q and ∇²v at (q, u) by hyper-dual passes.
-    fn derivatives(&self, q: &[f64], s: &mut Scratch) {
+    /// Evaluate everything at (q, u).
+    pub(super) fn eval(&mut self, q: &[f64], u: &[f64]) {
         let (n, m) = (self.n, self.m);
-        let Scratch {
-            u,
+        let Self {
+            sys,
+            dep,
             qh,
             fh,
             gh,
@@ -237,16 +237,16 @@ impl<'a, M: ControlAffine + ?Sized> SecondOrderRhs<'a, M> {
             dg,
             t2,
             ..
-        } = s;
+        } = self;
         a.iter_mut().for_each(|v| *v = 0.0);
         dg.iter_mut().for_each(|v| *v = 0.0);
         t2.iter_mut().for_each(|v| *v = 0.0);
-        if self.dep.is_empty() {
-            self.sys.fields(q, f, g);
+        if dep.is_empty() {
+            sys.fields(q, f, g);
             return;
         }
-        for (ik, &k) in self.dep.iter().enumerate() {
-            for &l in &self.dep[ik..] {
+        for (ik, &k) in dep.iter().enumerate() {
+            for &l in &dep[ik..] {
                 for (i, v) in qh.iter_mut().enumerate() {
                     *v = HyperDual64::new(
                         q[i],
@@ -255,7 +255,7 @@ impl<'a, M: ControlAffine + ?Sized> SecondOrderRhs<'a, M> {
                         0.0,
                     );
                 }
-                self.sys.fields(qh, fh, gh);
+                sys.fields(qh, fh, gh);
                 for i in 0..n {
                     let mut second = fh[i].eps1eps2;
                     for j in 0..m {
@@ -282,6 +282,27 @@ impl<'a, M: ControlAffine + ?Sized> SecondOrderRhs<'a, M> {
             }
         }
     }
+}
+
+impl<'a, M: ControlAffine + ?Sized> SecondOrderRhs<'a, M> {
+    fn new(sys: &'a M, param: &'a Parametrization, lambda: &'a [f64]) -> Self {
+        let (n, m, p) = (sys.nx(), sys.nu(), param.n_params());
+        Self {
+            param,
+            lambda,
+            n,
+            m,
+            window: Cell::new((0.0, param.horizon())),
+            derivatives: RefCell::new(FieldDerivatives::new(sys)),
+            scratch: RefCell::new(Scratch {
+                phi: vec![0.0; param.basis().len()],
+                u: vec![0.0; m],
+                ts: vec![0.0; n * p],
+                r: vec![0.0; m * p],
+                active: vec![false; n],
+            }),
+        }
+    }
 
     fn eval(&self, t: f64, y: &[f64], dy: &mut [f64]) {
         let (n, m) = (self.n, self.m);
@@ -295,19 +316,17 @@ impl<'a, M: ControlAffine + ?Sized> SecondOrderRhs<'a, M> {
             t
         };
         self.param.eval(te, self.lambda, &mut s.phi, &mut s.u);
-        self.derivatives(&y[..n], s);
+        let mut d = self.derivatives.borrow_mut();
+        d.eval(&y[..n], &s.u);
+        let FieldDerivatives {
+            f, g, a, dg, t2, ..
+        } = &*d;
         let Scratch {
             phi,
             u,
-            f,
-            g,
-            a,
-            dg,
-            t2,
             ts,
             r,
             active,
-            ..
         } = s;
         let pb = phi.len();
         let p = pb * m;
