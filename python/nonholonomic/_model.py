@@ -437,7 +437,9 @@ class Model:
         ``jacobian``: how the integrator computes the goal's Jacobian —
         ``"auto"`` (the adjoint for goals with few outputs against many
         coefficients, such as the Chaplygin maneuvers), ``"forward"``
-        (sensitivities) or ``"adjoint"`` (``plan --jacobian``).
+        (sensitivities) or ``"adjoint"`` (``plan --jacobian``); with
+        ``refine_energy`` also the SQP's Hessians: by the second-order
+        adjoint, or with ``"forward"`` by the second-order sensitivities.
 
         Non-convergence is the result's ``status``; bad input raises
         ``ValueError`` with the command line's message."""

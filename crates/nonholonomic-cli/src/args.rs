@@ -425,7 +425,9 @@ pub struct PlanArgs {
     pub endpoint: EndpointArg,
     /// Jacobian of the goal on the integrator: auto (the adjoint for goals
     /// with few outputs against many coefficients, such as the Chaplygin
-    /// maneuvers), forward (sensitivities), or adjoint.
+    /// maneuvers), forward (sensitivities), or adjoint; with
+    /// --refine-energy also the SQP's Hessians (the second-order adjoint,
+    /// or with forward the second-order sensitivities).
     #[arg(long, value_enum, default_value = "auto")]
     pub jacobian: JacobianArg,
 }

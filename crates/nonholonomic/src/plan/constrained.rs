@@ -1157,9 +1157,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         let n = lin.endpoint.len();
         let identity = DMatrix::identity(p, p) * 2.0;
         let active: Vec<usize> = (0..pi.len()).filter(|&i| pi[i] > 0.0).collect();
-        if second_order_dim(n, p) > MAX_SECOND_ORDER_DIM
-            || (mu.iter().all(|v| *v == 0.0) && active.is_empty())
-        {
+        if mu.iter().all(|v| *v == 0.0) && active.is_empty() {
             return identity;
         }
         let r = s.rows.len().max(1);
@@ -1171,6 +1169,50 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             ..full
         };
         let map = &self.map;
+        let de = self.goal.jacobian(&lin.endpoint);
+        let wk: Vec<f64> = match &de {
+            Some(d) => (d.transpose() * DVector::from_column_slice(mu))
+                .as_slice()
+                .to_vec(),
+            None => mu.to_vec(),
+        };
+        let goal_curvature = |w: &mut DMatrix<f64>| {
+            if let Some(he) = self.goal.weighted_hessian(&lin.endpoint, mu) {
+                *w += lin.jk.transpose() * he * &lin.jk;
+            }
+        };
+        // On the integrator: the second-order adjoint of one forward-
+        // sensitivity integration stopped at the active times, its adjoint
+        // jumping by −πₖ∂γₖ/∂q there (sim::curvature).
+        if let Ok(Some(rec)) = map.recorded_at(&lin.lambda, &times, &loose) {
+            let mut w = identity.clone();
+            goal_curvature(&mut w);
+            let mut jumps = vec![vec![0.0; n]; times.len()];
+            for &i in &active {
+                let t = s.times[i / r];
+                let Some(k) = times.iter().position(|x| *x == t) else {
+                    continue;
+                };
+                let stop = &rec.stops[k];
+                if let Some((wq, explicit)) =
+                    s.constraints
+                        .curvature_parts(s.rows[i % r].0, &stop.state, &stop.jacobian)
+                {
+                    jumps[k]
+                        .iter_mut()
+                        .zip(&wq)
+                        .for_each(|(j, v)| *j -= pi[i] * v);
+                    if let Some(e) = explicit {
+                        w -= e * pi[i];
+                    }
+                }
+            }
+            w += rec.curvature_with(map.system(), &wk, &jumps);
+            return with_reduction(w, lin, pi, identity);
+        }
+        if second_order_dim(n, p) > MAX_SECOND_ORDER_DIM {
+            return identity;
+        }
         let precomputed = lin
             .curved
             .as_ref()
@@ -1200,17 +1242,8 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             return identity;
         };
         let mut w = identity.clone();
-        let de = self.goal.jacobian(&lin.endpoint);
-        let wk: Vec<f64> = match &de {
-            Some(d) => (d.transpose() * DVector::from_column_slice(mu))
-                .as_slice()
-                .to_vec(),
-            None => mu.to_vec(),
-        };
         w += end.contract(&wk);
-        if let Some(he) = self.goal.weighted_hessian(&lin.endpoint, mu) {
-            w += lin.jk.transpose() * he * &lin.jk;
-        }
+        goal_curvature(&mut w);
         for &i in &active {
             let t = s.times[i / r];
             let Some(k) = times.iter().position(|x| *x == t) else {
@@ -1220,26 +1253,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 w -= c * pi[i];
             }
         }
-        // The local reduction (module docs): an active moving sample stands
-        // for g(λ) = min_t γ(t, λ), whose Hessian is
-        // ∇²γ − γ_tλ γ_tλᵀ / γ_tt at the minimizer (t* moves with λ by
-        // dt*/dλ = −γ_tλ/γ_tt); in W = ... − π∇²g this adds
-        // π γ_tλ γ_tλᵀ / γ_tt ⪰ 0, the stiffness against rolling the
-        // touching point along the limit.
-        for (i, g_tl, g_tt) in &lin.reduction {
-            if let Some(&pk) = pi.get(*i)
-                && pk > 0.0
-                && *g_tt > 0.0
-            {
-                w += g_tl * g_tl.transpose() * (pk / g_tt);
-            }
-        }
-        let w = (&w + w.transpose()) * 0.5;
-        if w.iter().all(|v| v.is_finite()) {
-            w
-        } else {
-            identity
-        }
+        with_reduction(w, lin, pi, identity)
     }
 
     /// SQP on min |λ|² over the sampled problem from the feasible `lin`.
@@ -1734,6 +1748,36 @@ pub(super) fn enforce<M: ControlAffine + ?Sized>(
         None,
     );
     with_check(r, c)
+}
+
+/// W plus the local reduction's terms, symmetrized; `identity` (2I) where
+/// W is not finite.
+fn with_reduction(
+    mut w: DMatrix<f64>,
+    lin: &Lin,
+    pi: &[f64],
+    identity: DMatrix<f64>,
+) -> DMatrix<f64> {
+    // The local reduction (module docs): an active moving sample stands
+    // for g(λ) = min_t γ(t, λ), whose Hessian is
+    // ∇²γ − γ_tλ γ_tλᵀ / γ_tt at the minimizer (t* moves with λ by
+    // dt*/dλ = −γ_tλ/γ_tt); in W = ... − π∇²g this adds
+    // π γ_tλ γ_tλᵀ / γ_tt ⪰ 0, the stiffness against rolling the
+    // touching point along the limit.
+    for (i, g_tl, g_tt) in &lin.reduction {
+        if let Some(&pk) = pi.get(*i)
+            && pk > 0.0
+            && *g_tt > 0.0
+        {
+            w += g_tl * g_tl.transpose() * (pk / g_tt);
+        }
+    }
+    let w = (&w + w.transpose()) * 0.5;
+    if w.iter().all(|v| v.is_finite()) {
+        w
+    } else {
+        identity
+    }
 }
 
 #[cfg(test)]

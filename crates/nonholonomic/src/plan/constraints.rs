@@ -416,19 +416,38 @@ impl Constraints {
     /// (q, S and ∇²qᵢ): ±∇²qᵢ for a state bound, 0 for an input bound,
     /// Sᵀ∇²h S + Σᵢ ∂ᵢh ∇²qᵢ for a path constraint.
     pub(crate) fn curvature(&self, row: Row, so: &sim::SecondOrderFlow) -> Option<DMatrix<f64>> {
+        let (w, explicit) = self.curvature_parts(row, &so.state, &so.jacobian)?;
+        let mut out = so.contract(&w);
+        if let Some(e) = explicit {
+            out += e;
+        }
+        Some(out)
+    }
+
+    /// ∇²γ of `row` at a sample as Σᵢ wᵢ∇²qᵢ plus an explicit part, from q
+    /// and S = ∂q/∂λ there: (±eᵢ, none) for a state bound, (∇h, Sᵀ∇²h S) for
+    /// a path constraint, `None` for an input bound (linear in λ).
+    pub(crate) fn curvature_parts(
+        &self,
+        row: Row,
+        q: &[f64],
+        s: &DMatrix<f64>,
+    ) -> Option<(Vec<f64>, Option<DMatrix<f64>>)> {
+        let unit = |i: usize, sign: f64| {
+            let mut w = vec![0.0; q.len()];
+            w[i] = sign;
+            w
+        };
         match row {
-            Row::StateLower(i, _) => Some(so.hessians[i].clone()),
-            Row::StateUpper(i, _) => Some(-&so.hessians[i]),
+            Row::StateLower(i, _) => Some((unit(i, 1.0), None)),
+            Row::StateUpper(i, _) => Some((unit(i, -1.0), None)),
             Row::InputLower(..) | Row::InputUpper(..) => None,
             Row::Path(c) => {
                 let h = &self.path[c].h;
-                let n = so.state.len();
-                let mut grad = vec![0.0; n];
-                h.value_gradient(&so.state, &mut grad);
-                let hq = h.hessian(&so.state);
-                let mut out = so.jacobian.transpose() * hq * &so.jacobian;
-                out += so.contract(&grad);
-                Some(out)
+                let mut grad = vec![0.0; q.len()];
+                h.value_gradient(q, &mut grad);
+                let hq = h.hessian(q);
+                Some((grad, Some(s.transpose() * hq * s)))
             }
         }
     }

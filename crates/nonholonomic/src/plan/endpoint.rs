@@ -519,15 +519,26 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
         &self,
         lambda: &[f64],
     ) -> Result<Option<sim::curvature::RecordedFlow>> {
+        self.recorded_at(lambda, &[], &self.opts)
+    }
+    /// [`EndpointMap::eval_recorded`] stopping at the sample `times`
+    /// (non-decreasing, within [0, T]) and integrated at `opts`.
+    pub(crate) fn recorded_at(
+        &self,
+        lambda: &[f64],
+        times: &[f64],
+        opts: &IntegratorOptions,
+    ) -> Result<Option<sim::curvature::RecordedFlow>> {
         if self.quadrature.is_some() || self.jacobian == JacobianMethod::Forward {
             return Ok(None);
         }
-        sim::curvature::recorded_flow(
+        sim::curvature::recorded_flow_at(
             self.sys,
             self.param,
             lambda,
             &self.q0,
-            &self.opts,
+            times,
+            opts,
             sim::adjoint::MAX_RECORDING,
         )
     }

@@ -168,7 +168,11 @@ impl EndpointMethod {
 
 /// How the integrator computes the Jacobian (∂e/∂q)·∂K/∂λ of the goal's
 /// error e (k outputs) in the Newton iteration (the quadrature map of a
-/// cascade has its own).
+/// cascade has its own), and the minimum-energy SQP's Lagrangian Hessians:
+/// by the second-order discrete adjoint ([`crate::sim`]'s `curvature`: a
+/// recorded forward-sensitivity integration swept backward, n·p states)
+/// except with `Forward`, which integrates the n·p(p+1)/2 second-order
+/// sensitivities.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum JacobianMethod {

@@ -36,7 +36,7 @@ use super::augmented::{Augmented, Mode};
 use super::dop853::{Call, Dop853};
 use super::dop853_tableau::B;
 use super::second_order::FieldDerivatives;
-use super::{IntegratorOptions, segment_grid, step_error, validate};
+use super::{IntegratorOptions, sampled_segments, step_error, validate};
 use crate::error::{Error, Result, check_finite};
 use crate::param::Parametrization;
 use crate::system::ControlAffine;
@@ -56,6 +56,19 @@ pub struct RecordedFlow {
     /// u(tₛ)); the open (unaccepted) step's records at the end.
     steps: Vec<f64>,
     sizes: Vec<f64>,
+    /// The sample stops of [`recorded_flow_at`], in the order of its times.
+    pub stops: Vec<Stop>,
+}
+
+/// The flow at a sample time: q(tₖ), ∂q(tₖ)/∂λ and how many accepted steps
+/// lie before tₖ (the integration stops there exactly).
+#[derive(Debug, Clone)]
+pub struct Stop {
+    /// q(tₖ).
+    pub state: Vec<f64>,
+    /// ∂q(tₖ)/∂λ (n × p).
+    pub jacobian: DMatrix<f64>,
+    steps: usize,
 }
 
 impl RecordedFlow {
@@ -67,7 +80,28 @@ impl RecordedFlow {
     /// Σᵢ wᵢ∇²qᵢ(T) (p × p, symmetrized) by the backward sweep of the
     /// module docs; `sys` must be the system the flow was recorded for.
     pub fn curvature<M: ControlAffine + ?Sized>(&self, sys: &M, w: &[f64]) -> DMatrix<f64> {
+        self.curvature_with(sys, w, &[])
+    }
+
+    /// ∇²(wᵀq(T) + Σₖ vₖᵀq(tₖ)) for weights `at_stops[k]` = vₖ on the
+    /// stops (fewer than the stops: the others weigh nothing): the sweep's
+    /// adjoint ȳ jumps by vₖ where it crosses tₖ.
+    pub fn curvature_with<M: ControlAffine + ?Sized>(
+        &self,
+        sys: &M,
+        w: &[f64],
+        at_stops: &[Vec<f64>],
+    ) -> DMatrix<f64> {
         let (n, m, pb) = (self.n, self.m, self.pb);
+        // Jumps by the number of steps before them (q(0) does not depend
+        // on λ: a stop at the start weighs nothing).
+        let jumps: Vec<(usize, &[f64])> = self
+            .stops
+            .iter()
+            .zip(at_stops)
+            .filter(|(st, _)| st.steps > 0)
+            .map(|(st, v)| (st.steps, v.as_slice()))
+            .collect();
         let p = m * pb;
         let record = self.record();
         let readers = stage_readers();
@@ -86,11 +120,15 @@ impl RecordedFlow {
         let stages = self.sizes.len() * STAGES;
         let mut phis = Vec::with_capacity(stages * pb);
         let mut xs = Vec::with_capacity(stages * m * p);
-        for (step, &h) in self.steps[..used]
+        for (index, (step, &h)) in self.steps[..used]
             .chunks_exact(STAGES * record)
             .zip(&self.sizes)
+            .enumerate()
             .rev()
         {
+            for (_, v) in jumps.iter().filter(|(k, _)| *k == index + 1) {
+                ybar.iter_mut().zip(v.iter()).for_each(|(y, d)| *y += d);
+            }
             for s in (0..STAGES).rev() {
                 let data = &step[s * record..(s + 1) * record];
                 let (y, rest) = data.split_at(n);
@@ -199,18 +237,30 @@ impl RecordedFlow {
 }
 
 /// q(T) and J by the forward sensitivities (the integration of
-/// [`super::flow`] in [`Mode::Sensitivity`], step for step), recording the
-/// stages for [`RecordedFlow::curvature`]. `Ok(None)` when the record would
+/// [`super::flow`] in [`Mode::Sensitivity`]; without sample `times` step
+/// for step the same), recording the stages for the backward sweeps of
+/// [`RecordedFlow::curvature`]. The integration stops exactly at the
+/// `times` (non-decreasing, within [0, T]), where it keeps the flow
+/// ([`RecordedFlow::stops`], in order) for the weights of
+/// [`RecordedFlow::curvature_with`]. `Ok(None)` when the record would
 /// exceed `limit` entries: use the second-order sensitivities then.
-pub fn recorded_flow<M: ControlAffine + ?Sized>(
+pub fn recorded_flow_at<M: ControlAffine + ?Sized>(
     sys: &M,
     param: &Parametrization,
     lambda: &[f64],
     q0: &[f64],
+    times: &[f64],
     opts: &IntegratorOptions,
     limit: usize,
 ) -> Result<Option<RecordedFlow>> {
     validate(sys, param, lambda, q0)?;
+    let t_end = param.horizon();
+    if times.windows(2).any(|w| w[1] < w[0]) || times.iter().any(|t| !(0.0..=t_end).contains(t)) {
+        return Err(Error::InvalidOption {
+            what: "sample times".into(),
+            reason: format!("they must be non-decreasing and within [0, {t_end}]"),
+        });
+    }
     let (n, m, pb) = (sys.nx(), sys.nu(), param.basis().len());
     let p = m * pb;
     let aug = Augmented::new(sys, param, lambda, Mode::Sensitivity);
@@ -222,50 +272,70 @@ pub fn recorded_flow<M: ControlAffine + ?Sized>(
         pb,
         steps: Vec::new(),
         sizes: Vec::new(),
+        stops: Vec::with_capacity(times.len()),
     };
     let record = out.record();
     out.steps.resize(STAGES * record, 0.0);
     let mut overflow = false;
     let mut y = aug.initial(q0);
     let mut ig = Dop853::new(y.len());
-    for w in segment_grid(param).windows(2) {
-        aug.set_window(w[0], w[1]);
-        ig.integrate_tagged(
-            |call, t, y, dy| {
-                aug.rhs(t, y, dy);
-                let s = match call {
-                    Call::Start => 0,
-                    Call::Stage(s) => s,
-                    Call::Accepted(h) => {
-                        let size = STAGES * record;
-                        if out.steps.len() + size > limit {
-                            overflow = true;
-                        } else {
-                            out.sizes.push(h);
-                            out.steps.resize(out.steps.len() + size, 0.0);
-                        }
-                        0
-                    }
-                    Call::Trial | Call::Dense => return,
-                };
-                let open = out.sizes.len() * STAGES * record;
-                let slot = &mut out.steps[open + s * record..open + (s + 1) * record];
-                let (state, rest) = slot.split_at_mut(n + n * p);
-                state.copy_from_slice(y);
-                let (phi, u) = rest.split_at_mut(pb);
-                aug.last_control(phi, u);
-            },
-            w[0],
-            w[1],
-            &mut y,
-            opts,
-            &[],
-            |_, _| {},
-            |_, _| {},
-        )
-        .map_err(|e| step_error(e, opts))?;
-        if overflow {
-            return Ok(None);
+    let tol = 1e-12 * t_end;
+    let stop = |y: &[f64], steps: usize| Stop {
+        state: y[..n].to_vec(),
+        jacobian: DMatrix::from_row_slice(n, p, &y[n..n + n * p]),
+        steps,
+    };
+    for (t0, t1, local) in sampled_segments(param, times) {
+        aug.set_window(t0, t1);
+        let mut a = t0;
+        let ends = local
+            .iter()
+            .map(|&b| (b, true))
+            .chain(std::iter::once((t1, false)));
+        for (b, sample) in ends {
+            if b > a + tol {
+                ig.integrate_tagged(
+                    |call, t, y, dy| {
+                        aug.rhs(t, y, dy);
+                        let s = match call {
+                            Call::Start => 0,
+                            Call::Stage(s) => s,
+                            Call::Accepted(h) => {
+                                let size = STAGES * record;
+                                if out.steps.len() + size > limit {
+                                    overflow = true;
+                                } else {
+                                    out.sizes.push(h);
+                                    out.steps.resize(out.steps.len() + size, 0.0);
+                                }
+                                0
+                            }
+                            Call::Trial | Call::Dense => return,
+                        };
+                        let open = out.sizes.len() * STAGES * record;
+                        let slot = &mut out.steps[open + s * record..open + (s + 1) * record];
+                        let (state, rest) = slot.split_at_mut(n + n * p);
+                        state.copy_from_slice(y);
+                        let (phi, u) = rest.split_at_mut(pb);
+                        aug.last_control(phi, u);
+                    },
+                    a,
+                    b,
+                    &mut y,
+                    opts,
+                    &[],
+                    |_, _| {},
+                    |_, _| {},
+                )
+                .map_err(|e| step_error(e, opts))?;
+                if overflow {
+                    return Ok(None);
+                }
+                a = b;
+            }
+            if sample {
+                out.stops.push(stop(&y, out.sizes.len()));
+            }
         }
     }
     check_finite("integrated state", &y).map_err(|_| Error::Integration {
@@ -316,7 +386,7 @@ mod tests {
             atol: 1e-12,
             ..IntegratorOptions::default()
         };
-        let rec = recorded_flow(&Curved, &param, &lambda, &q0, &opts, usize::MAX)
+        let rec = recorded_flow_at(&Curved, &param, &lambda, &q0, &[], &opts, usize::MAX)
             .expect("integrates")
             .expect("recorded");
         // K and J are those of the plain forward sensitivities, bit for bit.
@@ -347,6 +417,57 @@ mod tests {
         check(BasisSpec::PiecewiseLinear { segments: 4 });
     }
 
+    /// Weights on the states at sample times (inside segments, on a
+    /// breakpoint, at 0, at T, repeated) make the adjoint jump there: the
+    /// curvature equals the sum of the second-order flows' contractions.
+    #[test]
+    fn stop_weights_match_the_second_order_flows_at_the_samples() {
+        use crate::sim::second_order_at;
+        for spec in [
+            BasisSpec::Fourier { harmonics: 2 },
+            BasisSpec::PiecewiseLinear { segments: 4 },
+        ] {
+            let param = Parametrization::new(spec.build(2.0).expect("basis"), 2);
+            let p = param.n_params();
+            let lambda: Vec<f64> = (0..p).map(|i| 0.5 * ((i as f64) * 0.9).sin()).collect();
+            let q0 = [0.2, 0.1, -0.3];
+            let opts = IntegratorOptions {
+                rtol: 1e-12,
+                atol: 1e-12,
+                ..IntegratorOptions::default()
+            };
+            let times = [0.0, 0.37, 0.5, 0.5, 1.21, 2.0];
+            let rec = recorded_flow_at(&Curved, &param, &lambda, &q0, &times, &opts, usize::MAX)
+                .expect("integrates")
+                .expect("recorded");
+            let flows =
+                second_order_at(&Curved, &param, &lambda, &q0, &times, &opts).expect("flows");
+            assert_eq!(rec.stops.len(), times.len());
+            for (st, f) in rec.stops.iter().zip(&flows) {
+                let ds = st
+                    .state
+                    .iter()
+                    .zip(&f.state)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                assert!(ds < 1e-10, "state {ds:e}");
+                assert!((&st.jacobian - &f.jacobian).abs().max() < 1e-9);
+            }
+            let w = [0.4, 1.1, -0.6];
+            let v: Vec<Vec<f64>> = (0..times.len())
+                .map(|k| (0..3).map(|i| ((k * 3 + i) as f64 * 0.7).cos()).collect())
+                .collect();
+            let mut reference = flows[times.len()].contract(&w);
+            for (f, vk) in flows.iter().zip(&v) {
+                reference += f.contract(vk);
+            }
+            let hess = rec.curvature_with(&Curved, &w, &v);
+            let scale = reference.abs().max();
+            let diff = (&hess - &reference).abs().max();
+            assert!(diff < 1e-8 * scale, "{spec:?}: {diff:e} of {scale}");
+        }
+    }
+
     /// A record beyond its limit is reported (`None`), not truncated.
     #[test]
     fn an_oversized_record_is_refused() {
@@ -359,7 +480,8 @@ mod tests {
         let lambda = vec![0.3; param.n_params()];
         let opts = IntegratorOptions::default();
         let run = |limit| {
-            recorded_flow(&Curved, &param, &lambda, &[0.0; 3], &opts, limit).expect("integrates")
+            recorded_flow_at(&Curved, &param, &lambda, &[0.0; 3], &[], &opts, limit)
+                .expect("integrates")
         };
         assert!(run(100).is_none());
         assert!(run(usize::MAX).is_some());
