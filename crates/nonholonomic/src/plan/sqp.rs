@@ -113,6 +113,8 @@ pub(super) fn kkt(it: &Iterate, cutoff: f64) -> (Vec<f64>, f64) {
 
 /// A point of the SQP iteration with its first and second derivatives.
 struct Point {
+    /// The integrator's relative tolerance of K and J here.
+    rtol: f64,
     lambda: Vec<f64>,
     endpoint: Vec<f64>,
     c: Vec<f64>,
@@ -186,7 +188,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
     /// the second-order one at `hessian_rtol` (they only steer the step: a
     /// relative error ε in W makes the local rate ε instead of quadratic).
     fn sqp_point(&mut self, lambda: Vec<f64>, hessian_rtol: f64) -> Result<Point, String> {
-        let full = self.base_integrator();
+        let full = *self.map.options();
         let (endpoint, jk, so) = if self.map.method() == EndpointMethod::Quadrature {
             // One quadrature pass gives K, J and the Hessians at full accuracy.
             let so = self
@@ -220,6 +222,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             None => jk.clone(),
         };
         Ok(Point {
+            rtol: full.rtol,
             lambda,
             endpoint,
             c,
@@ -300,7 +303,19 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         }
         let tol = self.opts.tol;
         let energy_before = energy(&start.lambda);
-        self.map.set_options(self.base_integrator());
+        // Inexact SQP on the integrator: far from the solution K, J and the
+        // line search's trials are integrated at the working tolerance of
+        // the Newton iteration (1e-4·r², r the larger of the relative KKT
+        // residual and the goal error, clamped to [rtol, 1e-6]); a point
+        // that looks converged, or where no step makes progress, is
+        // evaluated again at the full accuracy before it is taken.
+        let base = self.base_integrator();
+        let inexact = self.map.method() == EndpointMethod::Integrator;
+        self.map.set_options(if inexact {
+            self.working_options(1.0)
+        } else {
+            base
+        });
         let mut pt = self.sqp_point(start.lambda.clone(), HESSIAN_RTOL_FAR)?;
         let mut short_steps = 0usize;
         for iter in 0..=MAX_SQP {
@@ -332,6 +347,11 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 return Err("the reduced Hessian is not finite".into());
             }
             let converged = kkt_res <= KKT_TOL * inf_norm(g.as_slice()).max(1.0) && cnorm <= tol;
+            if converged && pt.rtol > base.rtol {
+                self.map.set_options(base);
+                pt = self.sqp_point(pt.lambda, HESSIAN_RTOL)?;
+                continue;
+            }
             if converged || iter == MAX_SQP {
                 if !converged {
                     return Err(format!(
@@ -417,6 +437,11 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             // changes anything measurable: stop where the last point is.
             // Where no step makes progress: the current point, if it meets
             // the goal, else the reason.
+            if pt.rtol > base.rtol && (dnorm <= 1e-13 * norm(&pt.lambda).max(1.0) || slope >= 0.0) {
+                self.map.set_options(base);
+                pt = self.sqp_point(pt.lambda, HESSIAN_RTOL)?;
+                continue;
+            }
             let stop_here = |pt: Point, log: &mut Vec<SqpIteration>, why: String| {
                 if cnorm <= tol {
                     Ok(self.sqp_result(
@@ -489,6 +514,11 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 }
                 alpha *= 0.5;
             }
+            if accepted.is_none() && pt.rtol > base.rtol {
+                self.map.set_options(base);
+                pt = self.sqp_point(pt.lambda, HESSIAN_RTOL)?;
+                continue;
+            }
             let Some((lambda, alpha, soc)) = accepted else {
                 return stop_here(
                     pt,
@@ -531,6 +561,10 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             // the relative KKT residual, 1e-3·r clamped to [1e-8, 1e-5].
             let relative = kkt_res / inf_norm(g.as_slice()).max(1.0);
             let hessian_rtol = (1e-3 * relative).clamp(HESSIAN_RTOL, HESSIAN_RTOL_FAR);
+            if inexact {
+                self.map
+                    .set_options(self.working_options(relative.max(cnorm)));
+            }
             pt = self.sqp_point(lambda, hessian_rtol)?;
         }
         Err(format!("no KKT point within {MAX_SQP} iterations"))
