@@ -192,6 +192,25 @@ def test_plan_endpoint_methods(cli, endpoint):
         nh.Model("chaplygin-sphere").plan(endpoint=endpoint)
 
 
+@pytest.mark.parametrize("jacobian", ["forward", "auto"])
+def test_refined_plan_hessians_on_the_integrator(cli, jacobian):
+    # The SQP's Hessians on the integrator: the second-order adjoint (auto)
+    # or the forward second-order sensitivities reach the same certified
+    # minimum, as the CLI does.
+    m = nh.Model("src-manipulator")
+    r = m.plan(endpoint="integrator", refine_energy=True, harmonics=4, jacobian=jacobian)
+    _, out, _ = cli(
+        "plan", "--json", "--refine-energy", "--endpoint", "integrator", "--harmonics", "4",
+        "--jacobian", jacobian,
+    )
+    same(r.to_dict(), out)
+    assert r.converged
+    refinement = r.to_dict()["refinement"]
+    assert refinement["reduced_hessian_pd"] and refinement["kkt_residual"] <= 1e-9
+    quadrature = m.plan(refine_energy=True, harmonics=4)
+    assert abs(quadrature.control_energy - r.control_energy) < 1e-8 * r.control_energy
+
+
 @pytest.mark.parametrize("jacobian", ["forward", "adjoint"])
 def test_plan_jacobian_methods(cli, jacobian):
     # The Chaplygin sphere's maneuver (8 outputs, 51 coefficients): `auto`
