@@ -271,6 +271,17 @@ class PlanResult:
         return None if v is None else str(v)
 
     @property
+    def derivatives(self) -> dict[str, str | None] | None:
+        """How the plan's derivatives were computed: ``{"jacobian": ...,
+        "hessian": ...}`` with ``"quadrature"``, ``"forward"`` (sensitivities)
+        or ``"adjoint"`` (the goal's Jacobian in the last iteration phase;
+        the minimum-energy SQP's Hessians, None without refinement)."""
+        v = self._d.get("derivatives")
+        if not isinstance(v, dict):
+            return None
+        return {k: (None if v.get(k) is None else str(v.get(k))) for k in ("jacobian", "hessian")}
+
+    @property
     def max_constraint_violation(self) -> float | None:
         """The worst violation of the plan's limits on the dense check grid
         (None for a plan without limits); ``to_dict()["constraints"]`` has

@@ -207,6 +207,11 @@ def test_refined_plan_hessians_on_the_integrator(cli, jacobian):
     assert r.converged
     refinement = r.to_dict()["refinement"]
     assert refinement["reduced_hessian_pd"] and refinement["kkt_residual"] <= 1e-9
+    assert r.derivatives == {
+        "jacobian": "forward",
+        "hessian": "adjoint" if jacobian == "auto" else "forward",
+    }
+    assert m.plan().derivatives == {"jacobian": "quadrature", "hessian": None}
     quadrature = m.plan(refine_energy=True, harmonics=4)
     assert abs(quadrature.control_energy - r.control_energy) < 1e-8 * r.control_energy
 

@@ -765,6 +765,13 @@ fn adjoint_output_jacobian_matches_forward_sensitivities() {
             plan_exact(&robot, &o, None).expect("plan").report
         };
         let (a, f) = (plan(JacobianMethod::Adjoint), plan(JacobianMethod::Forward));
+        assert_eq!(
+            (a.derivatives.jacobian, f.derivatives.jacobian),
+            (
+                Some(nonholonomic::plan::DerivativeMethod::Adjoint),
+                Some(nonholonomic::plan::DerivativeMethod::Forward)
+            )
+        );
         assert!(
             a.status.is_success() && f.status.is_success(),
             "{} / {}",

@@ -455,7 +455,7 @@ fn sqp_reaches_the_minimum_energies_of_the_src_task_set() {
 /// and on the drift task T07 with 4 harmonics and a piecewise basis.
 #[test]
 fn sqp_hessians_by_the_adjoint_reach_the_forward_sensitivities_minima() {
-    use nonholonomic::plan::{EndpointMethod, JacobianMethod};
+    use nonholonomic::plan::{DerivativeMethod, EndpointMethod, JacobianMethod};
     let cases: Vec<(BuiltinTask, Parametrization)> = src_tasks()
         .into_iter()
         .map(|bt| (bt, fourier(2, 1.0, 2)))
@@ -484,6 +484,8 @@ fn sqp_hessians_by_the_adjoint_reach_the_forward_sensitivities_minima() {
             plan(&m, &bt.task, p, &opts).expect("valid")
         };
         let (a, f) = (run(JacobianMethod::Auto), run(JacobianMethod::Forward));
+        assert_eq!(a.derivatives.hessian, Some(DerivativeMethod::Adjoint));
+        assert_eq!(f.derivatives.hessian, Some(DerivativeMethod::Forward));
         let name = format!(
             "{} ({}, {} coefficients)",
             bt.task.name,

@@ -9,7 +9,8 @@ use std::time::Instant;
 
 use nonholonomic::param::{BasisSpec, Control};
 use nonholonomic::plan::{
-    ConstraintMargin, EnergyRefinement, Method, PlanStatus, PlannerOptions, SingularStart,
+    ConstraintMargin, Derivatives, EnergyRefinement, Method, PlanStatus, PlannerOptions,
+    SingularStart,
 };
 use nonholonomic::sim::{self, IntegratorOptions, Trajectory};
 use nonholonomic::system::ControlAffine;
@@ -332,6 +333,10 @@ pub struct ManeuverPlan {
     /// Exact planner: the perturbative plan of the same maneuver, if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub perturbative_plan: Option<PerturbativeSummary>,
+    /// Exact planner: how the output Jacobian and the SQP's Hessians were
+    /// computed (forward sensitivities or the discrete adjoint).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub derivatives: Option<Derivatives>,
     /// The motion in the paper's coordinates (not serialized).
     /// Each limit's smallest margin on the dense check grid and where
     /// (exact plans with limits only).
@@ -664,6 +669,7 @@ pub(crate) fn plan(
             refinement: None,
             control: None,
             perturbative_plan: None,
+            derivatives: None,
             constraints: None,
             max_constraint_violation: None,
             constraint_check_points: None,
@@ -799,6 +805,7 @@ pub(crate) fn plan(
         refinement: rep.refinement.clone(),
         control: Some(Control::new(ex.basis, horizon, param.split(&rep.lambda))),
         perturbative_plan: perturbative.as_ref().map(PerturbativeSummary::from),
+        derivatives: Some(rep.derivatives),
         max_constraint_violation: rep.constraints.as_ref().map(|c| c.max_constraint_violation),
         constraint_check_points: rep.constraints.as_ref().map(|c| c.checked_points),
         constraints: rep.constraints.as_ref().map(|c| c.constraints.clone()),

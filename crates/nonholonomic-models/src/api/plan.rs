@@ -7,9 +7,9 @@ use std::time::Instant;
 
 use nonholonomic::param::{BasisSpec, Control};
 use nonholonomic::plan::{
-    self, ConstraintMargin, EndpointMethod, EnergyRefinement, InitialGuess, IterationRecord,
-    JacobianMethod, Method, PlanReport, PlanStatus, PlannerOptions, SingularStart, Task,
-    Verification,
+    self, ConstraintMargin, Derivatives, EndpointMethod, EnergyRefinement, InitialGuess,
+    IterationRecord, JacobianMethod, Method, PlanReport, PlanStatus, PlannerOptions, SingularStart,
+    Task, Verification,
 };
 use nonholonomic::sim::{self, IntegratorOptions};
 use serde::{Deserialize, Serialize};
@@ -204,6 +204,9 @@ pub struct TaskPlan {
     /// The end-point map used: `integrator` or `quadrature` (a cascade's).
     #[serde(default)]
     pub endpoint_method: EndpointMethod,
+    /// How the Jacobian and the SQP's Hessians were computed.
+    #[serde(default)]
+    pub derivatives: Derivatives,
     /// The control, for re-simulation.
     pub control: Control,
     /// Per-iteration history.
@@ -483,6 +486,7 @@ impl Model {
             refinement: report.refinement,
             verification: report.verification,
             endpoint_method: report.endpoint_method,
+            derivatives: report.derivatives,
             control,
             history: report.history,
             max_constraint_violation: report
@@ -574,6 +578,22 @@ impl fmt::Display for TaskPlan {
                     v.rtol
                 )?,
             }
+        }
+        let name = |m: Option<plan::DerivativeMethod>| match m {
+            Some(plan::DerivativeMethod::Quadrature) => "quadrature",
+            Some(plan::DerivativeMethod::Forward) => "forward sensitivities",
+            Some(plan::DerivativeMethod::Adjoint) => "adjoint",
+            None => "",
+        };
+        match (self.derivatives.jacobian, self.derivatives.hessian) {
+            (Some(j), Some(h)) => writeln!(
+                f,
+                "  derivatives      = J by {}, SQP Hessians by {}",
+                name(Some(j)),
+                name(Some(h))
+            )?,
+            (Some(j), None) => writeln!(f, "  derivatives      = J by {}", name(Some(j)))?,
+            _ => {}
         }
         writeln!(f, "  control energy   = {}", fmt_num(self.control_energy))?;
         if let Some(r) = &self.refinement {

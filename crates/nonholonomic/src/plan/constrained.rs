@@ -114,8 +114,8 @@ use super::qp;
 use super::solver::{Iterate, Solver};
 use super::sqp::MAX_SECOND_ORDER_DIM;
 use super::{
-    EnergyRefinement, IterationRecord, PlanReport, PlanStatus, RefinementMethod, SqpIteration,
-    Verification,
+    DerivativeMethod, EndpointMethod, EnergyRefinement, IterationRecord, PlanReport, PlanStatus,
+    RefinementMethod, SqpIteration, Verification,
 };
 use crate::param::Parametrization;
 use crate::sim::cascade::Order;
@@ -1185,6 +1185,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         // sensitivity integration stopped at the active times, its adjoint
         // jumping by −πₖ∂γₖ/∂q there (sim::curvature).
         if let Ok(Some(rec)) = map.recorded_at(&lin.lambda, &times, &loose) {
+            map.note_hessian(DerivativeMethod::Adjoint);
             let mut w = identity.clone();
             goal_curvature(&mut w);
             let mut jumps = vec![vec![0.0; n]; times.len()];
@@ -1224,14 +1225,17 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             None => {
                 let flows = match map.quadrature_flows_at(&lin.lambda, &times, Order::Hessian) {
                     Some(flows) => flows,
-                    None => sim::second_order_at(
-                        map.system(),
-                        map.param(),
-                        &lin.lambda,
-                        map.start(),
-                        &times,
-                        &loose,
-                    ),
+                    None => {
+                        map.note_hessian(DerivativeMethod::Forward);
+                        sim::second_order_at(
+                            map.system(),
+                            map.param(),
+                            &lin.lambda,
+                            map.start(),
+                            &times,
+                            &loose,
+                        )
+                    }
                 };
                 let Ok(flows) = flows else { return identity };
                 computed = flows;
@@ -1241,6 +1245,9 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         let Some(end) = flows.last() else {
             return identity;
         };
+        if map.method() == EndpointMethod::Quadrature {
+            map.note_hessian(DerivativeMethod::Quadrature);
+        }
         let mut w = identity.clone();
         w += end.contract(&wk);
         goal_curvature(&mut w);

@@ -14,7 +14,7 @@ use crate::sim::{self, IntegratorOptions, Mode};
 use crate::system::{Cascade, ControlAffine, detect_cascade};
 
 use super::goal::{Goal, output_jacobian};
-use super::{EndpointMethod, JacobianMethod};
+use super::{DerivativeMethod, Derivatives, EndpointMethod, JacobianMethod};
 
 /// The quadrature state of a cascade end-point map: the structure, the
 /// a-priori rule of the basis and the last larger rule a control needed.
@@ -122,6 +122,8 @@ pub struct EndpointMap<'a, M: ?Sized> {
     opts: IntegratorOptions,
     quadrature: Option<Quadrature>,
     jacobian: JacobianMethod,
+    /// The methods of the last Jacobian and Hessian evaluations.
+    used: Mutex<Derivatives>,
 }
 
 impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
@@ -140,6 +142,7 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             opts,
             quadrature: None,
             jacobian: JacobianMethod::Auto,
+            used: Mutex::new(Derivatives::default()),
         })
     }
     /// Choose how the integrator computes an output's Jacobian in
@@ -493,9 +496,15 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
                 sim::adjoint::MAX_RECORDING,
             )?;
             if let Some(r) = recorded {
+                self.note_jacobian(DerivativeMethod::Adjoint);
                 return Ok((r.state, r.jacobian));
             }
         }
+        self.note_jacobian(if self.quadrature.is_some() {
+            DerivativeMethod::Quadrature
+        } else {
+            DerivativeMethod::Forward
+        });
         let (k, j) = self.eval_jacobian(lambda)?;
         let j = output_jacobian(goal, &k, j);
         Ok((k, j))
@@ -541,6 +550,17 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             opts,
             sim::adjoint::MAX_RECORDING,
         )
+    }
+    /// How the last Jacobian and the last SQP Hessian were computed.
+    pub fn derivatives(&self) -> Derivatives {
+        *self.used.lock().unwrap_or_else(|e| e.into_inner())
+    }
+    pub(crate) fn note_jacobian(&self, m: DerivativeMethod) {
+        self.used.lock().unwrap_or_else(|e| e.into_inner()).jacobian = Some(m);
+    }
+    /// Record how an SQP Hessian was computed.
+    pub(crate) fn note_hessian(&self, m: DerivativeMethod) {
+        self.used.lock().unwrap_or_else(|e| e.into_inner()).hessian = Some(m);
     }
     /// The function-space controllability Gramian M of eq. (7) along u = Φλ.
     pub fn gramian(&self, lambda: &[f64]) -> Result<DMatrix<f64>> {

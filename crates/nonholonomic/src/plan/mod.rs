@@ -191,6 +191,32 @@ pub enum JacobianMethod {
     Adjoint,
 }
 
+/// How a derivative was computed ([`Derivatives`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DerivativeMethod {
+    /// The cascade's quadrature map.
+    Quadrature,
+    /// Forward sensitivities integrated with the state (first or second
+    /// order).
+    Forward,
+    /// The discrete adjoint of the integration (first or second order).
+    Adjoint,
+}
+
+/// Which methods gave a plan's derivatives (what [`JacobianMethod::Auto`]
+/// and [`EndpointMethod::Auto`] chose): the goal's Jacobian in the
+/// iterations of the last phase that ran (the Newton iteration, or the
+/// minimum-energy SQP), and the SQP's Lagrangian Hessians (`None` without
+/// refinement).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Derivatives {
+    /// The goal's Jacobian (`None`: none was evaluated).
+    pub jacobian: Option<DerivativeMethod>,
+    /// The SQP's Hessians.
+    pub hessian: Option<DerivativeMethod>,
+}
+
 impl Default for PlannerOptions {
     fn default() -> Self {
         Self {
@@ -446,6 +472,9 @@ pub struct PlanReport {
     /// fell back to).
     #[serde(default)]
     pub endpoint_method: EndpointMethod,
+    /// How the Jacobian and the SQP's Hessians were computed.
+    #[serde(default)]
+    pub derivatives: Derivatives,
 }
 
 /// Deserialize an `f64` that may be `null` as NaN: serde_json writes NaN

@@ -347,6 +347,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             history: self.history.clone(),
             constraints: None,
             endpoint_method: self.map.method(),
+            derivatives: self.map.derivatives(),
         }
     }
 }

@@ -41,7 +41,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::linalg::{Svd, norm};
 use super::solver::{Iterate, Solver};
-use super::{EndpointMethod, EnergyRefinement, RefinementMethod, SqpIteration};
+use super::{DerivativeMethod, EndpointMethod, EnergyRefinement, RefinementMethod, SqpIteration};
 use crate::sim::second_order_dim;
 use crate::system::ControlAffine;
 
@@ -195,6 +195,8 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 .map
                 .eval_second_order(&lambda)
                 .map_err(|e| e.to_string())?;
+            self.map.note_jacobian(DerivativeMethod::Quadrature);
+            self.map.note_hessian(DerivativeMethod::Quadrature);
             (
                 so.state.clone(),
                 so.jacobian.clone(),
@@ -202,6 +204,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             )
         } else {
             let (endpoint, jk) = self.map.eval_jacobian(&lambda).map_err(|e| e.to_string())?;
+            self.map.note_jacobian(DerivativeMethod::Forward);
             let loose = crate::sim::IntegratorOptions {
                 rtol: full.rtol.max(hessian_rtol),
                 atol: full.atol.max(hessian_rtol),
@@ -239,6 +242,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
     /// record too large) the second-order forward sensitivities.
     fn curvature_at(&self, lambda: &[f64]) -> Result<Curvature, String> {
         if let Some(rec) = self.map.eval_recorded(lambda).map_err(|e| e.to_string())? {
+            self.map.note_hessian(DerivativeMethod::Adjoint);
             return Ok(Curvature::Recorded(rec));
         }
         let (n, p) = (self.map.system().nx(), lambda.len());
@@ -248,6 +252,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 "the second-order sensitivities would have {dim} states (limit {MAX_SECOND_ORDER_DIM})"
             ));
         }
+        self.map.note_hessian(DerivativeMethod::Forward);
         self.map
             .eval_second_order(lambda)
             .map(Curvature::Hessians)
