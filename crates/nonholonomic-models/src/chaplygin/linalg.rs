@@ -12,14 +12,17 @@ pub const MAX_DIM: usize = 3 + MAX_ACTUATORS;
 /// A 3-vector.
 pub type V3<S> = [S; 3];
 
+#[inline]
 pub fn v3<S: Scalar>(v: &[f64; 3]) -> V3<S> {
     [S::from(v[0]), S::from(v[1]), S::from(v[2])]
 }
 
+#[inline]
 pub fn zero3<S: Scalar>() -> V3<S> {
     [S::from(0.0); 3]
 }
 
+#[inline]
 pub fn cross<S: Scalar>(a: &V3<S>, b: &V3<S>) -> V3<S> {
     [
         a[1] * b[2] - a[2] * b[1],
@@ -28,22 +31,27 @@ pub fn cross<S: Scalar>(a: &V3<S>, b: &V3<S>) -> V3<S> {
     ]
 }
 
+#[inline]
 pub fn dot<S: Scalar>(a: &V3<S>, b: &V3<S>) -> S {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
+#[inline]
 pub fn add<S: Scalar>(a: &V3<S>, b: &V3<S>) -> V3<S> {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 
+#[inline]
 pub fn sub<S: Scalar>(a: &V3<S>, b: &V3<S>) -> V3<S> {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
+#[inline]
 pub fn scale<S: Scalar>(c: S, a: &V3<S>) -> V3<S> {
     [c * a[0], c * a[1], c * a[2]]
 }
 
+#[inline]
 pub fn mat_vec<S: Scalar>(m: &[[S; 3]; 3], v: &V3<S>) -> V3<S> {
     [dot(&m[0], v), dot(&m[1], v), dot(&m[2], v)]
 }
