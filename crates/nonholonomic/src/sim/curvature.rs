@@ -36,7 +36,7 @@ use super::augmented::{Augmented, Mode};
 use super::dop853::{Call, Dop853};
 use super::dop853_tableau::B;
 use super::second_order::FieldDerivatives;
-use super::{IntegratorOptions, sampled_segments, step_error, validate};
+use super::{IntegratorOptions, check_times, sampled_segments, step_error, validate};
 use crate::error::{Error, Result, check_finite};
 use crate::param::Parametrization;
 use crate::system::ControlAffine;
@@ -255,12 +255,7 @@ pub fn recorded_flow_at<M: ControlAffine + ?Sized>(
 ) -> Result<Option<RecordedFlow>> {
     validate(sys, param, lambda, q0)?;
     let t_end = param.horizon();
-    if times.windows(2).any(|w| w[1] < w[0]) || times.iter().any(|t| !(0.0..=t_end).contains(t)) {
-        return Err(Error::InvalidOption {
-            what: "sample times".into(),
-            reason: format!("they must be non-decreasing and within [0, {t_end}]"),
-        });
-    }
+    check_times(times, t_end)?;
     let (n, m, pb) = (sys.nx(), sys.nu(), param.basis().len());
     let p = m * pb;
     let aug = Augmented::new(sys, param, lambda, Mode::Sensitivity);

@@ -342,7 +342,7 @@ where
 }
 
 /// Sample times must be finite, non-decreasing and within [0, `t_end`].
-fn check_times(times: &[f64], t_end: f64) -> Result<()> {
+pub(super) fn check_times(times: &[f64], t_end: f64) -> Result<()> {
     check_finite("sample times", times)?;
     if times.windows(2).any(|w| w[1] < w[0]) || times.iter().any(|t| !(0.0..=t_end).contains(t)) {
         return Err(Error::InvalidOption {
@@ -500,13 +500,7 @@ pub fn sample_with_steps<M: ControlAffine + ?Sized>(
 ) -> Result<(Vec<f64>, Vec<Vec<f64>>)> {
     validate(sys, param, lambda, q0)?;
     let t_end = param.horizon();
-    check_finite("sample times", times)?;
-    if times.windows(2).any(|w| w[1] < w[0]) || times.iter().any(|t| !(0.0..=t_end).contains(t)) {
-        return Err(Error::InvalidOption {
-            what: "sample times".into(),
-            reason: format!("they must be non-decreasing and within [0, {t_end}]"),
-        });
-    }
+    check_times(times, t_end)?;
     let aug = Augmented::new(sys, param, lambda, Mode::State);
     let mut y = aug.initial(q0);
     let mut ts = vec![0.0];

@@ -93,12 +93,7 @@ pub fn second_order_at<M: ControlAffine + ?Sized>(
     super::validate(sys, param, lambda, q0)?;
     let (n, p) = (sys.nx(), param.n_params());
     let t_end = param.horizon();
-    if times.windows(2).any(|w| w[1] < w[0]) || times.iter().any(|t| !(0.0..=t_end).contains(t)) {
-        return Err(Error::InvalidOption {
-            what: "sample times".into(),
-            reason: format!("they must be non-decreasing and within [0, {t_end}]"),
-        });
-    }
+    super::check_times(times, t_end)?;
     let rhs = SecondOrderRhs::new(sys, param, lambda);
     let mut y = vec![0.0; second_order_dim(n, p)];
     y[..n].copy_from_slice(q0);
