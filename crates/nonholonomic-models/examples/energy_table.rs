@@ -72,16 +72,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         times.sort_by(f64::total_cmp);
         let ms = times[times.len() / 2];
         let mut plain = Vec::new();
+        let mut pinv = plan(&m, &bt.task, &p, &PlannerOptions::default())?;
         for _ in 0..repeats {
             let start = Instant::now();
-            plan(&m, &bt.task, &p, &PlannerOptions::default())?;
+            pinv = plan(&m, &bt.task, &p, &PlannerOptions::default())?;
             plain.push(start.elapsed().as_secs_f64() * 1e3);
         }
         plain.sort_by(f64::total_cmp);
         let ms_plain = plain[plain.len() / 2];
         let (e0, e1, it, kkt, pd, method) = match &r.refinement {
+            // The pseudoinverse plan's own energy: the refinement starts
+            // from an iterate the Newton loop handed over before it had
+            // converged (`EnergyRefinement::energy_before`).
             Some(f) => (
-                f.energy_before,
+                pinv.control_energy,
                 f.energy_after,
                 f.iterations,
                 f.kkt_residual,

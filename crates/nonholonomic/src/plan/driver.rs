@@ -13,6 +13,14 @@ use super::refine::{null_residual, refine_energy};
 use super::solver::{Iterate, Solver};
 use super::sqp::kkt;
 use super::validate::{validate, validate_goal};
+
+/// Goal error ‖e‖, relative to the initial guess's, at which the Newton
+/// loop hands its iterate to the minimum-energy SQP (`refine_energy`),
+/// which converges to the goal tolerance itself. SRC T01–T12 on the
+/// integrator (initial errors 0.005–0.09) reach the same minima with the
+/// hand-over at 1e-6, 1e-3 or 1e-2 absolute; at 1e-1 four of them end
+/// elsewhere.
+const HANDOVER_RATIO: f64 = 1e-2;
 use super::{
     EndpointMap, EndpointMethod, EnergyRefinement, PlanReport, PlanStatus, PlannerOptions,
     SingularStart, Task, Verification,
@@ -156,6 +164,7 @@ fn run_constrained<M: ControlAffine + ?Sized>(
         iterations: 0,
         base: opts.integrator,
         verification: None,
+        handover: None,
     };
     let report = solve(&mut solver, lambda.clone(), constraints)?;
     if report.status.is_success() || !quadrature || opts.endpoint != EndpointMethod::Auto {
@@ -174,6 +183,7 @@ fn run_constrained<M: ControlAffine + ?Sized>(
         iterations: 0,
         base: opts.integrator,
         verification: None,
+        handover: None,
     };
     solve(&mut solver, lambda, constraints)
 }
@@ -250,9 +260,18 @@ fn run<M: ControlAffine + ?Sized>(
     // verifies whichever plan it keeps): the verification integration of
     // the pseudoinverse plan was 15 % of a minimum-energy plan (T02, perf).
     let verify = solver.opts.verify;
+    // The SQP also takes the last steps to the goal, from an unverified
+    // iterate near it (the Newton loop's last iteration and the
+    // full-accuracy re-evaluation were ~15 % of a minimum-energy plan on
+    // the integrator).
     solver.opts.verify = verify && !solver.opts.refine_energy;
+    solver.handover = solver
+        .opts
+        .refine_energy
+        .then_some((HANDOVER_RATIO * it.error_norm()).max(solver.opts.tol));
     let outcome = solver.newton_loop(it, max_iter);
     solver.opts.verify = verify;
+    solver.handover = None;
     let done = match outcome {
         Outcome::Done(it) if solver.opts.refine_energy => {
             refine(solver, it, max_iter).map(|(it, summary)| (it, Some(summary)))

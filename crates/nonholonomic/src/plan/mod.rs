@@ -370,7 +370,12 @@ pub struct SqpIteration {
 /// min |λ|² s.t. e(K(λ)) = 0 started from the pseudoinverse plan.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EnergyRefinement {
-    /// Energy of the pseudoinverse solution.
+    /// Energy of the pseudoinverse iterate the refinement started from.
+    /// Unconstrained, the Newton loop hands it over once its goal error is
+    /// 1 % of the initial guess's (the SQP converges to the goal itself),
+    /// so this is near, not equal to, the energy of the converged
+    /// pseudoinverse plan (`plan` without `refine_energy`); with
+    /// constraints it is the feasible plan's.
     pub energy_before: f64,
     /// Energy after refinement.
     pub energy_after: f64,

@@ -101,6 +101,9 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         let mut prev_en: Option<f64> = None;
         loop {
             let en = it.error_norm();
+            if self.handover.is_some_and(|h| en <= h) {
+                return Outcome::Done(it);
+            }
             if en <= tol {
                 let full = self.base_integrator();
                 if it.rtol > full.rtol {

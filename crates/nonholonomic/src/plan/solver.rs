@@ -56,6 +56,10 @@ pub(crate) struct Solver<'a, M: ?Sized> {
     /// Full-accuracy integrator options (tightened if verification fails).
     pub base: IntegratorOptions,
     pub verification: Option<Verification>,
+    /// Goal error at which the Newton loop returns its iterate as it is
+    /// (neither re-evaluated at full accuracy nor verified): the start of a
+    /// minimum-energy SQP, which moves off it anyway.
+    pub handover: Option<f64>,
 }
 
 impl<M: ControlAffine + ?Sized> Solver<'_, M> {

@@ -59,9 +59,15 @@ const MAX_HALVINGS: usize = 30;
 const PD_TOL: f64 = 1e-7;
 /// Tightest integrator tolerance of the second-order sensitivities (the
 /// Hessian), used near the solution.
-const HESSIAN_RTOL: f64 = 1e-8;
+const HESSIAN_RTOL: f64 = 1e-6;
 /// Loosest one, used far from it.
 const HESSIAN_RTOL_FAR: f64 = 1e-5;
+/// Largest ratio of the Hessian's tolerance to K's at which one recorded
+/// integration at K's tolerance gives both (DOP853's steps grow like
+/// tol^(−1/8), so the sweep then covers at most 100^(1/8) ≈ 1.8× the stages
+/// of a separate looser integration, which would cost about as much as the
+/// sweep itself).
+const SINGLE_PASS_RATIO: f64 = 100.0;
 /// Step length below which an accepted step counts as short.
 const SHORT_STEP: f64 = 1.0 / 64.0;
 /// Consecutive short steps after which SQP hands over to the fallback.
@@ -115,6 +121,8 @@ pub(super) fn kkt(it: &Iterate, cutoff: f64) -> (Vec<f64>, f64) {
 struct Point {
     /// The integrator's relative tolerance of K and J here.
     rtol: f64,
+    /// The integrator's relative tolerance of the curvature data.
+    hessian_rtol: f64,
     lambda: Vec<f64>,
     endpoint: Vec<f64>,
     c: Vec<f64>,
@@ -181,14 +189,20 @@ pub(super) struct SqpResult {
 }
 
 impl<M: ControlAffine + ?Sized> Solver<'_, M> {
-    /// c, J and the second-order data at λ (integrator at full accuracy).
+    /// c, J and the second-order data at λ, K and J at the map's current
+    /// options.
     ///
-    /// K and J come from the first-order integration at the full accuracy
-    /// (they decide feasibility and the KKT residual); the Hessians from
-    /// the second-order one at `hessian_rtol` (they only steer the step: a
-    /// relative error ε in W makes the local rate ε instead of quadratic).
+    /// K and J decide feasibility and the KKT residual; the Hessians, from
+    /// an integration at `hessian_rtol` (no tighter than K's), only steer
+    /// the step: a relative error ε in W makes the local rate ε instead of
+    /// quadratic. Where the two tolerances are within `SINGLE_PASS_RATIO`,
+    /// one recorded forward-sensitivity integration at K's tolerance gives
+    /// K, J and the curvature's record; otherwise the record comes from a
+    /// second, looser integration, which costs less than sweeping the
+    /// tighter one's stages.
     fn sqp_point(&mut self, lambda: Vec<f64>, hessian_rtol: f64) -> Result<Point, String> {
-        let full = *self.map.options();
+        let opts = *self.map.options();
+        let hessian_rtol = hessian_rtol.max(opts.rtol);
         let (endpoint, jk, so) = if self.map.method() == EndpointMethod::Quadrature {
             // One quadrature pass gives K, J and the Hessians at full accuracy.
             let so = self
@@ -202,18 +216,24 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 so.jacobian.clone(),
                 Curvature::Hessians(so),
             )
+        } else if let Some(rec) = (hessian_rtol <= SINGLE_PASS_RATIO * opts.rtol)
+            .then(|| self.map.eval_recorded(&lambda))
+            .transpose()
+            .map_err(|e| e.to_string())?
+            .flatten()
+        {
+            self.map.note_jacobian(DerivativeMethod::Forward);
+            self.map.note_hessian(DerivativeMethod::Adjoint);
+            (
+                rec.state.clone(),
+                rec.jacobian.clone(),
+                Curvature::Recorded(rec),
+            )
         } else {
             let (endpoint, jk) = self.map.eval_jacobian(&lambda).map_err(|e| e.to_string())?;
             self.map.note_jacobian(DerivativeMethod::Forward);
-            let loose = crate::sim::IntegratorOptions {
-                rtol: full.rtol.max(hessian_rtol),
-                atol: full.atol.max(hessian_rtol),
-                ..full
-            };
-            self.map.set_options(loose);
-            let so = self.curvature_at(&lambda);
-            self.map.set_options(full);
-            (endpoint, jk, so?)
+            let so = self.curvature_with_tolerance(&lambda, hessian_rtol)?;
+            (endpoint, jk, so)
         };
         let c = self.goal.error(&endpoint);
         if c.iter().any(|v| !v.is_finite()) {
@@ -225,7 +245,8 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             None => jk.clone(),
         };
         Ok(Point {
-            rtol: full.rtol,
+            rtol: opts.rtol,
+            hessian_rtol,
             lambda,
             endpoint,
             c,
@@ -233,6 +254,60 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             jk,
             de,
             hessians: so,
+        })
+    }
+
+    /// The curvature data at λ integrated at `rtol` (and the map's options
+    /// otherwise).
+    fn curvature_with_tolerance(&mut self, lambda: &[f64], rtol: f64) -> Result<Curvature, String> {
+        let opts = *self.map.options();
+        self.map.set_options(crate::sim::IntegratorOptions {
+            rtol: opts.rtol.max(rtol),
+            atol: opts.atol.max(rtol),
+            ..opts
+        });
+        let so = self.curvature_at(lambda);
+        self.map.set_options(opts);
+        so
+    }
+
+    /// `pt` again at the full accuracy (where the inexact iteration looks
+    /// converged or stops making progress): K and J integrated at the base
+    /// tolerance; the curvature data kept where they were integrated at
+    /// [`HESSIAN_RTOL`] already (the final certificate needs no more).
+    fn sqp_point_at_base(&mut self, pt: Point) -> Result<Point, String> {
+        let base = self.base_integrator();
+        self.map.set_options(base);
+        if pt.hessian_rtol > HESSIAN_RTOL {
+            return self.sqp_point(pt.lambda, HESSIAN_RTOL);
+        }
+        let Point {
+            lambda,
+            hessians,
+            hessian_rtol,
+            ..
+        } = pt;
+        let (endpoint, jk) = self.map.eval_jacobian(&lambda).map_err(|e| e.to_string())?;
+        self.map.note_jacobian(DerivativeMethod::Forward);
+        let c = self.goal.error(&endpoint);
+        if c.iter().any(|v| !v.is_finite()) {
+            return Err("the end point is not finite".into());
+        }
+        let de = self.goal.jacobian(&endpoint);
+        let j = match &de {
+            Some(d) => d * &jk,
+            None => jk.clone(),
+        };
+        Ok(Point {
+            rtol: base.rtol,
+            hessian_rtol,
+            lambda,
+            endpoint,
+            c,
+            j,
+            jk,
+            de,
+            hessians,
         })
     }
 
@@ -353,8 +428,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             }
             let converged = kkt_res <= KKT_TOL * inf_norm(g.as_slice()).max(1.0) && cnorm <= tol;
             if converged && pt.rtol > base.rtol {
-                self.map.set_options(base);
-                pt = self.sqp_point(pt.lambda, HESSIAN_RTOL)?;
+                pt = self.sqp_point_at_base(pt)?;
                 continue;
             }
             if converged || iter == MAX_SQP {
@@ -443,8 +517,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             // Where no step makes progress: the current point, if it meets
             // the goal, else the reason.
             if pt.rtol > base.rtol && (dnorm <= 1e-13 * norm(&pt.lambda).max(1.0) || slope >= 0.0) {
-                self.map.set_options(base);
-                pt = self.sqp_point(pt.lambda, HESSIAN_RTOL)?;
+                pt = self.sqp_point_at_base(pt)?;
                 continue;
             }
             let stop_here = |pt: Point, log: &mut Vec<SqpIteration>, why: String| {
@@ -520,8 +593,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 alpha *= 0.5;
             }
             if accepted.is_none() && pt.rtol > base.rtol {
-                self.map.set_options(base);
-                pt = self.sqp_point(pt.lambda, HESSIAN_RTOL)?;
+                pt = self.sqp_point_at_base(pt)?;
                 continue;
             }
             let Some((lambda, alpha, soc)) = accepted else {
@@ -563,7 +635,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 second_order_correction: soc,
             });
             // Inexact Hessians far from the solution: the tolerance follows
-            // the relative KKT residual, 1e-3·r clamped to [1e-8, 1e-5].
+            // the relative KKT residual, 1e-3·r clamped to [HESSIAN_RTOL, HESSIAN_RTOL_FAR].
             let relative = kkt_res / inf_norm(g.as_slice()).max(1.0);
             let hessian_rtol = (1e-3 * relative).clamp(HESSIAN_RTOL, HESSIAN_RTOL_FAR);
             if inexact {
