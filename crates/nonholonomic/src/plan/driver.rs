@@ -208,6 +208,9 @@ fn solve<M: ControlAffine + ?Sized>(
     let (refine, verify) = (solver.opts.refine_energy, solver.opts.verify);
     solver.opts.refine_energy = false;
     solver.opts.verify = verify && !refine;
+    // (Handing this plan over to the constrained planner before it has
+    // converged, as the unconstrained refinement does, cost SRC T02 with its
+    // 3 bounds 5 % and the doorway 2 % more instructions.)
     let report = run(solver, lambda);
     solver.opts.refine_energy = refine;
     solver.opts.verify = verify;

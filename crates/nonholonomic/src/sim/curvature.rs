@@ -236,6 +236,9 @@ impl RecordedFlow {
     }
 }
 
+/// Accepted steps the record has room for before it first grows.
+const INITIAL_STEPS: usize = 24;
+
 /// q(T) and J by the forward sensitivities (the integration of
 /// [`super::flow`] in [`Mode::Sensitivity`]; without sample `times` step
 /// for step the same), recording the stages for the backward sweeps of
@@ -270,7 +273,12 @@ pub fn recorded_flow_at<M: ControlAffine + ?Sized>(
         stops: Vec::with_capacity(times.len()),
     };
     let record = out.record();
-    out.steps.resize(STAGES * record, 0.0);
+    // Room for the steps of a typical plan's integration up front (SRC at
+    // 2 harmonics: 8–20 steps), then the record grows by appending: a
+    // record grown by `resize` from empty was zero-filled and copied by its
+    // reallocations, 4.7 % of a minimum-energy plan on the integrator (T05).
+    out.steps
+        .reserve((INITIAL_STEPS * STAGES * record).min(limit));
     let mut overflow = false;
     let mut y = aug.initial(q0);
     let mut ig = Dop853::new(y.len());
@@ -296,22 +304,22 @@ pub fn recorded_flow_at<M: ControlAffine + ?Sized>(
                             Call::Start => 0,
                             Call::Stage(s) => s,
                             Call::Accepted(h) => {
-                                let size = STAGES * record;
-                                if out.steps.len() + size > limit {
+                                if (out.sizes.len() + 2) * STAGES * record > limit {
                                     overflow = true;
                                 } else {
                                     out.sizes.push(h);
-                                    out.steps.resize(out.steps.len() + size, 0.0);
                                 }
                                 0
                             }
                             Call::Trial | Call::Dense => return,
                         };
-                        let open = out.sizes.len() * STAGES * record;
-                        let slot = &mut out.steps[open + s * record..open + (s + 1) * record];
-                        let (state, rest) = slot.split_at_mut(n + n * p);
-                        state.copy_from_slice(y);
-                        let (phi, u) = rest.split_at_mut(pb);
+                        // Stage s of the open step (a rejected step's
+                        // stages are written again from stage 1).
+                        let at = (out.sizes.len() * STAGES + s) * record;
+                        out.steps.truncate(at);
+                        out.steps.extend_from_slice(y);
+                        out.steps.resize(at + record, 0.0);
+                        let (phi, u) = out.steps[at + n + n * p..].split_at_mut(pb);
                         aug.last_control(phi, u);
                     },
                     a,
