@@ -74,6 +74,19 @@ fn cached<K, V>(
     matches: impl Fn(&K, &V) -> bool,
     build: impl FnOnce() -> (K, V),
 ) -> Arc<V> {
+    cached_arc(cache, capacity, matches, || {
+        let (key, value) = build();
+        (key, Arc::new(value))
+    })
+}
+
+/// [`cached`] with a value `build` shares already.
+fn cached_arc<K, V>(
+    cache: &Cache<K, V>,
+    capacity: usize,
+    matches: impl Fn(&K, &V) -> bool,
+    build: impl FnOnce() -> (K, Arc<V>),
+) -> Arc<V> {
     let find = |rules: &Vec<(K, Arc<V>)>| {
         rules
             .iter()
@@ -88,7 +101,6 @@ fn cached<K, V>(
     if let Some(r) = find(&rules) {
         return r;
     }
-    let rule = Arc::new(rule);
     if rules.len() >= capacity {
         rules.remove(0);
     }
@@ -233,16 +245,16 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
         if q.base.size.covers(&size) {
             return q.base.clone();
         }
-        if self.param.basis().cache_key().is_some() {
-            shared_rule(self.param, size)
-        } else {
-            cached(
-                &q.larger,
-                CACHED_RULES,
-                |_, r| r.size == size,
-                || ((), QuadratureRule::new(self.param, size)),
-            )
-        }
+        // This map's own cache first: the shared one is keyed by the
+        // basis' cache key, a string built on every lookup (with the lock
+        // and the comparisons 5 % of a minimum-energy plan on the
+        // quadrature, SRC T05, callgrind).
+        cached_arc(
+            &q.larger,
+            CACHED_RULES,
+            |_, r| r.size == size,
+            || ((), shared_rule(self.param, size)),
+        )
     }
     /// The quadrature evaluation at λ, with the rule sized for this control.
     fn quadrature_eval(
