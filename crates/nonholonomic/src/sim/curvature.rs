@@ -168,9 +168,10 @@ impl RecordedFlow {
                 let yd = &mut stage_dot[s * n * p..(s + 1) * n * p];
                 ys.iter_mut().for_each(|v| *v = 0.0);
                 yd.iter_mut().for_each(|v| *v = 0.0);
+                // (A's nonzero columns are the coordinates the fields read.)
                 for i in 0..n {
                     let (ki, krow) = (kbar[i], &kdot[i * p..(i + 1) * p]);
-                    for k in 0..n {
+                    for &k in &fd.dep {
                         let aik = fd.a[i * n + k];
                         if aik != 0.0 {
                             ys[k] += aik * ki;
