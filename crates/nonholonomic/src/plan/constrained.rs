@@ -112,7 +112,7 @@ use super::constraints::{
 use super::linalg::{Svd, norm};
 use super::qp;
 use super::solver::{Iterate, Solver};
-use super::sqp::MAX_SECOND_ORDER_DIM;
+use super::sqp::{HESSIAN_RTOL, HESSIAN_RTOL_FAR, MAX_SECOND_ORDER_DIM};
 use super::{
     DerivativeMethod, EndpointMethod, EnergyRefinement, IterationRecord, PlanReport, PlanStatus,
     RefinementMethod, SqpIteration, Verification,
@@ -1295,7 +1295,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         let mut rho = 0.0_f64;
         let mut log = Vec::new();
         let mut kkt_res = f64::NAN;
-        let mut hessian_rtol = 1e-5;
+        let mut hessian_rtol = HESSIAN_RTOL_FAR;
         let mut pi: Vec<f64> = Vec::new();
         let mut damping = 0.0_f64;
         // The best KKT residual so far (by tenfold steps) and the iteration
@@ -1453,7 +1453,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             } else {
                 0.0
             };
-            hessian_rtol = (1e-3 * kkt_res / gnorm).clamp(1e-8, 1e-5);
+            hessian_rtol = (1e-3 * kkt_res / gnorm).clamp(HESSIAN_RTOL, HESSIAN_RTOL_FAR);
             if kkt_res < 0.1 * best.0 {
                 best = (kkt_res, iter);
             }

@@ -59,9 +59,9 @@ const MAX_HALVINGS: usize = 30;
 const PD_TOL: f64 = 1e-7;
 /// Tightest integrator tolerance of the second-order sensitivities (the
 /// Hessian), used near the solution.
-const HESSIAN_RTOL: f64 = 1e-6;
+pub(super) const HESSIAN_RTOL: f64 = 1e-6;
 /// Loosest one, used far from it.
-const HESSIAN_RTOL_FAR: f64 = 1e-5;
+pub(super) const HESSIAN_RTOL_FAR: f64 = 1e-5;
 /// Largest ratio of the Hessian's tolerance to K's at which one recorded
 /// integration at K's tolerance gives both (DOP853's steps grow like
 /// tol^(−1/8), so the sweep then covers at most 100^(1/8) ≈ 1.8× the stages
