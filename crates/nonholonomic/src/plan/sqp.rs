@@ -12,8 +12,10 @@
 //! W = 2I + Jₖᵀ(Σᵢ μᵢ∇²eᵢ)Jₖ + Σⱼ (Dₑᵀμ)ⱼ ∇²Kⱼ,
 //! ```
 //!
-//! J = Dₑ Jₖ, Jₖ = ∂K/∂λ, Dₑ = ∂e/∂q, ∇²Kⱼ from forward-over-forward
-//! sensitivities ([`crate::sim::second_order`]) and ∇²eᵢ from
+//! J = Dₑ Jₖ, Jₖ = ∂K/∂λ, Dₑ = ∂e/∂q, the curvature Σⱼ wⱼ∇²Kⱼ from the
+//! quadrature map, the second-order discrete adjoint of the integrator
+//! ([`crate::sim::curvature`]) or forward-over-forward sensitivities
+//! ([`crate::sim::second_order`]), and ∇²eᵢ from
 //! [`Goal::weighted_hessian`](super::Goal::weighted_hessian).
 //!
 //! Each iteration, from a QR factorization Jᵀ = [Y Z][R; 0]:
@@ -33,9 +35,11 @@
 //!
 //! It stops when ‖g + Jᵀμ‖∞ ≤ 1e-10·max(1, ‖g‖∞) and ‖c‖ ≤ tol, and
 //! certifies a strict local minimum when the unshifted ZᵀWZ is positive
-//! definite there (second-order sufficient conditions). Started from the
-//! feasible pseudoinverse plan, the iteration converges quadratically
-//! (4–6 iterations on the SRC tasks).
+//! definite there (second-order sufficient conditions). It starts from the
+//! pseudoinverse iterate, which the Newton loop hands over once the goal
+//! error is 1 % of the initial guess's (the merit function takes the rest
+//! of the way to the goal), and converges quadratically near the solution
+//! (4–17 iterations on the SRC tasks T01–T12).
 
 use nalgebra::{DMatrix, DVector};
 
