@@ -412,7 +412,8 @@ pub struct PlanArgs {
     /// Number of trajectory samples.
     #[arg(long, default_value_t = 200, value_parser = whole)]
     pub samples: usize,
-    /// Plan this many times and report the median wall time (for benchmarks).
+    /// Plan this many times and report the median wall time (for benchmarks;
+    /// the closed-form perturbative Chaplygin plan is computed once).
     #[arg(long, default_value_t = 1, value_parser = whole)]
     pub repeat: usize,
     #[command(flatten)]

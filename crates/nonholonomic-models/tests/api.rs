@@ -237,6 +237,16 @@ fn the_perturbative_planner_reports_an_approximate_status() {
         })
         .expect_err("no tasks");
     assert!(e.to_string().contains("from rest"), "{e}");
+    // The exact planner validates `repeat` like the task planner (it had
+    // ignored it, planning once whatever the request).
+    let e = sphere
+        .plan(&PlanRequest {
+            method: PlanMethod::Jacobian,
+            repeat: 0,
+            ..PlanRequest::default()
+        })
+        .expect_err("repeat 0");
+    assert_eq!(field_of(e), "repeat");
     // The simulation of the perturbative plan is the same motion.
     let sim = sphere
         .simulate(&SimulateRequest {

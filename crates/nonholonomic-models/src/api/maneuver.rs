@@ -571,6 +571,7 @@ pub(crate) fn plan(
     let mopts = maneuver.perturbation_options();
     let integ = integrator(req.rtol)?;
     let samples = req.samples.max(1);
+    super::count_ok("repeat", req.repeat, 100_000)?;
     let t0 = Instant::now();
     let three_rotors = robot.has_rotors() && robot.actuators() == 3;
     let perturbative = if three_rotors {
@@ -749,8 +750,19 @@ pub(crate) fn plan(
     let mut rest = vec![0.0; robot.nx()];
     rest[..4].copy_from_slice(&opts.start);
     limits.validate(robot, &rest, None)?;
-    let ex = plan_exact_within(robot, &opts, warm, &limits)?;
-    let wall = t0.elapsed().as_secs_f64();
+    // `repeat` times the exact plan (the median; the perturbative warm
+    // start, computed once, is added to it).
+    let before = t0.elapsed().as_secs_f64();
+    let mut times = Vec::with_capacity(req.repeat);
+    let mut planned = None;
+    for _ in 0..req.repeat {
+        let clock = Instant::now();
+        planned = Some(plan_exact_within(robot, &opts, warm, &limits)?);
+        times.push(clock.elapsed().as_secs_f64());
+    }
+    let ex = planned.ok_or_else(|| ApiError::field("repeat", "must be at least 1"))?;
+    times.sort_by(f64::total_cmp);
+    let wall = before + times[times.len() / 2];
     let rep = &ex.report;
     let param = torque_basis(robot, horizon, harmonics)?;
     let mut q0 = vec![0.0; robot.nx()];

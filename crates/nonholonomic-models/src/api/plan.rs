@@ -92,7 +92,9 @@ pub struct PlanRequest {
     pub samples: usize,
     /// Return the sampled motion (for files and pictures).
     pub trajectory: bool,
-    /// Plan this many times and report the median wall time.
+    /// Plan this many times and report the median wall time (the exact
+    /// Chaplygin planner too; its closed-form perturbative plan is computed
+    /// once).
     pub repeat: usize,
     /// State and input bounds (issue 13): name → [lo, hi], null for an
     /// open side, on all of [0, T]; added to (and overriding) a model
