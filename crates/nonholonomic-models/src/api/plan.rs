@@ -581,20 +581,19 @@ impl fmt::Display for TaskPlan {
                 )?,
             }
         }
-        let name = |m: Option<plan::DerivativeMethod>| match m {
-            Some(plan::DerivativeMethod::Quadrature) => "quadrature",
-            Some(plan::DerivativeMethod::Forward) => "forward sensitivities",
-            Some(plan::DerivativeMethod::Adjoint) => "adjoint",
-            None => "",
+        let name = |m: plan::DerivativeMethod| match m {
+            plan::DerivativeMethod::Quadrature => "quadrature",
+            plan::DerivativeMethod::Forward => "forward sensitivities",
+            plan::DerivativeMethod::Adjoint => "adjoint",
         };
         match (self.derivatives.jacobian, self.derivatives.hessian) {
             (Some(j), Some(h)) => writeln!(
                 f,
                 "  derivatives      = J by {}, SQP Hessians by {}",
-                name(Some(j)),
-                name(Some(h))
+                name(j),
+                name(h)
             )?,
-            (Some(j), None) => writeln!(f, "  derivatives      = J by {}", name(Some(j)))?,
+            (Some(j), None) => writeln!(f, "  derivatives      = J by {}", name(j))?,
             _ => {}
         }
         writeln!(f, "  control energy   = {}", fmt_num(self.control_energy))?;

@@ -239,6 +239,19 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             let so = self.curvature_with_tolerance(&lambda, hessian_rtol)?;
             (endpoint, jk, so)
         };
+        self.point(lambda, endpoint, jk, so, (opts.rtol, hessian_rtol))
+    }
+
+    /// The point at λ from its end point K, Jₖ and curvature data,
+    /// integrated at `tolerances` = (K's and J's rtol, the curvature's).
+    fn point(
+        &self,
+        lambda: Vec<f64>,
+        endpoint: Vec<f64>,
+        jk: DMatrix<f64>,
+        hessians: Curvature,
+        (rtol, hessian_rtol): (f64, f64),
+    ) -> Result<Point, String> {
         let c = self.goal.error(&endpoint);
         if c.iter().any(|v| !v.is_finite()) {
             return Err("the end point is not finite".into());
@@ -249,7 +262,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             None => jk.clone(),
         };
         Ok(Point {
-            rtol: opts.rtol,
+            rtol,
             hessian_rtol,
             lambda,
             endpoint,
@@ -257,7 +270,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             j,
             jk,
             de,
-            hessians: so,
+            hessians,
         })
     }
 
@@ -293,26 +306,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         } = pt;
         let (endpoint, jk) = self.map.eval_jacobian(&lambda).map_err(|e| e.to_string())?;
         self.map.note_jacobian(DerivativeMethod::Forward);
-        let c = self.goal.error(&endpoint);
-        if c.iter().any(|v| !v.is_finite()) {
-            return Err("the end point is not finite".into());
-        }
-        let de = self.goal.jacobian(&endpoint);
-        let j = match &de {
-            Some(d) => d * &jk,
-            None => jk.clone(),
-        };
-        Ok(Point {
-            rtol: base.rtol,
-            hessian_rtol,
-            lambda,
-            endpoint,
-            c,
-            j,
-            jk,
-            de,
-            hessians,
-        })
+        self.point(lambda, endpoint, jk, hessians, (base.rtol, hessian_rtol))
     }
 
     /// The integrator's curvature data at λ (at the map's current options):
