@@ -27,7 +27,7 @@ __all__ = ["Model"]
 _METHODS = ("pinv", "damped", "jacobian", "perturbation")
 _BASES = ("fourier", "legendre", "piecewise-constant", "piecewise-linear")
 _FAMILIES = ("sphere", "top")
-_ENDPOINTS = ("auto", "integrator", "quadrature")
+_ENDPOINTS = ("auto", "integrator", "quadrature", "collocation")
 _JACOBIANS = ("auto", "forward", "adjoint")
 _MANEUVER_INITIAL = ("auto", "zero", "perturbative")
 

@@ -447,6 +447,7 @@ pub enum EndpointArg {
     Auto,
     Integrator,
     Quadrature,
+    Collocation,
 }
 
 #[derive(Debug, Args)]

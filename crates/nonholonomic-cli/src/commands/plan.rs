@@ -75,6 +75,7 @@ pub fn request(a: &PlanArgs, task: Option<&nonholonomic::plan::Task>) -> Result<
             EndpointArg::Auto => EndpointMethod::Auto,
             EndpointArg::Integrator => EndpointMethod::Integrator,
             EndpointArg::Quadrature => EndpointMethod::Quadrature,
+            EndpointArg::Collocation => EndpointMethod::Collocation,
         },
         jacobian: match a.jacobian {
             JacobianArg::Auto => JacobianMethod::Auto,

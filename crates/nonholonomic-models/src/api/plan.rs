@@ -585,6 +585,7 @@ impl fmt::Display for TaskPlan {
             plan::DerivativeMethod::Quadrature => "quadrature",
             plan::DerivativeMethod::Forward => "forward sensitivities",
             plan::DerivativeMethod::Adjoint => "adjoint",
+            plan::DerivativeMethod::Collocation => "collocation adjoint",
         };
         match (self.derivatives.jacobian, self.derivatives.hessian) {
             (Some(j), Some(h)) => writeln!(

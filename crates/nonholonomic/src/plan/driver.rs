@@ -155,7 +155,7 @@ fn run_constrained<M: ControlAffine + ?Sized>(
     let map = EndpointMap::new(sys, param, &task.start, opts.integrator)?
         .with_method(opts.endpoint)?
         .with_jacobian(opts.jacobian);
-    let quadrature = map.method() == EndpointMethod::Quadrature;
+    let quadrature = map.is_fixed_rule();
     let mut solver = Solver {
         map,
         goal,

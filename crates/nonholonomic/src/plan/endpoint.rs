@@ -2,6 +2,7 @@
 
 use nalgebra::DMatrix;
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
 use crate::error::{Error, Result, check_vector};
@@ -9,6 +10,9 @@ use crate::param::Parametrization;
 use crate::sim::cascade::{
     MAX_TABLE, Order, QuadratureRule, RuleSize, Stops, cascade_endpoint, cascade_flows_at,
     cascade_flows_masked,
+};
+use crate::sim::collocation::{
+    Collocated, CollocationGrid, MAX_PANELS, collocate, collocation_adjoint,
 };
 use crate::sim::{self, IntegratorOptions, Mode};
 use crate::system::{Cascade, ControlAffine, detect_cascade};
@@ -31,6 +35,26 @@ struct Quadrature {
     /// stops (for second-order flows, [`QuadratureRule::with_edges`]).
     edged: Cache<EdgedKey, (QuadratureRule, Stops)>,
 }
+
+/// The collocation state of an end-point map: the a-priori grid of the
+/// basis, the last larger grids controls needed, and whether a collocation
+/// failed to contract (the map integrates from then on).
+struct Collocation {
+    base: Arc<CollocationGrid>,
+    larger: Cache<(), CollocationGrid>,
+    failed: AtomicBool,
+}
+
+/// A collocation is accepted when its error estimate is within this many
+/// times the working rtol (of the state's size): the estimate exceeded
+/// the true error 6- to 800-fold on the SRC tasks T01–T12 at 4–16 panels.
+const ESTIMATE_PER_RTOL: f64 = 10.0;
+/// Most refinements of a collocation grid per evaluation.
+const REFINEMENTS: usize = 3;
+
+/// Keep at most this many grids in a map's collocation cache (sizes follow
+/// the controls and the working tolerance).
+const CACHED_GRIDS: usize = 8;
 
 /// The a-priori rules shared between plans, by their basis'
 /// [`crate::param::Basis::cache_key`] and size, newest last: tabulating the
@@ -133,6 +157,7 @@ pub struct EndpointMap<'a, M: ?Sized> {
     q0: Vec<f64>,
     opts: IntegratorOptions,
     quadrature: Option<Quadrature>,
+    collocation: Option<Collocation>,
     jacobian: JacobianMethod,
     /// The methods of the last Jacobian and Hessian evaluations.
     used: Mutex<Derivatives>,
@@ -153,6 +178,7 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             q0: q0.to_vec(),
             opts,
             quadrature: None,
+            collocation: None,
             jacobian: JacobianMethod::Auto,
             used: Mutex::new(Derivatives::default()),
         })
@@ -170,7 +196,18 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
     /// error; `Integrator` always integrates.
     pub fn with_method(mut self, method: EndpointMethod) -> Result<Self> {
         self.quadrature = None;
+        self.collocation = None;
         if method == EndpointMethod::Integrator {
+            return Ok(self);
+        }
+        if method == EndpointMethod::Collocation {
+            let size =
+                CollocationGrid::size_for(self.param, 0.0, ESTIMATE_PER_RTOL * self.opts.rtol);
+            self.collocation = Some(Collocation {
+                base: Arc::new(CollocationGrid::new(self.param, size)),
+                larger: Mutex::new(Vec::new()),
+                failed: AtomicBool::new(false),
+            });
             return Ok(self);
         }
         let cascade = detect_cascade(self.sys).filter(|c| !c.quadratures.is_empty());
@@ -204,12 +241,106 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             }),
         }
     }
-    /// The method in use: `Quadrature` or `Integrator` (never `Auto`).
+    /// The method in use: `Quadrature`, `Collocation` or `Integrator`
+    /// (never `Auto`).
     pub fn method(&self) -> EndpointMethod {
         if self.quadrature.is_some() {
             EndpointMethod::Quadrature
+        } else if self.collocation_grid_state().is_some() {
+            EndpointMethod::Collocation
         } else {
             EndpointMethod::Integrator
+        }
+    }
+    /// Whether the map's end point comes from a fixed rule (quadrature or
+    /// collocation), which does not depend on the integrator's tolerances
+    /// and is verified by the integrator before a plan is reported.
+    pub fn is_fixed_rule(&self) -> bool {
+        self.method().is_fixed_rule()
+    }
+    /// How [`EndpointMap::eval_jacobian`] computes J now.
+    pub(crate) fn jacobian_method(&self) -> DerivativeMethod {
+        match self.method() {
+            EndpointMethod::Quadrature => DerivativeMethod::Quadrature,
+            EndpointMethod::Collocation => DerivativeMethod::Collocation,
+            _ => DerivativeMethod::Forward,
+        }
+    }
+    /// The collocation state, unless the map does not collocate or a
+    /// collocation failed to contract.
+    fn collocation_grid_state(&self) -> Option<&Collocation> {
+        self.collocation
+            .as_ref()
+            .filter(|c| !c.failed.load(Ordering::Relaxed))
+    }
+    /// The collocation of λ on a grid sized for it: a priori by its
+    /// largest input at the a-priori grid's stage times and the working
+    /// tolerance, then refined (at most [`REFINEMENTS`] times) until the
+    /// collocation's error estimate is within [`ESTIMATE_PER_RTOL`]·rtol
+    /// of the state's size (at least 1). `None` when the map does not
+    /// collocate; when the collocation did not contract, or refining the
+    /// grid did not bring the estimate within the limit (halving it at
+    /// least at each refinement, with at most [`MAX_PANELS`] panels), the
+    /// map gives up collocating and integrates from now on.
+    fn collocation_at(&self, lambda: &[f64]) -> Option<(Arc<CollocationGrid>, Collocated)> {
+        let c = self.collocation_grid_state()?;
+        if lambda.len() != self.param.n_params() {
+            return None;
+        }
+        let u_max = c.base.max_input(lambda, self.param.nu());
+        let limit = ESTIMATE_PER_RTOL * self.opts.rtol;
+        let mut size = CollocationGrid::size_for(self.param, u_max, limit);
+        let mut last = f64::INFINITY;
+        for _ in 0..=REFINEMENTS {
+            if size.panels > MAX_PANELS {
+                break;
+            }
+            let grid = if c.base.size == size {
+                c.base.clone()
+            } else {
+                cached(
+                    &c.larger,
+                    CACHED_GRIDS,
+                    |_, g| g.size == size,
+                    || ((), CollocationGrid::new(self.param, size)),
+                )
+            };
+            let Ok(col) = collocate(self.sys, self.param, &grid, lambda, &self.q0) else {
+                c.failed.store(true, Ordering::Relaxed);
+                return None;
+            };
+            let scale = col.state.iter().fold(1.0f64, |a, v| a.max(v.abs()));
+            if col.estimate <= limit * scale {
+                return Some((grid, col));
+            }
+            if col.estimate > 0.5 * last {
+                // Finer panels did not help: the solution is not smooth at
+                // this resolution (a near-singular field, a blow-up).
+                break;
+            }
+            last = col.estimate;
+            size = grid.refined(col.estimate, limit * scale);
+        }
+        c.failed.store(true, Ordering::Relaxed);
+        None
+    }
+    /// K(λ) and C·∂K/∂λ by collocation and its discrete adjoint, C =
+    /// `rows(K)` (`None`: the identity).
+    fn collocation_jacobian(
+        &self,
+        lambda: &[f64],
+        rows: impl FnOnce(&[f64]) -> Option<DMatrix<f64>>,
+    ) -> Option<(Vec<f64>, DMatrix<f64>)> {
+        let (grid, col) = self.collocation_at(lambda)?;
+        let c = rows(&col.state).unwrap_or_else(|| DMatrix::identity(self.sys.nx(), self.sys.nx()));
+        match collocation_adjoint(self.sys, &grid, &col, &c) {
+            Ok(j) => Some((col.state, j)),
+            Err(_) => {
+                if let Some(c) = &self.collocation {
+                    c.failed.store(true, Ordering::Relaxed);
+                }
+                None
+            }
         }
     }
     /// The cascade structure the map uses, if it uses quadrature.
@@ -219,7 +350,9 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
     /// Give up the quadrature map for the integrator (after a verification
     /// that disagreed with it). Returns whether the method changed.
     pub fn fall_back_to_integrator(&mut self) -> bool {
-        self.quadrature.take().is_some()
+        let collocated = self.collocation_grid_state().is_some();
+        self.collocation = None;
+        self.quadrature.take().is_some() || collocated
     }
     /// The quadrature state and the rule size the control λ needs (sized
     /// by its largest input at the a-priori rule's nodes); `None` when the
@@ -462,12 +595,18 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
         if let Some(r) = self.quadrature_eval(lambda, Order::Value) {
             return r.map(|f| f.state);
         }
+        if let Some((_, col)) = self.collocation_at(lambda) {
+            return Ok(col.state);
+        }
         sim::endpoint(self.sys, self.param, lambda, &self.q0, &self.opts)
     }
     /// K(λ) and J(λ) = ∂K/∂λ (n × m·p).
     pub fn eval_jacobian(&self, lambda: &[f64]) -> Result<(Vec<f64>, DMatrix<f64>)> {
         if let Some(r) = self.quadrature_eval(lambda, Order::Jacobian) {
             return r.map(|f| (f.state, f.jacobian));
+        }
+        if let Some(kj) = self.collocation_jacobian(lambda, |_| None) {
+            return Ok(kj);
         }
         let f = sim::flow(
             self.sys,
@@ -492,6 +631,10 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
         lambda: &[f64],
         goal: &dyn Goal,
     ) -> Result<(Vec<f64>, DMatrix<f64>)> {
+        if let Some(kj) = self.collocation_jacobian(lambda, |k| goal.jacobian(k)) {
+            self.note_jacobian(DerivativeMethod::Collocation);
+            return Ok(kj);
+        }
         let adjoint = match self.jacobian {
             JacobianMethod::Forward => false,
             JacobianMethod::Adjoint => true,

@@ -153,16 +153,30 @@ pub enum EndpointMethod {
     /// Composite Gauss–Legendre quadrature of a cascade system
     /// ([`crate::sim::cascade`]); an error for a system without one.
     Quadrature,
+    /// Gauss–Legendre collocation on a grid sized for the control, with
+    /// the Jacobian by its discrete adjoint ([`crate::sim::collocation`]);
+    /// any system (an evaluation whose stage equations do not contract
+    /// integrates instead, and so does the rest of the plan).
+    Collocation,
 }
 
 impl EndpointMethod {
-    /// The serialized name: `auto`, `integrator` or `quadrature`.
+    /// The serialized name: `auto`, `integrator`, `quadrature` or
+    /// `collocation`.
     pub fn as_str(self) -> &'static str {
         match self {
             Self::Auto => "auto",
             Self::Integrator => "integrator",
             Self::Quadrature => "quadrature",
+            Self::Collocation => "collocation",
         }
+    }
+    /// Whether the method evaluates the end point by a fixed rule
+    /// (quadrature, collocation), whose accuracy does not follow the
+    /// integrator's tolerances: the planners verify its converged plans by
+    /// the integrator and fall back to it where the two disagree.
+    pub fn is_fixed_rule(self) -> bool {
+        matches!(self, Self::Quadrature | Self::Collocation)
     }
 }
 
@@ -202,6 +216,8 @@ pub enum DerivativeMethod {
     Forward,
     /// The discrete adjoint of the integration (first or second order).
     Adjoint,
+    /// The discrete adjoint of the Gauss collocation.
+    Collocation,
 }
 
 /// Which methods gave a plan's derivatives (what [`JacobianMethod::Auto`]

@@ -79,7 +79,9 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             jacobian,
             error,
             // A quadrature end point does not depend on the working
-            // tolerance: it is as accurate as at the full one.
+            // tolerance: it is as accurate as at the full one (a
+            // collocation's grid follows the tolerance, like the
+            // integrator).
             rtol: if self.map.method() == EndpointMethod::Quadrature {
                 self.base.rtol.min(self.map.options().rtol)
             } else {
@@ -146,7 +148,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         };
         self.map.set_options(work);
         let (endpoint, error) = state.ok()?;
-        if self.opts.verify && self.map.method() == EndpointMethod::Quadrature {
+        if self.opts.verify && self.map.is_fixed_rule() {
             // The quadrature end point must agree with the integrator's to
             // well within the goal tolerance, or the rule is too coarse for
             // this control: go on with the integrator.
@@ -194,10 +196,11 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
 
     /// The options of the independent check of a converged end point: 100×
     /// tighter than the working tolerance of the integrator, or, for a
-    /// quadrature map (whose end point does not depend on the working
-    /// tolerance), [`REFERENCE_RTOL`] (never looser than the user's).
+    /// fixed-rule map (quadrature, collocation: the check is of the rule,
+    /// to well within the goal tolerance), [`REFERENCE_RTOL`] (never looser
+    /// than the user's).
     fn check_options(&self, work: &IntegratorOptions) -> IntegratorOptions {
-        if self.map.method() == EndpointMethod::Quadrature {
+        if self.map.is_fixed_rule() {
             IntegratorOptions {
                 rtol: REFERENCE_RTOL.min(self.base.rtol),
                 atol: REFERENCE_RTOL.min(self.base.atol),

@@ -235,7 +235,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             )
         } else {
             let (endpoint, jk) = self.map.eval_jacobian(&lambda).map_err(|e| e.to_string())?;
-            self.map.note_jacobian(DerivativeMethod::Forward);
+            self.map.note_jacobian(self.map.jacobian_method());
             let so = self.curvature_with_tolerance(&lambda, hessian_rtol)?;
             (endpoint, jk, so)
         };
@@ -305,7 +305,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             ..
         } = pt;
         let (endpoint, jk) = self.map.eval_jacobian(&lambda).map_err(|e| e.to_string())?;
-        self.map.note_jacobian(DerivativeMethod::Forward);
+        self.map.note_jacobian(self.map.jacobian_method());
         self.point(lambda, endpoint, jk, hessians, (base.rtol, hessian_rtol))
     }
 

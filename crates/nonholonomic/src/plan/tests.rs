@@ -441,3 +441,94 @@ fn a_kept_pseudoinverse_plan_is_verified_too() {
     let v = r.verification.as_ref().expect("verified");
     assert!(v.rtol <= 1e-12, "{v:?}");
 }
+
+#[test]
+fn collocation_plans_converge_where_the_integrators_do_and_verify() {
+    let p = fourier(2);
+    let t = task(&[0.0, 0.0], &[0.5, 0.3]);
+    for k in [1.0, 6.0, 20.0, 40.0] {
+        let sys = FastCascade(k);
+        for refine_energy in [false, true] {
+            let opts = PlannerOptions {
+                guess: InitialGuess::Given(vec![3.0, 1.0, -2.0, 0.5, 1.0, 0.2]),
+                refine_energy,
+                endpoint: EndpointMethod::Collocation,
+                ..PlannerOptions::default()
+            };
+            let r = plan(&sys, &t, &p, &opts).expect("valid");
+            let ri = plan(
+                &sys,
+                &t,
+                &p,
+                &PlannerOptions {
+                    endpoint: EndpointMethod::Integrator,
+                    ..opts.clone()
+                },
+            )
+            .expect("valid");
+            assert_eq!(r.status, ri.status, "k {k}: {}", r.message);
+            if r.status != PlanStatus::Converged {
+                continue;
+            }
+            let check = crate::sim::endpoint(
+                &sys,
+                &p,
+                &r.lambda,
+                &[0.0, 0.0],
+                &crate::sim::IntegratorOptions::default().tightened(1e-2),
+            )
+            .expect("integrated");
+            let err = ((check[0] - 0.5).powi(2) + (check[1] - 0.3).powi(2)).sqrt();
+            assert!(err <= 1e-10, "k {k}: {err:e}");
+            assert!(r.verification.as_ref().is_some_and(|v| v.rtol <= 1e-12));
+            if refine_energy {
+                let (e, ei) = (r.control_energy, ri.control_energy);
+                assert!((e - ei).abs() <= 1e-8 * ei, "k {k}: {e} vs {ei}");
+            }
+        }
+    }
+    // x' = x²u (no cascade: the sweeps contract geometrically).
+    let t = task(&[1.0], &[1.5]);
+    let opts = PlannerOptions {
+        endpoint: EndpointMethod::Collocation,
+        guess: InitialGuess::Given(vec![0.2, 0.0, 0.0]),
+        ..PlannerOptions::default()
+    };
+    let r = plan(&Riccati, &t, &fourier(1), &opts).expect("valid");
+    assert_eq!(r.status, PlanStatus::Converged, "{}", r.message);
+    assert_eq!(r.endpoint_method, EndpointMethod::Collocation);
+    assert!(r.verification.as_ref().is_some_and(|v| v.rtol <= 1e-12));
+    let check = crate::sim::endpoint(
+        &Riccati,
+        &fourier(1),
+        &r.lambda,
+        &[1.0],
+        &crate::sim::IntegratorOptions::default().tightened(1e-2),
+    )
+    .expect("integrated");
+    assert!((check[0] - 1.5).abs() <= 1e-10, "{check:?}");
+}
+
+#[test]
+fn a_collocation_that_cannot_resolve_the_fields_gives_way_to_the_integrator() {
+    // x' = x²u from x = 1 under a large control blows up near t = 1/3:
+    // no grid resolves it, and the map integrates (which reports the
+    // blow-up) instead of returning a wrong end point.
+    let p = fourier(1);
+    let map = EndpointMap::new(
+        &Riccati,
+        &p,
+        &[1.0],
+        crate::sim::IntegratorOptions::default(),
+    )
+    .expect("map")
+    .with_method(EndpointMethod::Collocation)
+    .expect("collocation");
+    assert_eq!(map.method(), EndpointMethod::Collocation);
+    let gentle = map.eval(&[0.3, 0.0, 0.0]).expect("collocated");
+    let exact = 1.0 / (1.0 - 0.3);
+    assert!((gentle[0] - exact).abs() < 1e-12, "{gentle:?}");
+    assert_eq!(map.method(), EndpointMethod::Collocation);
+    assert!(map.eval(&[2.9, 0.0, 0.0]).is_err(), "beyond the blow-up");
+    assert_eq!(map.method(), EndpointMethod::Integrator);
+}

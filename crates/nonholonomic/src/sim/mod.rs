@@ -12,6 +12,7 @@
 pub(crate) mod adjoint;
 mod augmented;
 pub mod cascade;
+pub mod collocation;
 pub(crate) mod curvature;
 mod dop853;
 mod dop853_tableau;

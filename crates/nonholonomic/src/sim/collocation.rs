@@ -1,0 +1,743 @@
+//! The end-point map by Gauss–Legendre collocation, with its Jacobian by the
+//! method's exact discrete adjoint (issue 12, item 2: a method that beats
+//! adaptive DOP853 on smooth controls).
+//!
+//! On each panel [t₀, t₀ + h] of a fixed grid, the s-stage Gauss method
+//! (order 2s; Hairer, Nørsett & Wanner I, §II.7)
+//!
+//! Yᵢ = y₀ + h Σⱼ aᵢⱼ Kⱼ,  Kᵢ = F(tᵢ, Yᵢ),  y₁ = y₀ + h Σᵢ bᵢ Kᵢ,
+//!
+//! with F = f(q) + G(q)u(t), is solved for its stage derivatives Kᵢ by
+//! Gauss–Seidel fixed-point sweeps (no Jacobian, no linear algebra: the
+//! contraction factor is about h‖∂F/∂q‖ρ(a) per sweep). For a row vector
+//! ȳ₁ = ∂L/∂y₁ the panel's adjoint is
+//!
+//! k̄ᵢ = h (bᵢ ȳ₁ + Σₗ aₗᵢ k̄ₗ Aₗ),  ȳ₀ = ȳ₁ + Σₗ k̄ₗ Aₗ,  ∂L/∂u(tᵢ) = k̄ᵢ Gᵢ,
+//!
+//! with Aₗ = ∂F/∂q at stage l, again solved by fixed-point sweeps; swept
+//! over the panels backwards from ȳ(T) = C, it gives C·∂K_h/∂λ, the exact
+//! derivative of the discrete end point K_h (the same matrix the method's
+//! forward sensitivities would give, at k rows instead of m·p columns).
+//!
+//! A fixed grid is only as accurate as the controls it was sized for; the
+//! planners verify a converged plan by the adaptive integrator before they
+//! report it (see [`crate::plan::EndpointMethod::Collocation`]).
+
+use nalgebra::DMatrix;
+
+use crate::error::{Error, Result};
+use crate::param::Parametrization;
+use crate::system::{ControlAffine, Evaluator};
+
+/// The s-stage Gauss–Legendre collocation method on [0, 1]: nodes cᵢ,
+/// weights bᵢ and aᵢⱼ = ∫₀^{cᵢ} ℓⱼ (ℓⱼ the Lagrange polynomials of the
+/// nodes), row-major.
+#[derive(Debug, Clone)]
+pub(crate) struct Gauss {
+    pub s: usize,
+    pub c: Vec<f64>,
+    pub b: Vec<f64>,
+    pub a: Vec<f64>,
+    /// The weights of the last Legendre mode of the stage derivatives'
+    /// interpolant: Σᵢ tᵢKᵢ = c_{s−1}/√(2s − 1), its share of the panel's
+    /// root mean square ([`Collocated::estimate`]).
+    pub tail: Vec<f64>,
+}
+
+impl Gauss {
+    /// The `s`-stage method (s ≥ 1).
+    pub fn new(s: usize) -> Self {
+        let (x, w) = crate::quadrature::gauss_legendre(s);
+        let c: Vec<f64> = x.iter().map(|x| 0.5 * (x + 1.0)).collect();
+        let b: Vec<f64> = w.iter().map(|w| 0.5 * w).collect();
+        // ∫₀^{cᵢ} ℓⱼ by the s-point rule on [0, cᵢ] (exact: deg ℓⱼ = s − 1).
+        let lagrange = |j: usize, t: f64| {
+            (0..s)
+                .filter(|&k| k != j)
+                .map(|k| (t - c[k]) / (c[j] - c[k]))
+                .product::<f64>()
+        };
+        let mut a = vec![0.0; s * s];
+        for i in 0..s {
+            for j in 0..s {
+                a[i * s + j] = c
+                    .iter()
+                    .zip(&b)
+                    .map(|(ck, bk)| c[i] * bk * lagrange(j, c[i] * ck))
+                    .sum();
+            }
+        }
+        // c_{s−1} = (2s − 1) Σᵢ bᵢ P_{s−1}(xᵢ) Kᵢ (the rule is exact on the
+        // interpolant, of degree s − 1).
+        let norm = ((2 * s - 1) as f64).sqrt();
+        let mut p = vec![0.0; s];
+        let tail = x
+            .iter()
+            .zip(&b)
+            .map(|(xi, bi)| {
+                crate::quadrature::legendre_values(*xi, &mut p);
+                norm * bi * p[s - 1]
+            })
+            .collect();
+        Self { s, c, b, a, tail }
+    }
+}
+
+/// The size of a collocation grid: panels per smooth piece of the basis and
+/// stages per panel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct GridSize {
+    /// Panels per smooth piece.
+    pub panels: usize,
+    /// Gauss stages per panel.
+    pub stages: usize,
+}
+
+impl GridSize {
+    /// Whether a grid of this size has at least the resolution of `other`.
+    pub fn covers(&self, other: &GridSize) -> bool {
+        self.panels * self.stages >= other.panels * other.stages && self.stages >= other.stages
+    }
+}
+
+/// A collocation grid on [0, T] aligned with the basis' breakpoints, with
+/// the basis values at every stage time tabulated.
+#[derive(Debug, Clone)]
+pub struct CollocationGrid {
+    /// Its size.
+    pub size: GridSize,
+    gauss: Gauss,
+    /// The panels (t₀, h), in order.
+    panels: Vec<(f64, f64)>,
+    /// φₖ(tᵢ) at the stage times, panel-major, one row of the basis length
+    /// per stage.
+    phi: Vec<f64>,
+    pb: usize,
+}
+
+impl CollocationGrid {
+    /// The grid of `size` for `param`'s basis.
+    pub fn new(param: &Parametrization, size: GridSize) -> Self {
+        let gauss = Gauss::new(size.stages.max(1));
+        let pb = param.basis().len();
+        let grid = super::segment_grid(param);
+        let mut panels = Vec::new();
+        for w in grid.windows(2) {
+            let h = (w[1] - w[0]) / size.panels as f64;
+            for k in 0..size.panels {
+                panels.push((w[0] + k as f64 * h, h));
+            }
+        }
+        let s = gauss.s;
+        let mut phi = vec![0.0; panels.len() * s * pb];
+        for (p, (t0, h)) in panels.iter().enumerate() {
+            for (i, ci) in gauss.c.iter().enumerate() {
+                let row = (p * s + i) * pb;
+                param.basis().eval(t0 + ci * h, &mut phi[row..row + pb]);
+            }
+        }
+        Self {
+            size,
+            gauss,
+            panels,
+            phi,
+            pb,
+        }
+    }
+
+    /// The a-priori size for a control whose inputs stay below `u_max` in
+    /// magnitude, for an [`Collocated::estimate`] of about `limit`
+    /// (relative to the state's size): panels of at most φ radians of the
+    /// control's phase (the basis' bandwidth plus the largest input rate),
+    /// φ = φ₀ (limit/ε₀)^{1/2s} for the Gauss method's order 2s, with
+    /// φ₀ = 2.5 rad and ε₀ = 1e-10, the largest estimate on the SRC tasks
+    /// T01–T12 at their solutions with 8 stages (their true errors were at
+    /// most 5e-12 there). Above 8, the panel count is rounded up to a
+    /// multiple of 4, so that nearby controls and tolerances share a grid.
+    pub fn size_for(param: &Parametrization, u_max: f64, limit: f64) -> GridSize {
+        let basis = param.basis();
+        let t_end = param.horizon();
+        let pieces = basis.breakpoints().len() + 1;
+        let piece = t_end / pieces as f64;
+        let omega = if pieces == 1 {
+            std::f64::consts::PI * basis.len() as f64 / t_end
+        } else {
+            0.0
+        };
+        let phase = piece * (omega + u_max.min(1e6));
+        let stages = STAGES;
+        let limit = limit.clamp(1e-15, 1e-3);
+        let per_panel = PHASE_PER_PANEL * (limit / PANEL_ESTIMATE).powf(0.5 / stages as f64);
+        GridSize {
+            panels: round_panels((phase / per_panel).ceil() as usize),
+            stages,
+        }
+    }
+
+    /// The size after a collocation on this grid whose estimate was
+    /// `estimate` against `limit`: panels enough for the estimate to fall
+    /// to half the limit at the method's order, at least 1.25× as many.
+    pub fn refined(&self, estimate: f64, limit: f64) -> GridSize {
+        let s = self.size.stages;
+        let factor = (2.0 * estimate / limit).powf(0.5 / s as f64).max(1.25);
+        let panels = (self.size.panels as f64 * factor).ceil();
+        GridSize {
+            panels: round_panels(panels.min(2.0 * MAX_PANELS as f64) as usize),
+            stages: s,
+        }
+    }
+
+    /// The largest |uⱼ(tᵢ)| over the stage times for coefficients `lambda`.
+    pub fn max_input(&self, lambda: &[f64], nu: usize) -> f64 {
+        let pb = self.pb;
+        let mut umax: f64 = 0.0;
+        for phi in self.phi.chunks(pb) {
+            for j in 0..nu {
+                let u: f64 = lambda[j * pb..(j + 1) * pb]
+                    .iter()
+                    .zip(phi)
+                    .map(|(l, f)| l * f)
+                    .sum();
+                umax = umax.max(u.abs());
+            }
+        }
+        umax
+    }
+
+    /// Number of stage times.
+    pub fn len(&self) -> usize {
+        self.panels.len() * self.gauss.s
+    }
+
+    /// Whether the grid has no stages (never).
+    pub fn is_empty(&self) -> bool {
+        self.panels.is_empty()
+    }
+}
+
+/// Stages per panel of the a-priori grid.
+const STAGES: usize = 8;
+/// Most panels per smooth piece: beyond, the map integrates.
+pub const MAX_PANELS: usize = 4096;
+
+/// `panels` (at least 1), above 8 rounded up to a multiple of 4.
+fn round_panels(panels: usize) -> usize {
+    match panels {
+        0 => 1,
+        1..=8 => panels,
+        _ => panels.div_ceil(4) * 4,
+    }
+}
+/// Phase (rad) per panel at which the largest estimate of the calibration
+/// was [`PANEL_ESTIMATE`] ([`CollocationGrid::size_for`]).
+const PHASE_PER_PANEL: f64 = 2.5;
+/// The largest estimate of the calibration at [`PHASE_PER_PANEL`].
+const PANEL_ESTIMATE: f64 = 1e-10;
+/// Most fixed-point sweeps per panel before the stage equations count as
+/// not contracting.
+const MAX_SWEEPS: usize = 60;
+/// Sweeps stop when the last one changed h·K by at most this, relative to
+/// the state's size (at least 1).
+const SWEEP_TOL: f64 = 1e-15;
+
+/// The converged collocation: every panel's stage values Yᵢ and inputs
+/// u(tᵢ), and the end state.
+#[derive(Debug, Clone)]
+pub struct Collocated {
+    /// Stage states, panel-major, n per stage.
+    y: Vec<f64>,
+    /// Stage inputs, m per stage.
+    u: Vec<f64>,
+    /// q(T).
+    pub state: Vec<f64>,
+    /// Field evaluations used.
+    pub evaluations: u64,
+    /// An estimate of the end point's error: Σ over the panels of
+    /// h·τ²/ρ per coordinate (the largest), τ the last Legendre mode of
+    /// the stage derivatives' interpolant and ρ their root mean square
+    /// over the panel: a resolved panel's modes decay geometrically, and
+    /// the Gauss method's error is of the order of the square of the
+    /// last one's relative size.
+    pub estimate: f64,
+}
+
+/// Why a collocation could not be used: its stage equations did not
+/// contract on a panel (the caller integrates instead).
+fn not_contracting(t: f64) -> Error {
+    Error::Integration {
+        t,
+        reason: "the collocation's stage equations did not contract (the panel is too long for these fields)".into(),
+    }
+}
+
+/// The collocation end point of `sys` from `q0` under u = Φλ on `grid`.
+pub fn collocate<M: ControlAffine + ?Sized>(
+    sys: &M,
+    param: &Parametrization,
+    grid: &CollocationGrid,
+    lambda: &[f64],
+    q0: &[f64],
+) -> Result<Collocated> {
+    let (n, m, pb) = (sys.nx(), sys.nu(), grid.pb);
+    let g = &grid.gauss;
+    let s = g.s;
+    debug_assert_eq!(param.n_params(), m * pb);
+    let ev = Evaluator::new(sys);
+    let stages = grid.len();
+    let mut y = vec![0.0; stages * n];
+    let mut u = vec![0.0; stages * m];
+    let mut k = vec![0.0; s * n];
+    let mut y0 = q0.to_vec();
+    let mut yi = vec![0.0; n];
+    let mut ki = vec![0.0; n];
+    let mut evaluations = 0u64;
+    let mut estimate = 0.0;
+    for (p, &(t0, h)) in grid.panels.iter().enumerate() {
+        let base = p * s;
+        for i in 0..s {
+            let phi = &grid.phi[(base + i) * pb..(base + i + 1) * pb];
+            for j in 0..m {
+                u[(base + i) * m + j] = lambda[j * pb..(j + 1) * pb]
+                    .iter()
+                    .zip(phi)
+                    .map(|(l, f)| l * f)
+                    .sum();
+            }
+        }
+        // Start from Kᵢ = F(tᵢ, y₀) (the first sweep with k = 0).
+        k.iter_mut().for_each(|v| *v = 0.0);
+        let scale = y0.iter().fold(1.0f64, |a, v| a.max(v.abs()));
+        let mut last = f64::INFINITY;
+        let mut converged = false;
+        for sweep in 0..MAX_SWEEPS {
+            let mut change: f64 = 0.0;
+            for i in 0..s {
+                // Yᵢ = y₀ + h Σⱼ aᵢⱼ Kⱼ, with the Kⱼ of this sweep for j < i.
+                yi.iter_mut().for_each(|v| *v = 0.0);
+                for (aij, kj) in g.a[i * s..(i + 1) * s].iter().zip(k.chunks_exact(n)) {
+                    yi.iter_mut().zip(kj).for_each(|(v, kc)| *v += aij * kc);
+                }
+                yi.iter_mut().zip(&y0).for_each(|(v, y)| *v = y + h * *v);
+                ev.velocity(&yi, &u[(base + i) * m..(base + i + 1) * m], &mut ki, None);
+                for (old, new) in k[i * n..(i + 1) * n].iter_mut().zip(&ki) {
+                    change = change.max((new - *old).abs());
+                    *old = *new;
+                }
+                y[(base + i) * n..(base + i + 1) * n].copy_from_slice(&yi);
+            }
+            evaluations += s as u64;
+            let change = h * change;
+            if !change.is_finite() {
+                return Err(not_contracting(t0));
+            }
+            if change <= SWEEP_TOL * scale {
+                converged = true;
+                break;
+            }
+            if sweep >= 3 && change > 0.5 * last {
+                return Err(not_contracting(t0));
+            }
+            last = change;
+        }
+        if !converged {
+            return Err(not_contracting(t0));
+        }
+        let mut panel_estimate: f64 = 0.0;
+        for c in 0..n {
+            let (mut sum, mut tail, mut square) = (0.0, 0.0, 0.0);
+            for i in 0..s {
+                let kc = k[i * n + c];
+                sum += g.b[i] * kc;
+                tail += g.tail[i] * kc;
+                square += g.b[i] * kc * kc;
+            }
+            y0[c] += h * sum;
+            if square > 0.0 {
+                panel_estimate = panel_estimate.max(h * tail * tail / square.sqrt());
+            }
+        }
+        estimate += panel_estimate;
+    }
+    if y0.iter().any(|v| !v.is_finite()) {
+        return Err(Error::Integration {
+            t: param.horizon(),
+            reason: "the state became non-finite".into(),
+        });
+    }
+    Ok(Collocated {
+        y,
+        u,
+        state: y0,
+        evaluations,
+        estimate,
+    })
+}
+
+/// C·∂K_h/∂λ (k × m·p) of a converged collocation, C = `rows` (k × n), by
+/// the discrete adjoint (module docs). Only the columns of Aₗ of the
+/// coordinates the fields read ([`ControlAffine::depends_on`]) are
+/// nonzero, so Ȳₗ = k̄ₗAₗ is carried on those columns alone.
+pub fn collocation_adjoint<M: ControlAffine + ?Sized>(
+    sys: &M,
+    grid: &CollocationGrid,
+    col: &Collocated,
+    rows: &DMatrix<f64>,
+) -> Result<DMatrix<f64>> {
+    let (n, m, pb) = (sys.nx(), sys.nu(), grid.pb);
+    let g = &grid.gauss;
+    let s = g.s;
+    let kr = rows.nrows();
+    let dep: Vec<usize> = (0..n).filter(|&c| sys.depends_on(c)).collect();
+    let nd = dep.len();
+    let ev = Evaluator::new(sys);
+    // ȳ, row-major k × n.
+    let mut ybar: Vec<f64> = (0..kr)
+        .flat_map(|r| (0..n).map(move |c| (r, c)))
+        .map(|(r, c)| rows[(r, c)])
+        .collect();
+    // ∂L/∂λ, input-major then basis function, one row per output.
+    let mut jac = vec![0.0; kr * m * pb];
+    let mut a_full = vec![0.0; n * n];
+    // Aₗ on the dependent columns, row-major n × nd, per stage.
+    let mut a_st = vec![0.0; s * n * nd];
+    let mut g_st = vec![0.0; s * n * m];
+    // Ȳₗ on the dependent columns, k × nd per stage.
+    let mut ybar_st = vec![0.0; s * kr * nd];
+    let mut kbar = vec![0.0; kr * n];
+    for (p, &(t0, h)) in grid.panels.iter().enumerate().rev() {
+        let base = p * s;
+        for i in 0..s {
+            let yi = &col.y[(base + i) * n..(base + i + 1) * n];
+            let ui = &col.u[(base + i) * m..(base + i + 1) * m];
+            ev.velocity_and_jacobian(
+                yi,
+                ui,
+                None,
+                Some(&mut g_st[i * n * m..(i + 1) * n * m]),
+                &mut a_full,
+            );
+            let ai = &mut a_st[i * n * nd..(i + 1) * n * nd];
+            for d in 0..n {
+                for (cd, &c) in dep.iter().enumerate() {
+                    ai[d * nd + cd] = a_full[d * n + c];
+                }
+            }
+        }
+        // Start from Ȳ = 0 (the first sweep gives k̄ᵢ = h bᵢ ȳ₁).
+        ybar_st.iter_mut().for_each(|v| *v = 0.0);
+        let scale = ybar.iter().fold(f64::MIN_POSITIVE, |a, v| a.max(v.abs()));
+        let mut last = f64::INFINITY;
+        let mut converged = nd == 0;
+        for sweep in 0..MAX_SWEEPS {
+            if converged {
+                break;
+            }
+            let mut change: f64 = 0.0;
+            for i in 0..s {
+                // k̄ᵢ = h (bᵢ ȳ₁ + Σₗ aₗᵢ Ȳₗ), then Ȳᵢ = k̄ᵢ Aᵢ (Gauss–Seidel).
+                adjoint_stage(g, i, h, &ybar, &ybar_st, &dep, kr, &mut kbar);
+                let ai = &a_st[i * n * nd..(i + 1) * n * nd];
+                let yb = &mut ybar_st[i * kr * nd..(i + 1) * kr * nd];
+                for (kb, ybr) in kbar.chunks_exact(n).zip(yb.chunks_exact_mut(nd)) {
+                    for (cd, old) in ybr.iter_mut().enumerate() {
+                        let acc: f64 = kb
+                            .iter()
+                            .zip(ai.iter().skip(cd).step_by(nd))
+                            .map(|(k, a)| k * a)
+                            .sum();
+                        change = change.max((acc - *old).abs());
+                        *old = acc;
+                    }
+                }
+            }
+            if !change.is_finite() {
+                return Err(not_contracting(t0));
+            }
+            if change <= SWEEP_TOL * scale {
+                converged = true;
+                break;
+            }
+            if sweep >= 3 && change > 0.5 * last {
+                return Err(not_contracting(t0));
+            }
+            last = change;
+        }
+        if !converged {
+            return Err(not_contracting(t0));
+        }
+        // ∂L/∂λ += Σᵢ (k̄ᵢ Gᵢ) ⊗ φ(tᵢ), with k̄ᵢ from the converged Ȳ;
+        // then ȳ₀ = ȳ₁ + Σₗ Ȳₗ.
+        for i in 0..s {
+            adjoint_stage(g, i, h, &ybar, &ybar_st, &dep, kr, &mut kbar);
+            let gi = &g_st[i * n * m..(i + 1) * n * m];
+            let phi = &grid.phi[(base + i) * pb..(base + i + 1) * pb];
+            for r in 0..kr {
+                let kb = &kbar[r * n..(r + 1) * n];
+                for j in 0..m {
+                    let w: f64 = kb.iter().enumerate().map(|(d, k)| k * gi[d * m + j]).sum();
+                    if w == 0.0 {
+                        continue;
+                    }
+                    let out = &mut jac[(r * m + j) * pb..(r * m + j + 1) * pb];
+                    out.iter_mut().zip(phi).for_each(|(o, f)| *o += w * f);
+                }
+            }
+        }
+        for l in 0..s {
+            let yb = &ybar_st[l * kr * nd..(l + 1) * kr * nd];
+            for r in 0..kr {
+                for (cd, &c) in dep.iter().enumerate() {
+                    ybar[r * n + c] += yb[r * nd + cd];
+                }
+            }
+        }
+    }
+    Ok(DMatrix::from_row_slice(kr, m * pb, &jac))
+}
+
+/// k̄ᵢ = h (bᵢ ȳ₁ + Σₗ aₗᵢ Ȳₗ) into `kbar` (k × n), Ȳ on the `dep` columns.
+#[allow(clippy::too_many_arguments)]
+fn adjoint_stage(
+    g: &Gauss,
+    i: usize,
+    h: f64,
+    ybar: &[f64],
+    ybar_st: &[f64],
+    dep: &[usize],
+    kr: usize,
+    kbar: &mut [f64],
+) {
+    let (s, nd) = (g.s, dep.len());
+    let hb = h * g.b[i];
+    kbar.iter_mut().zip(ybar).for_each(|(k, y)| *k = hb * y);
+    if nd == 0 {
+        return;
+    }
+    // Σₗ aₗᵢ Ȳₗ on the dependent columns, k × nd.
+    let mut acc = [0.0; 64];
+    let width = kr * nd;
+    if width <= acc.len() {
+        let acc = &mut acc[..width];
+        for (l, yl) in ybar_st.chunks_exact(width).enumerate().take(s) {
+            let w = g.a[l * s + i];
+            acc.iter_mut().zip(yl).for_each(|(a, y)| *a += w * y);
+        }
+        let n = ybar.len() / kr;
+        for (row, ar) in kbar.chunks_exact_mut(n).zip(acc.chunks_exact(nd)) {
+            for (&c, a) in dep.iter().zip(ar) {
+                row[c] += h * a;
+            }
+        }
+        return;
+    }
+    let n = ybar.len() / kr;
+    for (l, yl) in ybar_st.chunks_exact(width).enumerate().take(s) {
+        let w = h * g.a[l * s + i];
+        for (row, yr) in kbar.chunks_exact_mut(n).zip(yl.chunks_exact(nd)) {
+            for (&c, y) in dep.iter().zip(yr) {
+                row[c] += w * y;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::param::BasisSpec;
+    use crate::sim::{IntegratorOptions, Mode, flow};
+    use crate::system::Scalar;
+
+    /// Drift, state-dependent inputs and coupling between every
+    /// coordinate: no cascade, so the sweeps contract only geometrically.
+    struct Coupled;
+    impl ControlAffine for Coupled {
+        fn nx(&self) -> usize {
+            3
+        }
+        fn nu(&self) -> usize {
+            2
+        }
+        fn fields<S: Scalar>(&self, q: &[S], f: &mut [S], g: &mut [S]) {
+            f[0] = q[1] * S::from(0.3);
+            f[1] = -q[0].sin() * S::from(0.5) + q[2] * S::from(0.2);
+            f[2] = q[0] * q[1] * S::from(0.1);
+            g[0] = q[2].cos();
+            g[1] = S::from(0.0);
+            g[2] = S::from(0.2) * q[0];
+            g[3] = S::from(1.0);
+            g[4] = -q[1];
+            g[5] = q[0] * q[0] * S::from(0.5) + S::from(0.3);
+        }
+    }
+
+    /// q' = −k q + u: stiff for large k.
+    struct Stiff(f64);
+    impl ControlAffine for Stiff {
+        fn nx(&self) -> usize {
+            1
+        }
+        fn nu(&self) -> usize {
+            1
+        }
+        fn fields<S: Scalar>(&self, q: &[S], f: &mut [S], g: &mut [S]) {
+            f[0] = -q[0] * S::from(self.0);
+            g[0] = S::from(1.0);
+        }
+    }
+
+    const Q0: [f64; 3] = [0.1, -0.2, 0.3];
+
+    fn setup(spec: BasisSpec) -> (Parametrization, Vec<f64>) {
+        let p = Parametrization::new(spec.build(1.2).expect("basis"), 2);
+        let lambda = (0..p.n_params())
+            .map(|k| 1.5 * ((k as f64) * 1.3 + 0.4).sin())
+            .collect();
+        (p, lambda)
+    }
+
+    fn tight() -> IntegratorOptions {
+        IntegratorOptions {
+            rtol: 1e-14,
+            atol: 1e-14,
+            max_steps: 100_000,
+        }
+    }
+
+    fn size(panels: usize) -> GridSize {
+        GridSize { panels, stages: 8 }
+    }
+
+    #[test]
+    fn gauss_tableau_has_order_2s_and_stage_order_s() {
+        for s in 1..=10 {
+            let g = Gauss::new(s);
+            for k in 0..2 * s {
+                let q: f64 =
+                    g.b.iter()
+                        .zip(&g.c)
+                        .map(|(b, c)| b * c.powi(k as i32))
+                        .sum();
+                assert!((q - 1.0 / (k + 1) as f64).abs() < 1e-13, "s={s} B({k})");
+            }
+            for i in 0..s {
+                for k in 0..s {
+                    let q: f64 = (0..s).map(|j| g.a[i * s + j] * g.c[j].powi(k as i32)).sum();
+                    let want = g.c[i].powi(k as i32 + 1) / (k + 1) as f64;
+                    assert!((q - want).abs() < 1e-12, "s={s} C({k}) row {i}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn end_point_converges_to_the_integrators_and_the_estimate_bounds_its_error() {
+        for spec in [
+            BasisSpec::Fourier { harmonics: 2 },
+            BasisSpec::PiecewiseLinear { segments: 3 },
+        ] {
+            let (p, lambda) = setup(spec);
+            let reference = flow(&Coupled, &p, &lambda, &Q0, Mode::State, &tight())
+                .expect("integrates")
+                .state;
+            let mut last = f64::INFINITY;
+            for panels in [2, 4, 8] {
+                let grid = CollocationGrid::new(&p, size(panels));
+                let col = collocate(&Coupled, &p, &grid, &lambda, &Q0).expect("contracts");
+                let err = col
+                    .state
+                    .iter()
+                    .zip(&reference)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                assert!(
+                    err <= col.estimate.max(1e-13),
+                    "{panels} panels: error {err:.1e} above the estimate {:.1e}",
+                    col.estimate
+                );
+                assert!(col.estimate < last, "the estimate falls with the panels");
+                last = col.estimate;
+                if panels == 8 {
+                    assert!(err < 1e-12, "8×8 error {err:.1e}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn adjoint_is_the_exact_derivative_of_the_discrete_map() {
+        let rows = DMatrix::from_row_slice(2, 3, &[1.0, -0.5, 0.25, 0.0, 2.0, 1.0]);
+        for spec in [
+            BasisSpec::Fourier { harmonics: 2 },
+            BasisSpec::PiecewiseLinear { segments: 3 },
+        ] {
+            let (p, lambda) = setup(spec);
+            // A coarse grid: the discrete map differs from the flow, its
+            // derivative must still be exact.
+            let grid = CollocationGrid::new(&p, size(2));
+            let col = collocate(&Coupled, &p, &grid, &lambda, &Q0).expect("contracts");
+            let j = collocation_adjoint(&Coupled, &grid, &col, &rows).expect("contracts");
+            let step = 1e-6;
+            for k in 0..p.n_params() {
+                let mut l = lambda.clone();
+                l[k] += step;
+                let plus = collocate(&Coupled, &p, &grid, &l, &Q0).expect("contracts");
+                l[k] -= 2.0 * step;
+                let minus = collocate(&Coupled, &p, &grid, &l, &Q0).expect("contracts");
+                for r in 0..2 {
+                    let fd: f64 = (0..3)
+                        .map(|c| rows[(r, c)] * (plus.state[c] - minus.state[c]) / (2.0 * step))
+                        .sum();
+                    assert!(
+                        (fd - j[(r, k)]).abs() < 1e-8 * (1.0 + fd.abs()),
+                        "row {r} column {k}: {fd} vs {}",
+                        j[(r, k)]
+                    );
+                }
+            }
+            // On a fine grid it is the flow's Jacobian too.
+            let grid = CollocationGrid::new(&p, size(8));
+            let col = collocate(&Coupled, &p, &grid, &lambda, &Q0).expect("contracts");
+            let j = collocation_adjoint(&Coupled, &grid, &col, &DMatrix::identity(3, 3))
+                .expect("contracts");
+            let forward = flow(&Coupled, &p, &lambda, &Q0, Mode::Sensitivity, &tight())
+                .expect("integrates")
+                .jacobian
+                .expect("sensitivities");
+            assert!((&j - &forward).abs().max() < 1e-11, "{j} vs {forward}");
+        }
+    }
+
+    #[test]
+    fn stiff_fields_are_reported_as_not_contracting() {
+        let p = Parametrization::new(
+            BasisSpec::Fourier { harmonics: 1 }
+                .build(1.0)
+                .expect("basis"),
+            1,
+        );
+        let lambda = [1.0, 0.5, -0.5];
+        let grid = CollocationGrid::new(&p, size(1));
+        let err = collocate(&Stiff(1e4), &p, &grid, &lambda, &[1.0]).expect_err("too stiff");
+        assert!(err.to_string().contains("did not contract"), "{err}");
+        // A mild rate contracts on the same grid.
+        collocate(&Stiff(2.0), &p, &grid, &lambda, &[1.0]).expect("contracts");
+    }
+
+    #[test]
+    fn a_priori_sizes_grow_with_the_inputs_and_the_accuracy() {
+        let (p, _) = setup(BasisSpec::Fourier { harmonics: 2 });
+        let base = CollocationGrid::size_for(&p, 0.0, 1e-11);
+        let fast = CollocationGrid::size_for(&p, 20.0, 1e-11);
+        let loose = CollocationGrid::size_for(&p, 20.0, 1e-5);
+        assert!(fast.panels > base.panels && loose.panels < fast.panels);
+        assert!(
+            [base, fast, loose]
+                .iter()
+                .all(|s| s.panels <= 8 || s.panels % 4 == 0)
+        );
+        let grid = CollocationGrid::new(&p, fast);
+        let finer = grid.refined(1e-6, 1e-11);
+        assert!(finer.panels as f64 >= 1.25 * fast.panels as f64);
+    }
+}
