@@ -12,10 +12,10 @@ use crate::sim::cascade::{
     cascade_flows_masked,
 };
 use crate::sim::collocation::{
-    Collocated, CollocationGrid, MAX_PANELS, collocate, collocation_adjoint,
+    Collocated, CollocationGrid, GridSize, MAX_PANELS, collocate, collocation_adjoint,
 };
 use crate::sim::{self, IntegratorOptions, Mode};
-use crate::system::{Cascade, ControlAffine, detect_cascade};
+use crate::system::{Cascade, ControlAffine, detect_cascade, is_triangular};
 
 use super::goal::{Goal, output_jacobian};
 use super::{DerivativeMethod, Derivatives, EndpointMethod, JacobianMethod};
@@ -43,7 +43,18 @@ struct Collocation {
     base: Arc<CollocationGrid>,
     larger: Cache<(), CollocationGrid>,
     failed: AtomicBool,
+    /// The panel density the last collocation showed
+    /// ([`CollocationGrid::density`]): the next control's grid is sized by
+    /// it (the iterates of a plan change little), the first by the
+    /// a-priori rule.
+    density: Mutex<Option<f64>>,
+    /// The last collocation, with its coefficients and working rtol: the
+    /// planners ask for K again at the point whose K and J they have.
+    last: Mutex<Option<LastCollocation>>,
 }
+
+/// A collocation with what it was for (λ, the working rtol) and its grid.
+type LastCollocation = (Vec<f64>, f64, Arc<CollocationGrid>, Arc<Collocated>);
 
 /// A collocation is accepted when its error estimate is within this many
 /// times the working rtol (of the state's size): the estimate exceeded
@@ -71,6 +82,23 @@ type EdgedKey = (Vec<f64>, Vec<f64>, RuleSize);
 
 /// Keep at most this many shared rules.
 const MAX_SHARED_RULES: usize = 16;
+
+/// The collocation grids shared between plans, like [`SHARED_RULES`].
+static SHARED_GRIDS: Cache<(String, GridSize), CollocationGrid> = Mutex::new(Vec::new());
+
+/// The collocation grid of `size` for `param`'s basis, shared when the
+/// basis has a cache key.
+fn shared_grid(param: &Parametrization, size: GridSize) -> Arc<CollocationGrid> {
+    let Some(key) = param.basis().cache_key() else {
+        return Arc::new(CollocationGrid::new(param, size));
+    };
+    cached(
+        &SHARED_GRIDS,
+        MAX_SHARED_RULES,
+        |(k, s), _| *k == key && *s == size,
+        || ((key.clone(), size), CollocationGrid::new(param, size)),
+    )
+}
 
 /// The a-priori rule of `size` for `param`'s basis, shared when the basis
 /// has a cache key.
@@ -191,9 +219,11 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
     }
     /// Choose how K, J and the Hessians are computed ([`EndpointMethod`]):
     /// `Auto` uses the quadrature map of a detected cascade
-    /// ([`detect_cascade`]) and the integrator otherwise; `Quadrature` on a
-    /// system without a cascade (or a basis too large to tabulate) is an
-    /// error; `Integrator` always integrates.
+    /// ([`detect_cascade`]), the collocation for other triangular fields
+    /// ([`is_triangular`]: the kinematic car, chained forms) and the
+    /// integrator otherwise; `Quadrature` on a system without a cascade (or
+    /// a basis too large to tabulate) is an error; `Collocation` collocates
+    /// any system; `Integrator` always integrates.
     pub fn with_method(mut self, method: EndpointMethod) -> Result<Self> {
         self.quadrature = None;
         self.collocation = None;
@@ -201,14 +231,7 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             return Ok(self);
         }
         if method == EndpointMethod::Collocation {
-            let size =
-                CollocationGrid::size_for(self.param, 0.0, ESTIMATE_PER_RTOL * self.opts.rtol);
-            self.collocation = Some(Collocation {
-                base: Arc::new(CollocationGrid::new(self.param, size)),
-                larger: Mutex::new(Vec::new()),
-                failed: AtomicBool::new(false),
-            });
-            return Ok(self);
+            return Ok(self.collocating());
         }
         let cascade = detect_cascade(self.sys).filter(|c| !c.quadratures.is_empty());
         let base = QuadratureRule::size_for(self.param, 0.0);
@@ -225,6 +248,9 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
                 });
                 Ok(self)
             }
+            _ if method == EndpointMethod::Auto && is_triangular(self.sys) => {
+                Ok(self.collocating())
+            }
             _ if method == EndpointMethod::Auto => Ok(self),
             Some(_) => Err(Error::InvalidOption {
                 what: "endpoint".into(),
@@ -240,6 +266,18 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
                         .into(),
             }),
         }
+    }
+    /// The map collocating.
+    fn collocating(mut self) -> Self {
+        let size = CollocationGrid::size_for(self.param, 0.0, ESTIMATE_PER_RTOL * self.opts.rtol);
+        self.collocation = Some(Collocation {
+            base: shared_grid(self.param, size),
+            larger: Mutex::new(Vec::new()),
+            failed: AtomicBool::new(false),
+            density: Mutex::new(None),
+            last: Mutex::new(None),
+        });
+        self
     }
     /// The method in use: `Quadrature`, `Collocation` or `Integrator`
     /// (never `Auto`).
@@ -273,8 +311,9 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             .as_ref()
             .filter(|c| !c.failed.load(Ordering::Relaxed))
     }
-    /// The collocation of λ on a grid sized for it: a priori by its
-    /// largest input at the a-priori grid's stage times and the working
+    /// The collocation of λ on a grid sized for it: by the panel density
+    /// of the last collocation (a priori for the first, from its largest
+    /// input at the a-priori grid's stage times), for the working
     /// tolerance, then refined (at most [`REFINEMENTS`] times) until the
     /// collocation's error estimate is within [`ESTIMATE_PER_RTOL`]·rtol
     /// of the state's size (at least 1). `None` when the map does not
@@ -282,14 +321,26 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
     /// grid did not bring the estimate within the limit (halving it at
     /// least at each refinement, with at most [`MAX_PANELS`] panels), the
     /// map gives up collocating and integrates from now on.
-    fn collocation_at(&self, lambda: &[f64]) -> Option<(Arc<CollocationGrid>, Collocated)> {
+    fn collocation_at(&self, lambda: &[f64]) -> Option<(Arc<CollocationGrid>, Arc<Collocated>)> {
         let c = self.collocation_grid_state()?;
         if lambda.len() != self.param.n_params() {
             return None;
         }
+        let rtol = self.opts.rtol;
+        if let Some((l, r, grid, col)) = &*c.last.lock().unwrap_or_else(|e| e.into_inner())
+            && l.as_slice() == lambda
+            && *r == rtol
+        {
+            return Some((grid.clone(), col.clone()));
+        }
         let u_max = c.base.max_input(lambda, self.param.nu());
-        let limit = ESTIMATE_PER_RTOL * self.opts.rtol;
-        let mut size = CollocationGrid::size_for(self.param, u_max, limit);
+        let phase = CollocationGrid::phase(self.param, u_max);
+        let limit = ESTIMATE_PER_RTOL * rtol;
+        let density = *c.density.lock().unwrap_or_else(|e| e.into_inner());
+        let mut size = match density {
+            Some(d) => GridSize::for_density(d, phase, limit),
+            None => CollocationGrid::size_for(self.param, u_max, limit),
+        };
         let mut last = f64::INFINITY;
         for _ in 0..=REFINEMENTS {
             if size.panels > MAX_PANELS {
@@ -298,11 +349,11 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             let grid = if c.base.size == size {
                 c.base.clone()
             } else {
-                cached(
+                cached_arc(
                     &c.larger,
                     CACHED_GRIDS,
                     |_, g| g.size == size,
-                    || ((), CollocationGrid::new(self.param, size)),
+                    || ((), shared_grid(self.param, size)),
                 )
             };
             let Ok(col) = collocate(self.sys, self.param, &grid, lambda, &self.q0) else {
@@ -310,16 +361,22 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
                 return None;
             };
             let scale = col.state.iter().fold(1.0f64, |a, v| a.max(v.abs()));
-            if col.estimate <= limit * scale {
+            let estimate = col.estimate / scale;
+            *c.density.lock().unwrap_or_else(|e| e.into_inner()) =
+                Some(grid.density(estimate, phase));
+            if estimate <= limit {
+                let col = Arc::new(col);
+                *c.last.lock().unwrap_or_else(|e| e.into_inner()) =
+                    Some((lambda.to_vec(), rtol, grid.clone(), col.clone()));
                 return Some((grid, col));
             }
-            if col.estimate > 0.5 * last {
+            if estimate > 0.5 * last {
                 // Finer panels did not help: the solution is not smooth at
                 // this resolution (a near-singular field, a blow-up).
                 break;
             }
-            last = col.estimate;
-            size = grid.refined(col.estimate, limit * scale);
+            last = estimate;
+            size = grid.refined(estimate, limit);
         }
         c.failed.store(true, Ordering::Relaxed);
         None
@@ -334,7 +391,7 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
         let (grid, col) = self.collocation_at(lambda)?;
         let c = rows(&col.state).unwrap_or_else(|| DMatrix::identity(self.sys.nx(), self.sys.nx()));
         match collocation_adjoint(self.sys, &grid, &col, &c) {
-            Ok(j) => Some((col.state, j)),
+            Ok(j) => Some((col.state.clone(), j)),
             Err(_) => {
                 if let Some(c) = &self.collocation {
                     c.failed.store(true, Ordering::Relaxed);
@@ -596,7 +653,7 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             return r.map(|f| f.state);
         }
         if let Some((_, col)) = self.collocation_at(lambda) {
-            return Ok(col.state);
+            return Ok(col.state.clone());
         }
         sim::endpoint(self.sys, self.param, lambda, &self.q0, &self.opts)
     }

@@ -144,7 +144,10 @@ pub struct PlannerOptions {
 #[serde(rename_all = "kebab-case")]
 pub enum EndpointMethod {
     /// The quadrature map where the system is a cascade
-    /// ([`crate::system::detect_cascade`]), the integrator otherwise.
+    /// ([`crate::system::detect_cascade`]), the collocation where its fields
+    /// are otherwise triangular ([`crate::system::is_triangular`]), the
+    /// integrator otherwise. A failed plan on a quadrature or collocation
+    /// map is planned again on the integrator.
     #[default]
     Auto,
     /// Adaptive DOP853 on the state with its (first- or second-order)

@@ -532,3 +532,51 @@ fn a_collocation_that_cannot_resolve_the_fields_gives_way_to_the_integrator() {
     assert!(map.eval(&[2.9, 0.0, 0.0]).is_err(), "beyond the blow-up");
     assert_eq!(map.method(), EndpointMethod::Integrator);
 }
+
+#[test]
+fn auto_collocates_triangular_fields_that_are_no_cascade() {
+    /// x₁' = u₁, x₂' = u₂, x₃' = x₂u₁, x₄' = x₃u₁ (three levels).
+    struct Chained;
+    impl ControlAffine for Chained {
+        fn nx(&self) -> usize {
+            4
+        }
+        fn nu(&self) -> usize {
+            2
+        }
+        fn fields<S: Scalar>(&self, q: &[S], f: &mut [S], g: &mut [S]) {
+            f.iter_mut().for_each(|v| *v = S::from(0.0));
+            let (zero, one) = (S::from(0.0), S::from(1.0));
+            g.copy_from_slice(&[one, zero, zero, one, q[1], zero, q[2], zero]);
+        }
+    }
+    let p = fourier(2);
+    let map = EndpointMap::new(
+        &Chained,
+        &p,
+        &[0.0; 4],
+        crate::sim::IntegratorOptions::default(),
+    )
+    .expect("map")
+    .with_method(EndpointMethod::Auto)
+    .expect("auto");
+    assert_eq!(map.method(), EndpointMethod::Collocation);
+    let t = task(&[0.0; 4], &[0.3, -0.2, 0.1, 0.05]);
+    let r = plan(&Chained, &t, &p, &PlannerOptions::default()).expect("valid");
+    assert_eq!(r.status, PlanStatus::Converged, "{}", r.message);
+    assert_eq!(r.endpoint_method, EndpointMethod::Collocation);
+    let check = crate::sim::endpoint(
+        &Chained,
+        &p,
+        &r.lambda,
+        &[0.0; 4],
+        &crate::sim::IntegratorOptions::default().tightened(1e-2),
+    )
+    .expect("integrated");
+    let err = check
+        .iter()
+        .zip(&t.goal)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(err <= 1e-10, "{err:e}");
+}

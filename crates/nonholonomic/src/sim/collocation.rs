@@ -19,9 +19,23 @@
 //! derivative of the discrete end point K_h (the same matrix the method's
 //! forward sensitivities would give, at k rows instead of m·p columns).
 //!
-//! A fixed grid is only as accurate as the controls it was sized for; the
-//! planners verify a converged plan by the adaptive integrator before they
-//! report it (see [`crate::plan::EndpointMethod::Collocation`]).
+//! On a cascade (fields strictly triangular in the state, such as SRC form
+//! (27), the unicycle or the chained forms) the sweeps are exact after as
+//! many sweeps as levels; otherwise they contract geometrically, and a
+//! panel whose sweeps do not contract is reported, so that the caller
+//! integrates instead.
+//!
+//! A fixed grid is only as accurate as the controls it was sized for
+//! (design note performance.md: a 4×16 collocation was off by 3e-4 at
+//! |λ|² ≈ 1000). So every collocation comes with an error estimate
+//! ([`Collocated::estimate`]) by which the end-point map sizes and refines
+//! its grids, and the planners verify a converged plan by the adaptive
+//! integrator before they report it (see
+//! [`crate::plan::EndpointMethod::Collocation`]).
+//!
+//! Measured (lackey instructions per feasibility plan, `bench/collocation.md`):
+//! SRC T01–T12 median 4.48 M by DOP853, 3.02 M by collocation; the chained
+//! form 19.2 → 11.9 M.
 
 use nalgebra::DMatrix;
 
@@ -94,9 +108,21 @@ pub struct GridSize {
 }
 
 impl GridSize {
-    /// Whether a grid of this size has at least the resolution of `other`.
-    pub fn covers(&self, other: &GridSize) -> bool {
-        self.panels * self.stages >= other.panels * other.stages && self.stages >= other.stages
+    /// The size of [`STAGES`]-stage panels at `density`
+    /// ([`CollocationGrid::density`]) for `phase` radians and an estimate
+    /// of `limit` (relative), with 10 % to spare, and no more than
+    /// [`MAX_PHASE_PER_PANEL`] radians per panel; above 8 panels, the count
+    /// is rounded up to an even one, so that nearby controls and
+    /// tolerances share a grid.
+    pub fn for_density(density: f64, phase: f64, limit: f64) -> Self {
+        let stages = STAGES;
+        let limit = limit.clamp(1e-15, 1e-3);
+        let panels = (1.1 * density * phase * limit.powf(-0.5 / stages as f64))
+            .max(phase / MAX_PHASE_PER_PANEL);
+        GridSize {
+            panels: round_panels(panels.min(2.0 * MAX_PANELS as f64).ceil() as usize),
+            stages,
+        }
     }
 }
 
@@ -145,16 +171,11 @@ impl CollocationGrid {
         }
     }
 
-    /// The a-priori size for a control whose inputs stay below `u_max` in
-    /// magnitude, for an [`Collocated::estimate`] of about `limit`
-    /// (relative to the state's size): panels of at most φ radians of the
-    /// control's phase (the basis' bandwidth plus the largest input rate),
-    /// φ = φ₀ (limit/ε₀)^{1/2s} for the Gauss method's order 2s, with
-    /// φ₀ = 2.5 rad and ε₀ = 1e-10, the largest estimate on the SRC tasks
-    /// T01–T12 at their solutions with 8 stages (their true errors were at
-    /// most 5e-12 there). Above 8, the panel count is rounded up to a
-    /// multiple of 4, so that nearby controls and tolerances share a grid.
-    pub fn size_for(param: &Parametrization, u_max: f64, limit: f64) -> GridSize {
+    /// The phase of a control whose inputs stay below `u_max` in
+    /// magnitude over one smooth piece of the basis: the basis' bandwidth
+    /// (for a single piece) plus the largest input rate, times the piece's
+    /// length, in radians.
+    pub fn phase(param: &Parametrization, u_max: f64) -> f64 {
         let basis = param.basis();
         let t_end = param.horizon();
         let pieces = basis.breakpoints().len() + 1;
@@ -164,22 +185,44 @@ impl CollocationGrid {
         } else {
             0.0
         };
-        let phase = piece * (omega + u_max.min(1e6));
-        let stages = STAGES;
-        let limit = limit.clamp(1e-15, 1e-3);
-        let per_panel = PHASE_PER_PANEL * (limit / PANEL_ESTIMATE).powf(0.5 / stages as f64);
-        GridSize {
-            panels: round_panels((phase / per_panel).ceil() as usize),
-            stages,
-        }
+        piece * (omega + u_max.min(1e6))
+    }
+
+    /// The a-priori size for a control whose inputs stay below `u_max` in
+    /// magnitude, for an [`Collocated::estimate`] of about `limit`
+    /// (relative to the state's size): panels of at most φ radians of
+    /// [`CollocationGrid::phase`], φ = φ₀ (limit/ε₀)^{1/2s} for the Gauss
+    /// method's order 2s, with φ₀ = 2.5 rad and ε₀ = 1e-10, the largest
+    /// estimate on the SRC tasks T01–T12 at their solutions with 8 stages
+    /// (their true errors were at most 5e-12 there). That is
+    /// [`GridSize::for_density`] at the density ε₀^{1/2s}/φ₀.
+    pub fn size_for(param: &Parametrization, u_max: f64, limit: f64) -> GridSize {
+        let density = PANEL_ESTIMATE.powf(0.5 / STAGES as f64) / PHASE_PER_PANEL;
+        GridSize::for_density(density, Self::phase(param, u_max), limit)
+    }
+
+    /// The panel density this grid showed: a collocation on it of
+    /// `estimate` (relative to the state's size) at `phase` says that
+    /// P·estimate^{1/2s}/phase panels per radian reach an estimate of 1
+    /// (floored at 1e-15, where round-off hides the estimate).
+    pub fn density(&self, estimate: f64, phase: f64) -> f64 {
+        let s = self.size.stages as f64;
+        self.size.panels as f64 * estimate.max(1e-15).powf(0.5 / s) / phase.max(1e-3)
     }
 
     /// The size after a collocation on this grid whose estimate was
-    /// `estimate` against `limit`: panels enough for the estimate to fall
-    /// to half the limit at the method's order, at least 1.25× as many.
+    /// `estimate` against `limit` (relative): panels enough for the
+    /// estimate to fall to half the limit at the method's order (at least
+    /// 1.25× as many), or twice as many for an estimate above
+    /// [`ASYMPTOTIC_BELOW`] (a coarse grid's estimate does not follow the
+    /// order yet).
     pub fn refined(&self, estimate: f64, limit: f64) -> GridSize {
         let s = self.size.stages;
-        let factor = (2.0 * estimate / limit).powf(0.5 / s as f64).max(1.25);
+        let factor = if estimate > ASYMPTOTIC_BELOW {
+            2.0
+        } else {
+            (2.0 * estimate / limit).powf(0.5 / s as f64).max(1.25)
+        };
         let panels = (self.size.panels as f64 * factor).ceil();
         GridSize {
             panels: round_panels(panels.min(2.0 * MAX_PANELS as f64) as usize),
@@ -220,17 +263,24 @@ const STAGES: usize = 8;
 /// Most panels per smooth piece: beyond, the map integrates.
 pub const MAX_PANELS: usize = 4096;
 
-/// `panels` (at least 1), above 8 rounded up to a multiple of 4.
+/// `panels` (at least 1), above 8 rounded up to an even count.
 fn round_panels(panels: usize) -> usize {
     match panels {
         0 => 1,
         1..=8 => panels,
-        _ => panels.div_ceil(4) * 4,
+        _ => panels.div_ceil(2) * 2,
     }
 }
 /// Phase (rad) per panel at which the largest estimate of the calibration
 /// was [`PANEL_ESTIMATE`] ([`CollocationGrid::size_for`]).
 const PHASE_PER_PANEL: f64 = 2.5;
+/// The most phase (rad) per panel of any grid: coarser panels are not in
+/// the asymptotic regime of the method's order, where a density predicts
+/// the estimate.
+const MAX_PHASE_PER_PANEL: f64 = 6.0;
+/// Relative estimates below this follow the method's order as the panels
+/// shrink ([`CollocationGrid::refined`]).
+const ASYMPTOTIC_BELOW: f64 = 1e-6;
 /// The largest estimate of the calibration at [`PHASE_PER_PANEL`].
 const PANEL_ESTIMATE: f64 = 1e-10;
 /// Most fixed-point sweeps per panel before the stage equations count as
@@ -403,7 +453,8 @@ pub fn collocation_adjoint<M: ControlAffine + ?Sized>(
     let mut g_st = vec![0.0; s * n * m];
     // Ȳₗ on the dependent columns, k × nd per stage.
     let mut ybar_st = vec![0.0; s * kr * nd];
-    let mut kbar = vec![0.0; kr * n];
+    // k̄ᵢ, k × n per stage, from the last sweep.
+    let mut kbar_st = vec![0.0; s * kr * n];
     for (p, &(t0, h)) in grid.panels.iter().enumerate().rev() {
         let base = p * s;
         for i in 0..s {
@@ -435,7 +486,8 @@ pub fn collocation_adjoint<M: ControlAffine + ?Sized>(
             let mut change: f64 = 0.0;
             for i in 0..s {
                 // k̄ᵢ = h (bᵢ ȳ₁ + Σₗ aₗᵢ Ȳₗ), then Ȳᵢ = k̄ᵢ Aᵢ (Gauss–Seidel).
-                adjoint_stage(g, i, h, &ybar, &ybar_st, &dep, kr, &mut kbar);
+                let kbar = &mut kbar_st[i * kr * n..(i + 1) * kr * n];
+                adjoint_stage(g, i, h, &ybar, &ybar_st, &dep, kr, kbar);
                 let ai = &a_st[i * n * nd..(i + 1) * n * nd];
                 let yb = &mut ybar_st[i * kr * nd..(i + 1) * kr * nd];
                 for (kb, ybr) in kbar.chunks_exact(n).zip(yb.chunks_exact_mut(nd)) {
@@ -465,10 +517,16 @@ pub fn collocation_adjoint<M: ControlAffine + ?Sized>(
         if !converged {
             return Err(not_contracting(t0));
         }
-        // ∂L/∂λ += Σᵢ (k̄ᵢ Gᵢ) ⊗ φ(tᵢ), with k̄ᵢ from the converged Ȳ;
-        // then ȳ₀ = ȳ₁ + Σₗ Ȳₗ.
+        if nd == 0 {
+            for i in 0..s {
+                let kbar = &mut kbar_st[i * kr * n..(i + 1) * kr * n];
+                adjoint_stage(g, i, h, &ybar, &ybar_st, &dep, kr, kbar);
+            }
+        }
+        // ∂L/∂λ += Σᵢ (k̄ᵢ Gᵢ) ⊗ φ(tᵢ), with the k̄ᵢ of the last sweep
+        // (within round-off of the converged Ȳ's); then ȳ₀ = ȳ₁ + Σₗ Ȳₗ.
         for i in 0..s {
-            adjoint_stage(g, i, h, &ybar, &ybar_st, &dep, kr, &mut kbar);
+            let kbar = &kbar_st[i * kr * n..(i + 1) * kr * n];
             let gi = &g_st[i * n * m..(i + 1) * n * m];
             let phi = &grid.phi[(base + i) * pb..(base + i + 1) * pb];
             for r in 0..kr {
@@ -734,10 +792,13 @@ mod tests {
         assert!(
             [base, fast, loose]
                 .iter()
-                .all(|s| s.panels <= 8 || s.panels % 4 == 0)
+                .all(|s| s.panels <= 8 || s.panels % 2 == 0)
         );
         let grid = CollocationGrid::new(&p, fast);
-        let finer = grid.refined(1e-6, 1e-11);
-        assert!(finer.panels as f64 >= 1.25 * fast.panels as f64);
+        let finer = grid.refined(1e-4, 1e-11);
+        assert!(finer.panels >= 2 * fast.panels);
+        let finer = grid.refined(1e-9, 1e-11);
+        let factor = finer.panels as f64 / fast.panels as f64;
+        assert!((1.25..1.6).contains(&factor), "{factor}");
     }
 }

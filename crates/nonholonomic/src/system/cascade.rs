@@ -74,8 +74,47 @@ fn sample(s: usize, i: usize) -> f64 {
 /// assert_eq!(c.quadratures, vec![0, 1]);
 /// ```
 pub fn detect_cascade<M: ControlAffine + ?Sized>(sys: &M) -> Option<Cascade> {
+    let n = sys.nx();
+    if sys.state_space().tangent_dim() != n {
+        return None;
+    }
+    let Pattern { dep, unit } = dependency_pattern(sys)?;
+    let is_integrator = |i: usize| unit[i].is_some() && !dep[i].iter().any(|d| *d);
+    let integrators: Vec<(usize, usize)> = (0..n)
+        .filter(|&i| is_integrator(i))
+        .map(|i| (i, unit[i].unwrap_or(0)))
+        .collect();
+    let quadratures: Vec<usize> = (0..n).filter(|&i| !is_integrator(i)).collect();
+    for &i in &quadratures {
+        if (0..n).any(|k| dep[i][k] && !is_integrator(k)) {
+            return None;
+        }
+    }
+    let active = integrators
+        .iter()
+        .map(|&(i, _)| i)
+        .filter(|&k| quadratures.iter().any(|&i| dep[i][k]))
+        .collect();
+    Some(Cascade {
+        integrators,
+        quadratures,
+        active,
+    })
+}
+
+/// The dependency pattern of a system's fields at the sample points:
+/// `dep[i][k]` says row i of f or G depends on q_k, `unit[i]` = Some(j)
+/// when row i is qᵢ' = uⱼ at every sample.
+struct Pattern {
+    dep: Vec<Vec<bool>>,
+    unit: Vec<Option<usize>>,
+}
+
+/// The [`Pattern`] of `sys`, `None` without states or inputs or when the
+/// fields or their derivatives are not finite at a sample point.
+fn dependency_pattern<M: ControlAffine + ?Sized>(sys: &M) -> Option<Pattern> {
     let (n, m) = (sys.nx(), sys.nu());
-    if n == 0 || m == 0 || sys.state_space().tangent_dim() != n {
+    if n == 0 || m == 0 {
         return None;
     }
     // dep[i][k]: row i of f or G depends on q_k; unit[i]: Some(j) while row i
@@ -121,25 +160,82 @@ pub fn detect_cascade<M: ControlAffine + ?Sized>(sys: &M) -> Option<Cascade> {
             }
         }
     }
-    let is_integrator = |i: usize| unit[i].is_some() && !dep[i].iter().any(|d| *d);
-    let integrators: Vec<(usize, usize)> = (0..n)
-        .filter(|&i| is_integrator(i))
-        .map(|i| (i, unit[i].unwrap_or(0)))
-        .collect();
-    let quadratures: Vec<usize> = (0..n).filter(|&i| !is_integrator(i)).collect();
-    for &i in &quadratures {
-        if (0..n).any(|k| dep[i][k] && !is_integrator(k)) {
-            return None;
+    Some(Pattern { dep, unit })
+}
+
+/// Whether the fields of `sys` are triangular in the state: no chain of
+/// dependencies qᵢ' ← q_k ← … leads back to qᵢ (their dependency graph, read
+/// like [`detect_cascade`]'s, is acyclic). Then the state along a given
+/// control follows level by level, and fixed-point sweeps on a
+/// collocation's stage equations are exact after as many sweeps as levels
+/// ([`crate::sim::collocation`]): the kinematic car, chained forms and
+/// every cascade are triangular, systems with feedback between states
+/// (a rolling sphere's dynamics) are not.
+///
+/// ```
+/// use nonholonomic::system::{ControlAffine, Scalar, is_triangular};
+/// /// x₁' = u₁, x₂' = u₂, x₃' = x₂u₁, x₄' = x₃u₁ (a chained form).
+/// struct Chained;
+/// impl ControlAffine for Chained {
+///     fn nx(&self) -> usize { 4 }
+///     fn nu(&self) -> usize { 2 }
+///     fn fields<S: Scalar>(&self, q: &[S], f: &mut [S], g: &mut [S]) {
+///         f.iter_mut().for_each(|v| *v = S::from(0.0));
+///         let (zero, one) = (S::from(0.0), S::from(1.0));
+///         g.copy_from_slice(&[one, zero, zero, one, q[1], zero, q[2], zero]);
+///     }
+/// }
+/// assert!(is_triangular(&Chained));
+/// ```
+pub fn is_triangular<M: ControlAffine + ?Sized>(sys: &M) -> bool {
+    let Some(Pattern { dep, .. }) = dependency_pattern(sys) else {
+        return false;
+    };
+    // Peel off rows that depend on no remaining state until none is left
+    // (acyclic) or none can be peeled (a cycle).
+    let n = dep.len();
+    let mut left: Vec<bool> = vec![true; n];
+    for _ in 0..n {
+        let free: Vec<usize> = (0..n)
+            .filter(|&i| left[i] && !(0..n).any(|k| left[k] && dep[i][k]))
+            .collect();
+        if free.is_empty() {
+            break;
+        }
+        free.into_iter().for_each(|i| left[i] = false);
+    }
+    !left.iter().any(|l| *l)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::system::Scalar;
+
+    /// x' = u₁, y' = x u₂ + k·z, z' = y u₁: triangular for k = 0, a cycle
+    /// y ↔ z otherwise.
+    struct Loop(f64);
+    impl ControlAffine for Loop {
+        fn nx(&self) -> usize {
+            3
+        }
+        fn nu(&self) -> usize {
+            2
+        }
+        fn fields<S: Scalar>(&self, q: &[S], f: &mut [S], g: &mut [S]) {
+            let (zero, one) = (S::from(0.0), S::from(1.0));
+            f[0] = zero;
+            f[1] = q[2] * S::from(self.0);
+            f[2] = zero;
+            g.copy_from_slice(&[one, zero, zero, q[0], q[1], zero]);
         }
     }
-    let active = integrators
-        .iter()
-        .map(|&(i, _)| i)
-        .filter(|&k| quadratures.iter().any(|&i| dep[i][k]))
-        .collect();
-    Some(Cascade {
-        integrators,
-        quadratures,
-        active,
-    })
+
+    #[test]
+    fn triangular_fields_are_told_from_fields_with_feedback() {
+        assert!(is_triangular(&Loop(0.0)));
+        assert!(!is_triangular(&Loop(0.5)));
+        // Three levels: triangular, but not a cascade the quadrature can use.
+        assert!(detect_cascade(&Loop(0.0)).is_none());
+    }
 }
