@@ -432,8 +432,10 @@ class Model:
         cannot respect them has status ``"infeasible"``.
 
         ``endpoint``: how K(λ) and its derivatives are computed — ``"auto"``
-        (quadrature where the system is a cascade, else the integrator),
-        ``"integrator"`` or ``"quadrature"`` (``plan --endpoint``).
+        (quadrature where the system is a cascade, collocation where its
+        fields are otherwise triangular, else the integrator),
+        ``"integrator"``, ``"quadrature"`` or ``"collocation"``
+        (``plan --endpoint``).
         ``jacobian``: how the integrator computes the goal's Jacobian —
         ``"auto"`` (the adjoint for goals with few outputs against many
         coefficients, such as the Chaplygin maneuvers), ``"forward"``

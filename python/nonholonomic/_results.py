@@ -264,17 +264,19 @@ class PlanResult:
 
     @property
     def endpoint_method(self) -> str | None:
-        """The end-point map the plan used: ``"integrator"`` or
-        ``"quadrature"`` (a cascade's; what ``endpoint="auto"`` chose), None
-        for a Chaplygin maneuver."""
+        """The end-point map the plan used: ``"integrator"``,
+        ``"quadrature"`` (a cascade's) or ``"collocation"`` (what
+        ``endpoint="auto"`` chose, or the integrator where a fixed rule gave
+        way to it), None for a Chaplygin maneuver."""
         v = self._d.get("endpoint_method")
         return None if v is None else str(v)
 
     @property
     def derivatives(self) -> dict[str, str | None] | None:
         """How the plan's derivatives were computed: ``{"jacobian": ...,
-        "hessian": ...}`` with ``"quadrature"``, ``"forward"`` (sensitivities)
-        or ``"adjoint"`` (the goal's Jacobian in the last iteration phase;
+        "hessian": ...}`` with ``"quadrature"``, ``"forward"`` (sensitivities),
+        ``"adjoint"`` or ``"collocation"`` (the collocation's discrete
+        adjoint) (the goal's Jacobian in the last iteration phase;
         the minimum-energy SQP's Hessians, None without refinement)."""
         v = self._d.get("derivatives")
         if not isinstance(v, dict):

@@ -421,7 +421,9 @@ pub struct PlanArgs {
     #[command(flatten)]
     pub maneuver: ManeuverArgs,
     /// End-point map: auto (quadrature for a cascade system such as the SRC
-    /// manipulator, the integrator otherwise), integrator, or quadrature.
+    /// manipulator, collocation for other triangular fields such as the
+    /// kinematic car, the integrator otherwise), integrator, quadrature, or
+    /// collocation (Gauss–Legendre, any system).
     #[arg(long, value_enum, default_value = "auto")]
     pub endpoint: EndpointArg,
     /// Jacobian of the goal on the integrator: auto (the adjoint for goals

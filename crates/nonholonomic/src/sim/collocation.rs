@@ -34,8 +34,8 @@
 //! [`crate::plan::EndpointMethod::Collocation`]).
 //!
 //! Measured (lackey instructions per feasibility plan, `bench/collocation.md`):
-//! SRC T01–T12 median 4.48 M by DOP853, 3.02 M by collocation; the chained
-//! form 19.2 → 11.9 M.
+//! SRC T01–T12 median 4.48 M by DOP853, 3.04 M by collocation; the chained
+//! form 19.2 → 10.6 M.
 
 use nalgebra::DMatrix;
 
@@ -108,10 +108,10 @@ pub struct GridSize {
 }
 
 impl GridSize {
-    /// The size of [`STAGES`]-stage panels at `density`
+    /// The size of 8-stage panels at `density`
     /// ([`CollocationGrid::density`]) for `phase` radians and an estimate
     /// of `limit` (relative), with 10 % to spare, and no more than
-    /// [`MAX_PHASE_PER_PANEL`] radians per panel; above 8 panels, the count
+    /// 6 radians per panel; above 8 panels, the count
     /// is rounded up to an even one, so that nearby controls and
     /// tolerances share a grid.
     pub fn for_density(density: f64, phase: f64, limit: f64) -> Self {
@@ -214,7 +214,7 @@ impl CollocationGrid {
     /// `estimate` against `limit` (relative): panels enough for the
     /// estimate to fall to half the limit at the method's order (at least
     /// 1.25× as many), or twice as many for an estimate above
-    /// [`ASYMPTOTIC_BELOW`] (a coarse grid's estimate does not follow the
+    /// 1e-6 (a coarse grid's estimate does not follow the
     /// order yet).
     pub fn refined(&self, estimate: f64, limit: f64) -> GridSize {
         let s = self.size.stages;
