@@ -174,13 +174,14 @@ def test_check_model_refuses_what_the_cli_refuses(tmp_path):
         nh.check_model(tmp_path / "missing.toml")
 
 
-@pytest.mark.parametrize("endpoint", ["integrator", "quadrature"])
+@pytest.mark.parametrize("endpoint", ["integrator", "quadrature", "collocation"])
 def test_plan_endpoint_methods(cli, endpoint):
     m = nh.Model("src-manipulator")
     r = m.plan(endpoint=endpoint, refine_energy=True)
     _, out, _ = cli("plan", "--json", "--refine-energy", "--endpoint", endpoint)
     same(r.to_dict(), out)
     assert r.converged
+    assert r.endpoint_method == endpoint
     auto = m.plan(refine_energy=True)
     # the same minimum-energy plan whichever map computed it
     assert abs(auto.control_energy - r.control_energy) < 1e-8 * r.control_energy

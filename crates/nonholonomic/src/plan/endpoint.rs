@@ -15,7 +15,7 @@ use crate::sim::collocation::{
     Collocated, CollocationGrid, GridSize, MAX_PANELS, collocate, collocation_adjoint,
 };
 use crate::sim::{self, IntegratorOptions, Mode};
-use crate::system::{Cascade, ControlAffine, detect_cascade, is_triangular};
+use crate::system::{Cascade, ControlAffine, detect_cascade, is_triangular, triangular_depth};
 
 use super::goal::{Goal, output_jacobian};
 use super::{DerivativeMethod, Derivatives, EndpointMethod, JacobianMethod};
@@ -51,6 +51,9 @@ struct Collocation {
     /// The last collocation, with its coefficients and working rtol: the
     /// planners ask for K again at the point whose K and J they have.
     last: Mutex<Option<LastCollocation>>,
+    /// The levels of triangular fields ([`triangular_depth`]): so many
+    /// sweeps are exact.
+    depth: Option<usize>,
 }
 
 /// A collocation with what it was for (λ, the working rtol) and its grid.
@@ -276,6 +279,7 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             failed: AtomicBool::new(false),
             density: Mutex::new(None),
             last: Mutex::new(None),
+            depth: triangular_depth(self.sys),
         });
         self
     }
@@ -356,7 +360,7 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
                     || ((), shared_grid(self.param, size)),
                 )
             };
-            let Ok(col) = collocate(self.sys, self.param, &grid, lambda, &self.q0) else {
+            let Ok(col) = collocate(self.sys, self.param, &grid, lambda, &self.q0, c.depth) else {
                 c.failed.store(true, Ordering::Relaxed);
                 return None;
             };
@@ -390,7 +394,8 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
     ) -> Option<(Vec<f64>, DMatrix<f64>)> {
         let (grid, col) = self.collocation_at(lambda)?;
         let c = rows(&col.state).unwrap_or_else(|| DMatrix::identity(self.sys.nx(), self.sys.nx()));
-        match collocation_adjoint(self.sys, &grid, &col, &c) {
+        let depth = self.collocation.as_ref().and_then(|c| c.depth);
+        match collocation_adjoint(self.sys, &grid, &col, &c, depth) {
             Ok(j) => Some((col.state.clone(), j)),
             Err(_) => {
                 if let Some(c) = &self.collocation {

@@ -34,8 +34,8 @@
 //! [`crate::plan::EndpointMethod::Collocation`]).
 //!
 //! Measured (lackey instructions per feasibility plan, `bench/collocation.md`):
-//! SRC T01–T12 median 4.48 M by DOP853, 3.04 M by collocation; the chained
-//! form 19.2 → 10.6 M.
+//! SRC T01–T12 median 4.48 M by DOP853, 2.70 M by collocation; the chained
+//! form 19.2 → 9.7 M.
 
 use nalgebra::DMatrix;
 
@@ -321,12 +321,17 @@ fn not_contracting(t: f64) -> Error {
 }
 
 /// The collocation end point of `sys` from `q0` under u = Φλ on `grid`.
+/// With `depth` = Some(d), the fields are triangular of d levels
+/// ([`crate::system::triangular_depth`]) and d sweeps per panel are exact
+/// (after sweep r the stage derivatives of the rows of level ≤ r are);
+/// otherwise the sweeps go on until they no longer change h·K.
 pub fn collocate<M: ControlAffine + ?Sized>(
     sys: &M,
     param: &Parametrization,
     grid: &CollocationGrid,
     lambda: &[f64],
     q0: &[f64],
+    depth: Option<usize>,
 ) -> Result<Collocated> {
     let (n, m, pb) = (sys.nx(), sys.nu(), grid.pb);
     let g = &grid.gauss;
@@ -380,7 +385,7 @@ pub fn collocate<M: ControlAffine + ?Sized>(
             if !change.is_finite() {
                 return Err(not_contracting(t0));
             }
-            if change <= SWEEP_TOL * scale {
+            if depth == Some(sweep + 1) || change <= SWEEP_TOL * scale {
                 converged = true;
                 break;
             }
@@ -426,12 +431,15 @@ pub fn collocate<M: ControlAffine + ?Sized>(
 /// C·∂K_h/∂λ (k × m·p) of a converged collocation, C = `rows` (k × n), by
 /// the discrete adjoint (module docs). Only the columns of Aₗ of the
 /// coordinates the fields read ([`ControlAffine::depends_on`]) are
-/// nonzero, so Ȳₗ = k̄ₗAₗ is carried on those columns alone.
+/// nonzero, so Ȳₗ = k̄ₗAₗ is carried on those columns alone. With `depth`
+/// = Some(d) (triangular fields), d sweeps per panel are exact: every
+/// product of d stage Jacobians vanishes.
 pub fn collocation_adjoint<M: ControlAffine + ?Sized>(
     sys: &M,
     grid: &CollocationGrid,
     col: &Collocated,
     rows: &DMatrix<f64>,
+    depth: Option<usize>,
 ) -> Result<DMatrix<f64>> {
     let (n, m, pb) = (sys.nx(), sys.nu(), grid.pb);
     let g = &grid.gauss;
@@ -505,7 +513,7 @@ pub fn collocation_adjoint<M: ControlAffine + ?Sized>(
             if !change.is_finite() {
                 return Err(not_contracting(t0));
             }
-            if change <= SWEEP_TOL * scale {
+            if depth == Some(sweep + 1) || change <= SWEEP_TOL * scale {
                 converged = true;
                 break;
             }
@@ -701,7 +709,7 @@ mod tests {
             let mut last = f64::INFINITY;
             for panels in [2, 4, 8] {
                 let grid = CollocationGrid::new(&p, size(panels));
-                let col = collocate(&Coupled, &p, &grid, &lambda, &Q0).expect("contracts");
+                let col = collocate(&Coupled, &p, &grid, &lambda, &Q0, None).expect("contracts");
                 let err = col
                     .state
                     .iter()
@@ -733,15 +741,15 @@ mod tests {
             // A coarse grid: the discrete map differs from the flow, its
             // derivative must still be exact.
             let grid = CollocationGrid::new(&p, size(2));
-            let col = collocate(&Coupled, &p, &grid, &lambda, &Q0).expect("contracts");
-            let j = collocation_adjoint(&Coupled, &grid, &col, &rows).expect("contracts");
+            let col = collocate(&Coupled, &p, &grid, &lambda, &Q0, None).expect("contracts");
+            let j = collocation_adjoint(&Coupled, &grid, &col, &rows, None).expect("contracts");
             let step = 1e-6;
             for k in 0..p.n_params() {
                 let mut l = lambda.clone();
                 l[k] += step;
-                let plus = collocate(&Coupled, &p, &grid, &l, &Q0).expect("contracts");
+                let plus = collocate(&Coupled, &p, &grid, &l, &Q0, None).expect("contracts");
                 l[k] -= 2.0 * step;
-                let minus = collocate(&Coupled, &p, &grid, &l, &Q0).expect("contracts");
+                let minus = collocate(&Coupled, &p, &grid, &l, &Q0, None).expect("contracts");
                 for r in 0..2 {
                     let fd: f64 = (0..3)
                         .map(|c| rows[(r, c)] * (plus.state[c] - minus.state[c]) / (2.0 * step))
@@ -755,8 +763,8 @@ mod tests {
             }
             // On a fine grid it is the flow's Jacobian too.
             let grid = CollocationGrid::new(&p, size(8));
-            let col = collocate(&Coupled, &p, &grid, &lambda, &Q0).expect("contracts");
-            let j = collocation_adjoint(&Coupled, &grid, &col, &DMatrix::identity(3, 3))
+            let col = collocate(&Coupled, &p, &grid, &lambda, &Q0, None).expect("contracts");
+            let j = collocation_adjoint(&Coupled, &grid, &col, &DMatrix::identity(3, 3), None)
                 .expect("contracts");
             let forward = flow(&Coupled, &p, &lambda, &Q0, Mode::Sensitivity, &tight())
                 .expect("integrates")
@@ -764,6 +772,48 @@ mod tests {
                 .expect("sensitivities");
             assert!((&j - &forward).abs().max() < 1e-11, "{j} vs {forward}");
         }
+    }
+
+    /// x₁' = u₁, x₂' = u₂, x₃' = sin(x₂)u₁, x₄' = x₃²u₁ + x₁: three levels.
+    struct Chained;
+    impl ControlAffine for Chained {
+        fn nx(&self) -> usize {
+            4
+        }
+        fn nu(&self) -> usize {
+            2
+        }
+        fn fields<S: Scalar>(&self, q: &[S], f: &mut [S], g: &mut [S]) {
+            let (zero, one) = (S::from(0.0), S::from(1.0));
+            f.iter_mut().for_each(|v| *v = zero);
+            f[3] = q[0];
+            g.copy_from_slice(&[one, zero, zero, one, q[1].sin(), zero, q[2] * q[2], zero]);
+        }
+    }
+
+    #[test]
+    fn triangular_fields_take_as_many_sweeps_as_levels() {
+        let depth = crate::system::triangular_depth(&Chained);
+        assert_eq!(depth, Some(3));
+        let (p, lambda) = setup(BasisSpec::Fourier { harmonics: 2 });
+        let q0 = [0.1, 0.2, -0.1, 0.3];
+        let grid = CollocationGrid::new(&p, size(6));
+        let full = collocate(&Chained, &p, &grid, &lambda, &q0, None).expect("contracts");
+        let exact = collocate(&Chained, &p, &grid, &lambda, &q0, depth).expect("sweeps");
+        assert_eq!(exact.evaluations, 3 * grid.len() as u64);
+        assert!(full.evaluations > exact.evaluations);
+        for (a, b) in full.state.iter().zip(&exact.state) {
+            assert!((a - b).abs() < 1e-14, "{a} vs {b}");
+        }
+        let rows = DMatrix::identity(4, 4);
+        let j_full = collocation_adjoint(&Chained, &grid, &full, &rows, None).expect("contracts");
+        let j = collocation_adjoint(&Chained, &grid, &exact, &rows, depth).expect("sweeps");
+        assert!((&j - &j_full).abs().max() < 1e-13);
+        let forward = flow(&Chained, &p, &lambda, &q0, Mode::Sensitivity, &tight())
+            .expect("integrates")
+            .jacobian
+            .expect("sensitivities");
+        assert!((&j - &forward).abs().max() < 1e-10, "{j} vs {forward}");
     }
 
     #[test]
@@ -776,10 +826,10 @@ mod tests {
         );
         let lambda = [1.0, 0.5, -0.5];
         let grid = CollocationGrid::new(&p, size(1));
-        let err = collocate(&Stiff(1e4), &p, &grid, &lambda, &[1.0]).expect_err("too stiff");
+        let err = collocate(&Stiff(1e4), &p, &grid, &lambda, &[1.0], None).expect_err("too stiff");
         assert!(err.to_string().contains("did not contract"), "{err}");
         // A mild rate contracts on the same grid.
-        collocate(&Stiff(2.0), &p, &grid, &lambda, &[1.0]).expect("contracts");
+        collocate(&Stiff(2.0), &p, &grid, &lambda, &[1.0], None).expect("contracts");
     }
 
     #[test]

@@ -188,23 +188,33 @@ fn dependency_pattern<M: ControlAffine + ?Sized>(sys: &M) -> Option<Pattern> {
 /// assert!(is_triangular(&Chained));
 /// ```
 pub fn is_triangular<M: ControlAffine + ?Sized>(sys: &M) -> bool {
-    let Some(Pattern { dep, .. }) = dependency_pattern(sys) else {
-        return false;
-    };
+    triangular_depth(sys).is_some()
+}
+
+/// The number of levels of triangular fields ([`is_triangular`]): level 0
+/// the rows that read no state, level r the rows that read states of lower
+/// levels only; `None` for fields with a loop of dependencies (or fields
+/// not finite at the sample points). Along a given control, fixed-point
+/// sweeps on collocation stage equations are exact after this many.
+pub fn triangular_depth<M: ControlAffine + ?Sized>(sys: &M) -> Option<usize> {
+    let Pattern { dep, .. } = dependency_pattern(sys)?;
     // Peel off rows that depend on no remaining state until none is left
     // (acyclic) or none can be peeled (a cycle).
     let n = dep.len();
     let mut left: Vec<bool> = vec![true; n];
-    for _ in 0..n {
+    for level in 0..n {
         let free: Vec<usize> = (0..n)
             .filter(|&i| left[i] && !(0..n).any(|k| left[k] && dep[i][k]))
             .collect();
         if free.is_empty() {
-            break;
+            return None;
         }
         free.into_iter().for_each(|i| left[i] = false);
+        if !left.iter().any(|l| *l) {
+            return Some(level + 1);
+        }
     }
-    !left.iter().any(|l| *l)
+    None
 }
 
 #[cfg(test)]
@@ -235,6 +245,8 @@ mod tests {
     fn triangular_fields_are_told_from_fields_with_feedback() {
         assert!(is_triangular(&Loop(0.0)));
         assert!(!is_triangular(&Loop(0.5)));
+        // x (level 0) → y (1) → z (2).
+        assert_eq!(triangular_depth(&Loop(0.0)), Some(3));
         // Three levels: triangular, but not a cascade the quadrature can use.
         assert!(detect_cascade(&Loop(0.0)).is_none());
     }

@@ -8,7 +8,7 @@ mod cascade;
 mod eval;
 mod state_space;
 
-pub use cascade::{Cascade, detect_cascade, is_triangular};
+pub use cascade::{Cascade, detect_cascade, is_triangular, triangular_depth};
 pub use eval::{
     Evaluator, velocity_jacobian_fd, velocity_jacobian_tangent, velocity_jacobian_tangent_fd,
 };
