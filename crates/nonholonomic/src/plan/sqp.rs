@@ -381,14 +381,17 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         }
         let tol = self.opts.tol;
         let energy_before = energy(&start.lambda);
-        // Inexact SQP on the integrator: far from the solution K, J and the
-        // line search's trials are integrated at the working tolerance of
-        // the Newton iteration (1e-4·r², r the larger of the relative KKT
-        // residual and the goal error, clamped to [rtol, 1e-6]); a point
-        // that looks converged, or where no step makes progress, is
-        // evaluated again at the full accuracy before it is taken.
+        // Inexact SQP on the integrator and the collocation (whose grids
+        // follow the tolerance): far from the solution K, J and the line
+        // search's trials are computed at the working tolerance of the
+        // Newton iteration (1e-4·r², r the larger of the relative KKT
+        // residual and the goal error, clamped to [rtol, 1e-6]), where one
+        // recorded integration gives K, J and the curvature together; a
+        // point that looks converged, or where no step makes progress, is
+        // evaluated again at the full accuracy before it is taken. (SRC
+        // T01–T12 on the collocation: median 13.3 → 11.2 M instructions.)
         let base = self.base_integrator();
-        let inexact = self.map.method() == EndpointMethod::Integrator;
+        let inexact = self.map.method() != EndpointMethod::Quadrature;
         self.map.set_options(if inexact {
             self.working_options(1.0)
         } else {
