@@ -105,8 +105,9 @@ pub struct PlanRequest {
     /// file's `[[constraint]]`.
     pub constraints: Vec<String>,
     /// How the end-point map is computed: `auto` (quadrature for a cascade
-    /// system such as the SRC manipulator, the integrator otherwise),
-    /// `integrator` or `quadrature`.
+    /// system such as the SRC manipulator, collocation for other triangular
+    /// fields such as the kinematic car, the integrator otherwise),
+    /// `integrator`, `quadrature` or `collocation`.
     pub endpoint: EndpointMethod,
     /// How the integrator computes the goal's Jacobian: `auto` (the adjoint
     /// for few outputs against many coefficients, as the Chaplygin

@@ -294,9 +294,9 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             EndpointMethod::Integrator
         }
     }
-    /// Whether the map's end point comes from a fixed rule (quadrature or
-    /// collocation), which does not depend on the integrator's tolerances
-    /// and is verified by the integrator before a plan is reported.
+    /// Whether the map's end point comes from a rule on a grid (quadrature
+    /// or collocation) rather than the error-controlled integrator: the
+    /// planners verify it by the integrator before a plan is reported.
     pub fn is_fixed_rule(&self) -> bool {
         self.method().is_fixed_rule()
     }

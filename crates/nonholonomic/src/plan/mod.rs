@@ -131,7 +131,8 @@ pub struct PlannerOptions {
     /// Initial control.
     pub guess: InitialGuess,
     /// How the end-point map and its derivatives are computed (default
-    /// `auto`: quadrature for a detected cascade, the integrator otherwise).
+    /// `auto`: quadrature for a detected cascade, collocation for other
+    /// triangular fields, the integrator otherwise).
     pub endpoint: EndpointMethod,
     /// How the integrator's Jacobian of the goal's error is computed
     /// (default `auto`: the adjoint for goals with few outputs against many
@@ -174,10 +175,10 @@ impl EndpointMethod {
             Self::Collocation => "collocation",
         }
     }
-    /// Whether the method evaluates the end point by a fixed rule
-    /// (quadrature, collocation), whose accuracy does not follow the
-    /// integrator's tolerances: the planners verify its converged plans by
-    /// the integrator and fall back to it where the two disagree.
+    /// Whether the method evaluates the end point by a rule on a grid
+    /// (quadrature, collocation) rather than the error-controlled
+    /// integrator: the planners verify its converged plans by the
+    /// integrator and fall back to it where the two disagree.
     pub fn is_fixed_rule(self) -> bool {
         matches!(self, Self::Quadrature | Self::Collocation)
     }
