@@ -325,6 +325,38 @@ fn not_contracting(t: f64) -> Error {
 /// ([`crate::system::triangular_depth`]) and d sweeps per panel are exact
 /// (after sweep r the stage derivatives of the rows of level ≤ r are);
 /// otherwise the sweeps go on until they no longer change h·K.
+///
+/// ```
+/// use nalgebra::DMatrix;
+/// use nonholonomic::param::{BasisSpec, Parametrization};
+/// use nonholonomic::sim::collocation::{CollocationGrid, GridSize, collocate, collocation_adjoint};
+/// use nonholonomic::sim::{IntegratorOptions, Mode, flow};
+/// use nonholonomic::system::{ControlAffine, Scalar, triangular_depth};
+/// /// The unicycle x' = v cos θ, y' = v sin θ, θ' = ω (two levels).
+/// struct Unicycle;
+/// impl ControlAffine for Unicycle {
+///     fn nx(&self) -> usize { 3 }
+///     fn nu(&self) -> usize { 2 }
+///     fn fields<S: Scalar>(&self, q: &[S], f: &mut [S], g: &mut [S]) {
+///         f.iter_mut().for_each(|v| *v = S::from(0.0));
+///         let (zero, one) = (S::from(0.0), S::from(1.0));
+///         g.copy_from_slice(&[q[2].cos(), zero, q[2].sin(), zero, zero, one]);
+///     }
+/// }
+/// let p = Parametrization::new(BasisSpec::Fourier { harmonics: 2 }.build(1.0)?, 2);
+/// let lambda = [1.0, 0.2, -0.3, 0.1, 0.0, 0.5, 1.0, -0.4, 0.2, 0.3];
+/// let grid = CollocationGrid::new(&p, GridSize { panels: 4, stages: 8 });
+/// let depth = triangular_depth(&Unicycle);
+/// assert_eq!(depth, Some(2));
+/// let col = collocate(&Unicycle, &p, &grid, &lambda, &[0.0; 3], depth)?;
+/// let j = collocation_adjoint(&Unicycle, &grid, &col, &DMatrix::identity(3, 3), depth)?;
+/// // The adaptive integrator's end point and forward sensitivities agree.
+/// let f = flow(&Unicycle, &p, &lambda, &[0.0; 3], Mode::Sensitivity, &IntegratorOptions::default())?;
+/// let err = col.state.iter().zip(&f.state).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+/// assert!(err < 1e-11 && err <= col.estimate, "{err:e} {:e}", col.estimate);
+/// assert!((&j - f.jacobian.expect("sensitivities")).abs().max() < 1e-10);
+/// # Ok::<(), nonholonomic::Error>(())
+/// ```
 pub fn collocate<M: ControlAffine + ?Sized>(
     sys: &M,
     param: &Parametrization,
