@@ -204,14 +204,21 @@ impl Parametrization {
     /// u(t) for parameters λ, into `u` (needs `phi` scratch of the basis length).
     pub fn eval(&self, t: f64, lambda: &[f64], phi: &mut [f64], u: &mut [f64]) {
         self.basis.eval(t, phi);
-        let p = phi.len();
-        for (j, uj) in u.iter_mut().enumerate() {
-            *uj = lambda[j * p..(j + 1) * p]
-                .iter()
-                .zip(phi.iter())
-                .map(|(l, f)| l * f)
-                .sum();
-        }
+        inputs_from(phi, lambda, u);
+    }
+    /// The length of one smooth piece of the basis (the horizon over the
+    /// pieces between breakpoints) and its bandwidth ω = πp/T for a single
+    /// piece of p functions (0 for a piecewise basis, whose pieces are
+    /// low-degree polynomials): what sizes a rule or grid on it.
+    pub(crate) fn piece_and_bandwidth(&self) -> (f64, f64) {
+        let t_end = self.horizon();
+        let pieces = self.basis.breakpoints().len() + 1;
+        let omega = if pieces == 1 {
+            std::f64::consts::PI * self.basis.len() as f64 / t_end
+        } else {
+            0.0
+        };
+        (t_end / pieces as f64, omega)
     }
     /// Control energy ∫₀ᵀ |u|² dt = |λ|² (orthonormal basis).
     pub fn energy(&self, lambda: &[f64]) -> f64 {
@@ -266,6 +273,26 @@ impl Parametrization {
             .map(<[f64]>::to_vec)
             .collect()
     }
+}
+
+/// u = Φλ at one time from the basis values `phi` there: uⱼ = Σₖ
+/// λ_{j·p+k} φₖ (p = `phi.len()`), one entry of `u` per input.
+#[inline]
+pub(crate) fn inputs_from(phi: &[f64], lambda: &[f64], u: &mut [f64]) {
+    let p = phi.len();
+    for (uj, lj) in u.iter_mut().zip(lambda.chunks_exact(p)) {
+        *uj = lj.iter().zip(phi).map(|(l, f)| l * f).sum();
+    }
+}
+
+/// The largest |uⱼ| of u = Φλ over the rows of basis values `phis` (`p`
+/// per row, one row per time) for `nu` inputs.
+pub(crate) fn largest_input(phis: &[f64], p: usize, lambda: &[f64], nu: usize) -> f64 {
+    let mut u = vec![0.0; nu];
+    phis.chunks_exact(p).fold(0.0, |umax: f64, phi| {
+        inputs_from(phi, lambda, &mut u);
+        u.iter().fold(umax, |a, v| a.max(v.abs()))
+    })
 }
 
 /// The [`Basis::cache_key`] of a built-in basis: its name, size and

@@ -15,7 +15,7 @@ use crate::sim::collocation::{
     Collocated, CollocationGrid, GridSize, MAX_PANELS, collocate, collocation_adjoint,
 };
 use crate::sim::{self, IntegratorOptions, Mode};
-use crate::system::{Cascade, ControlAffine, detect_cascade, is_triangular, triangular_depth};
+use crate::system::{Cascade, ControlAffine, detect_cascade, triangular_depth};
 
 use super::goal::{Goal, output_jacobian};
 use super::{DerivativeMethod, Derivatives, EndpointMethod, JacobianMethod};
@@ -92,28 +92,32 @@ static SHARED_GRIDS: Cache<(String, GridSize), CollocationGrid> = Mutex::new(Vec
 /// The collocation grid of `size` for `param`'s basis, shared when the
 /// basis has a cache key.
 fn shared_grid(param: &Parametrization, size: GridSize) -> Arc<CollocationGrid> {
-    let Some(key) = param.basis().cache_key() else {
-        return Arc::new(CollocationGrid::new(param, size));
-    };
-    cached(
-        &SHARED_GRIDS,
-        MAX_SHARED_RULES,
-        |(k, s), _| *k == key && *s == size,
-        || ((key.clone(), size), CollocationGrid::new(param, size)),
-    )
+    shared(&SHARED_GRIDS, param, size, CollocationGrid::new)
 }
 
 /// The a-priori rule of `size` for `param`'s basis, shared when the basis
 /// has a cache key.
 fn shared_rule(param: &Parametrization, size: RuleSize) -> Arc<QuadratureRule> {
+    shared(&SHARED_RULES, param, size, QuadratureRule::new)
+}
+
+/// The value `build` makes for `param`'s basis and `size`, kept in `cache`
+/// by the basis' cache key and the size (at most [`MAX_SHARED_RULES`]), or
+/// built afresh for a basis without a key.
+fn shared<S: Copy + PartialEq, V>(
+    cache: &Cache<(String, S), V>,
+    param: &Parametrization,
+    size: S,
+    build: impl FnOnce(&Parametrization, S) -> V,
+) -> Arc<V> {
     let Some(key) = param.basis().cache_key() else {
-        return Arc::new(QuadratureRule::new(param, size));
+        return Arc::new(build(param, size));
     };
     cached(
-        &SHARED_RULES,
+        cache,
         MAX_SHARED_RULES,
         |(k, s), _| *k == key && *s == size,
-        || ((key.clone(), size), QuadratureRule::new(param, size)),
+        || ((key.clone(), size), build(param, size)),
     )
 }
 
@@ -223,7 +227,7 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
     /// Choose how K, J and the Hessians are computed ([`EndpointMethod`]):
     /// `Auto` uses the quadrature map of a detected cascade
     /// ([`detect_cascade`]), the collocation for other triangular fields
-    /// ([`is_triangular`]: the kinematic car, chained forms) and the
+    /// ([`crate::system::is_triangular`]: the kinematic car, chained forms) and the
     /// integrator otherwise; `Quadrature` on a system without a cascade (or
     /// a basis too large to tabulate) is an error; `Collocation` collocates
     /// any system; `Integrator` always integrates.
@@ -234,7 +238,8 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             return Ok(self);
         }
         if method == EndpointMethod::Collocation {
-            return Ok(self.collocating());
+            let depth = triangular_depth(self.sys);
+            return Ok(self.collocating(depth));
         }
         let cascade = detect_cascade(self.sys).filter(|c| !c.quadratures.is_empty());
         let base = QuadratureRule::size_for(self.param, 0.0);
@@ -251,10 +256,10 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
                 });
                 Ok(self)
             }
-            _ if method == EndpointMethod::Auto && is_triangular(self.sys) => {
-                Ok(self.collocating())
-            }
-            _ if method == EndpointMethod::Auto => Ok(self),
+            _ if method == EndpointMethod::Auto => Ok(match triangular_depth(self.sys) {
+                Some(depth) => self.collocating(Some(depth)),
+                None => self,
+            }),
             Some(_) => Err(Error::InvalidOption {
                 what: "endpoint".into(),
                 reason: format!(
@@ -270,8 +275,9 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             }),
         }
     }
-    /// The map collocating.
-    fn collocating(mut self) -> Self {
+    /// The map collocating fields of `depth` levels
+    /// ([`triangular_depth`]).
+    fn collocating(mut self, depth: Option<usize>) -> Self {
         let size = CollocationGrid::size_for(self.param, 0.0, ESTIMATE_PER_RTOL * self.opts.rtol);
         self.collocation = Some(Collocation {
             base: shared_grid(self.param, size),
@@ -279,7 +285,7 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             failed: AtomicBool::new(false),
             density: Mutex::new(None),
             last: Mutex::new(None),
-            depth: triangular_depth(self.sys),
+            depth,
         });
         self
     }

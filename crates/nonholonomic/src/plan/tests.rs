@@ -45,6 +45,41 @@ fn task(start: &[f64], goal: &[f64]) -> Task {
     }
 }
 
+/// The plans of `t` with `opts` and with the same options on the
+/// integrator.
+fn plan_and_integrate<M: ControlAffine>(
+    sys: &M,
+    t: &Task,
+    p: &Parametrization,
+    opts: &PlannerOptions,
+) -> (PlanReport, PlanReport) {
+    let integrated = PlannerOptions {
+        endpoint: EndpointMethod::Integrator,
+        ..opts.clone()
+    };
+    (
+        plan(sys, t, p, opts).expect("valid"),
+        plan(sys, t, p, &integrated).expect("valid"),
+    )
+}
+
+/// |q(T) − goal| of `lambda` from the task's start by an integration 100×
+/// tighter than the default: the independent check of a converged plan.
+fn independent_error<M: ControlAffine>(
+    sys: &M,
+    p: &Parametrization,
+    lambda: &[f64],
+    t: &Task,
+) -> f64 {
+    let opts = crate::sim::IntegratorOptions::default().tightened(1e-2);
+    let q = crate::sim::endpoint(sys, p, lambda, &t.start, &opts).expect("integrated");
+    q.iter()
+        .zip(&t.goal)
+        .map(|(a, b)| (a - b).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
 fn fourier(nu: usize) -> Parametrization {
     Parametrization::new(
         BasisSpec::Fourier { harmonics: 1 }
@@ -373,17 +408,7 @@ fn a_wrong_quadrature_is_never_reported_converged() {
                 refine_energy,
                 ..PlannerOptions::default()
             };
-            let r = plan(&sys, &t, &p, &opts).expect("valid");
-            let ri = plan(
-                &sys,
-                &t,
-                &p,
-                &PlannerOptions {
-                    endpoint: EndpointMethod::Integrator,
-                    ..opts.clone()
-                },
-            )
-            .expect("valid");
+            let (r, ri) = plan_and_integrate(&sys, &t, &p, &opts);
             // The rule is too coarse from k ≈ 20 on (3.6e-4 at k = 30, 4e-2 at 40).
             if k >= 30.0 {
                 assert!((kq[1] - kd[1]).abs() > 1e-6, "k {k}");
@@ -392,15 +417,7 @@ fn a_wrong_quadrature_is_never_reported_converged() {
             // on the integrator after the quadrature plan failed).
             assert_eq!(r.status, ri.status, "k {k}");
             if r.status == PlanStatus::Converged {
-                let check = crate::sim::endpoint(
-                    &sys,
-                    &p,
-                    &r.lambda,
-                    &[0.0, 0.0],
-                    &crate::sim::IntegratorOptions::default().tightened(1e-2),
-                )
-                .expect("integrated");
-                let err = ((check[0] - 0.5).powi(2) + (check[1] - 0.3).powi(2)).sqrt();
+                let err = independent_error(&sys, &p, &r.lambda, &t);
                 assert!(err <= 1e-10, "k {k}: {err:e}");
                 assert!(r.verification.as_ref().is_some_and(|v| v.rtol <= 1e-12));
             }
@@ -455,30 +472,12 @@ fn collocation_plans_converge_where_the_integrators_do_and_verify() {
                 endpoint: EndpointMethod::Collocation,
                 ..PlannerOptions::default()
             };
-            let r = plan(&sys, &t, &p, &opts).expect("valid");
-            let ri = plan(
-                &sys,
-                &t,
-                &p,
-                &PlannerOptions {
-                    endpoint: EndpointMethod::Integrator,
-                    ..opts.clone()
-                },
-            )
-            .expect("valid");
+            let (r, ri) = plan_and_integrate(&sys, &t, &p, &opts);
             assert_eq!(r.status, ri.status, "k {k}: {}", r.message);
             if r.status != PlanStatus::Converged {
                 continue;
             }
-            let check = crate::sim::endpoint(
-                &sys,
-                &p,
-                &r.lambda,
-                &[0.0, 0.0],
-                &crate::sim::IntegratorOptions::default().tightened(1e-2),
-            )
-            .expect("integrated");
-            let err = ((check[0] - 0.5).powi(2) + (check[1] - 0.3).powi(2)).sqrt();
+            let err = independent_error(&sys, &p, &r.lambda, &t);
             assert!(err <= 1e-10, "k {k}: {err:e}");
             assert!(r.verification.as_ref().is_some_and(|v| v.rtol <= 1e-12));
             if refine_energy {
@@ -498,15 +497,8 @@ fn collocation_plans_converge_where_the_integrators_do_and_verify() {
     assert_eq!(r.status, PlanStatus::Converged, "{}", r.message);
     assert_eq!(r.endpoint_method, EndpointMethod::Collocation);
     assert!(r.verification.as_ref().is_some_and(|v| v.rtol <= 1e-12));
-    let check = crate::sim::endpoint(
-        &Riccati,
-        &fourier(1),
-        &r.lambda,
-        &[1.0],
-        &crate::sim::IntegratorOptions::default().tightened(1e-2),
-    )
-    .expect("integrated");
-    assert!((check[0] - 1.5).abs() <= 1e-10, "{check:?}");
+    let err = independent_error(&Riccati, &fourier(1), &r.lambda, &t);
+    assert!(err <= 1e-10, "{err:e}");
 }
 
 #[test]
@@ -565,18 +557,6 @@ fn auto_collocates_triangular_fields_that_are_no_cascade() {
     let r = plan(&Chained, &t, &p, &PlannerOptions::default()).expect("valid");
     assert_eq!(r.status, PlanStatus::Converged, "{}", r.message);
     assert_eq!(r.endpoint_method, EndpointMethod::Collocation);
-    let check = crate::sim::endpoint(
-        &Chained,
-        &p,
-        &r.lambda,
-        &[0.0; 4],
-        &crate::sim::IntegratorOptions::default().tightened(1e-2),
-    )
-    .expect("integrated");
-    let err = check
-        .iter()
-        .zip(&t.goal)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
+    let err = independent_error(&Chained, &p, &r.lambda, &t);
     assert!(err <= 1e-10, "{err:e}");
 }

@@ -441,15 +441,7 @@ impl QuadratureRule {
     /// at most 96 (+4 each, rounded up to a multiple of 8 so that nearby
     /// controls share a rule; at least 16).
     pub fn size_for(param: &Parametrization, u_max: f64) -> RuleSize {
-        let basis = param.basis();
-        let t_end = param.horizon();
-        let pieces = basis.breakpoints().len() + 1;
-        let piece = t_end / pieces as f64;
-        let omega = if pieces == 1 {
-            std::f64::consts::PI * basis.len() as f64 / t_end
-        } else {
-            0.0
-        };
+        let (piece, omega) = param.piece_and_bandwidth();
         let need = piece * (NODES_PER_PHASE * omega + NODES_PER_RADIAN * u_max.min(1e6));
         let panels = ((need / (MAX_NODES - 8) as f64).ceil() as usize).clamp(1, 4096);
         let nodes = ((need / panels as f64 + 4.0).ceil() as usize)
@@ -471,20 +463,7 @@ impl QuadratureRule {
 
     /// The largest |uⱼ(tₙ)| over the nodes for coefficients `lambda`.
     pub fn max_input(&self, lambda: &[f64], nu: usize) -> f64 {
-        let p = self.int_end.len();
-        let mut umax: f64 = 0.0;
-        for n in 0..self.len() {
-            let phi = &self.phi[n * p..(n + 1) * p];
-            for j in 0..nu {
-                let u: f64 = lambda[j * p..(j + 1) * p]
-                    .iter()
-                    .zip(phi)
-                    .map(|(l, f)| l * f)
-                    .sum();
-                umax = umax.max(u.abs());
-            }
-        }
-        umax
+        crate::param::largest_input(&self.phi, self.int_end.len(), lambda, nu)
     }
 }
 
@@ -771,13 +750,7 @@ pub fn cascade_flows_masked<M: ControlAffine + ?Sized>(
         }
         let phi = &rule.phi[nn * p..(nn + 1) * p];
         let int = &rule.int[nn * p..(nn + 1) * p];
-        for (j, uj) in u.iter_mut().enumerate() {
-            *uj = lambda[j * p..(j + 1) * p]
-                .iter()
-                .zip(phi)
-                .map(|(l, f)| l * f)
-                .sum();
-        }
+        crate::param::inputs_from(phi, lambda, &mut u);
         for &(i, j) in &cascade.integrators {
             q[i] = q0[i]
                 + lambda[j * p..(j + 1) * p]

@@ -40,7 +40,7 @@
 use nalgebra::DMatrix;
 
 use crate::error::{Error, Result};
-use crate::param::Parametrization;
+use crate::param::{Parametrization, inputs_from};
 use crate::system::{ControlAffine, Evaluator};
 
 /// The s-stage Gauss–Legendre collocation method on [0, 1]: nodes cᵢ,
@@ -176,15 +176,7 @@ impl CollocationGrid {
     /// (for a single piece) plus the largest input rate, times the piece's
     /// length, in radians.
     pub fn phase(param: &Parametrization, u_max: f64) -> f64 {
-        let basis = param.basis();
-        let t_end = param.horizon();
-        let pieces = basis.breakpoints().len() + 1;
-        let piece = t_end / pieces as f64;
-        let omega = if pieces == 1 {
-            std::f64::consts::PI * basis.len() as f64 / t_end
-        } else {
-            0.0
-        };
+        let (piece, omega) = param.piece_and_bandwidth();
         piece * (omega + u_max.min(1e6))
     }
 
@@ -232,19 +224,7 @@ impl CollocationGrid {
 
     /// The largest |uⱼ(tᵢ)| over the stage times for coefficients `lambda`.
     pub fn max_input(&self, lambda: &[f64], nu: usize) -> f64 {
-        let pb = self.pb;
-        let mut umax: f64 = 0.0;
-        for phi in self.phi.chunks(pb) {
-            for j in 0..nu {
-                let u: f64 = lambda[j * pb..(j + 1) * pb]
-                    .iter()
-                    .zip(phi)
-                    .map(|(l, f)| l * f)
-                    .sum();
-                umax = umax.max(u.abs());
-            }
-        }
-        umax
+        crate::param::largest_input(&self.phi, self.pb, lambda, nu)
     }
 
     /// Number of stage times.
@@ -320,6 +300,48 @@ fn not_contracting(t: f64) -> Error {
     }
 }
 
+/// The convergence test of one panel's fixed-point sweeps (the state's
+/// and the adjoint's).
+struct Sweeps {
+    /// Triangular fields' levels: so many sweeps are exact.
+    depth: Option<usize>,
+    /// A sweep that changes the unknowns by at most this has converged.
+    tol: f64,
+    /// The last sweep's change.
+    last: f64,
+    /// The panel's start, for the error.
+    t0: f64,
+}
+
+impl Sweeps {
+    fn new(depth: Option<usize>, tol: f64, t0: f64) -> Self {
+        Self {
+            depth,
+            tol,
+            last: f64::INFINITY,
+            t0,
+        }
+    }
+
+    /// Whether the sweeps have converged after sweep number `sweep`
+    /// changed the unknowns by `change`: after `depth` sweeps or at a
+    /// change within the tolerance; an error when the change is not
+    /// finite, or from the fourth sweep on did not halve.
+    fn converged(&mut self, sweep: usize, change: f64) -> Result<bool> {
+        if !change.is_finite() {
+            return Err(not_contracting(self.t0));
+        }
+        if self.depth == Some(sweep + 1) || change <= self.tol {
+            return Ok(true);
+        }
+        if sweep >= 3 && change > 0.5 * self.last {
+            return Err(not_contracting(self.t0));
+        }
+        self.last = change;
+        Ok(false)
+    }
+}
+
 /// The collocation end point of `sys` from `q0` under u = Φλ on `grid`.
 /// With `depth` = Some(d), the fields are triangular of d levels
 /// ([`crate::system::triangular_depth`]) and d sweeps per panel are exact
@@ -383,18 +405,12 @@ pub fn collocate<M: ControlAffine + ?Sized>(
         let base = p * s;
         for i in 0..s {
             let phi = &grid.phi[(base + i) * pb..(base + i + 1) * pb];
-            for j in 0..m {
-                u[(base + i) * m + j] = lambda[j * pb..(j + 1) * pb]
-                    .iter()
-                    .zip(phi)
-                    .map(|(l, f)| l * f)
-                    .sum();
-            }
+            inputs_from(phi, lambda, &mut u[(base + i) * m..(base + i + 1) * m]);
         }
         // Start from Kᵢ = F(tᵢ, y₀) (the first sweep with k = 0).
         k.iter_mut().for_each(|v| *v = 0.0);
         let scale = y0.iter().fold(1.0f64, |a, v| a.max(v.abs()));
-        let mut last = f64::INFINITY;
+        let mut sweeps = Sweeps::new(depth, SWEEP_TOL * scale, t0);
         let mut converged = false;
         for sweep in 0..MAX_SWEEPS {
             let mut change: f64 = 0.0;
@@ -413,18 +429,10 @@ pub fn collocate<M: ControlAffine + ?Sized>(
                 y[(base + i) * n..(base + i + 1) * n].copy_from_slice(&yi);
             }
             evaluations += s as u64;
-            let change = h * change;
-            if !change.is_finite() {
-                return Err(not_contracting(t0));
-            }
-            if depth == Some(sweep + 1) || change <= SWEEP_TOL * scale {
+            if sweeps.converged(sweep, h * change)? {
                 converged = true;
                 break;
             }
-            if sweep >= 3 && change > 0.5 * last {
-                return Err(not_contracting(t0));
-            }
-            last = change;
         }
         if !converged {
             return Err(not_contracting(t0));
@@ -517,12 +525,11 @@ pub fn collocation_adjoint<M: ControlAffine + ?Sized>(
         // Start from Ȳ = 0 (the first sweep gives k̄ᵢ = h bᵢ ȳ₁).
         ybar_st.iter_mut().for_each(|v| *v = 0.0);
         let scale = ybar.iter().fold(f64::MIN_POSITIVE, |a, v| a.max(v.abs()));
-        let mut last = f64::INFINITY;
+        let mut sweeps = Sweeps::new(depth, SWEEP_TOL * scale, t0);
+        // Fields that read no coordinate: k̄ᵢ = h bᵢ ȳ₁, no sweeps.
         let mut converged = nd == 0;
-        for sweep in 0..MAX_SWEEPS {
-            if converged {
-                break;
-            }
+        let most = if converged { 0 } else { MAX_SWEEPS };
+        for sweep in 0..most {
             let mut change: f64 = 0.0;
             for i in 0..s {
                 // k̄ᵢ = h (bᵢ ȳ₁ + Σₗ aₗᵢ Ȳₗ), then Ȳᵢ = k̄ᵢ Aᵢ (Gauss–Seidel).
@@ -542,17 +549,10 @@ pub fn collocation_adjoint<M: ControlAffine + ?Sized>(
                     }
                 }
             }
-            if !change.is_finite() {
-                return Err(not_contracting(t0));
-            }
-            if depth == Some(sweep + 1) || change <= SWEEP_TOL * scale {
+            if sweeps.converged(sweep, change)? {
                 converged = true;
                 break;
             }
-            if sweep >= 3 && change > 0.5 * last {
-                return Err(not_contracting(t0));
-            }
-            last = change;
         }
         if !converged {
             return Err(not_contracting(t0));
@@ -646,28 +646,9 @@ mod tests {
     use crate::sim::{IntegratorOptions, Mode, flow};
     use crate::system::Scalar;
 
-    /// Drift, state-dependent inputs and coupling between every
-    /// coordinate: no cascade, so the sweeps contract only geometrically.
-    struct Coupled;
-    impl ControlAffine for Coupled {
-        fn nx(&self) -> usize {
-            3
-        }
-        fn nu(&self) -> usize {
-            2
-        }
-        fn fields<S: Scalar>(&self, q: &[S], f: &mut [S], g: &mut [S]) {
-            f[0] = q[1] * S::from(0.3);
-            f[1] = -q[0].sin() * S::from(0.5) + q[2] * S::from(0.2);
-            f[2] = q[0] * q[1] * S::from(0.1);
-            g[0] = q[2].cos();
-            g[1] = S::from(0.0);
-            g[2] = S::from(0.2) * q[0];
-            g[3] = S::from(1.0);
-            g[4] = -q[1];
-            g[5] = q[0] * q[0] * S::from(0.5) + S::from(0.3);
-        }
-    }
+    /// Drift, state-dependent inputs and feedback between the coordinates
+    /// (not triangular): the sweeps contract only geometrically.
+    use crate::sim::tests::Curved;
 
     /// q' = −k q + u: stiff for large k.
     struct Stiff(f64);
@@ -730,18 +711,19 @@ mod tests {
 
     #[test]
     fn end_point_converges_to_the_integrators_and_the_estimate_bounds_its_error() {
+        assert_eq!(crate::system::triangular_depth(&Curved), None);
         for spec in [
             BasisSpec::Fourier { harmonics: 2 },
             BasisSpec::PiecewiseLinear { segments: 3 },
         ] {
             let (p, lambda) = setup(spec);
-            let reference = flow(&Coupled, &p, &lambda, &Q0, Mode::State, &tight())
+            let reference = flow(&Curved, &p, &lambda, &Q0, Mode::State, &tight())
                 .expect("integrates")
                 .state;
             let mut last = f64::INFINITY;
             for panels in [2, 4, 8] {
                 let grid = CollocationGrid::new(&p, size(panels));
-                let col = collocate(&Coupled, &p, &grid, &lambda, &Q0, None).expect("contracts");
+                let col = collocate(&Curved, &p, &grid, &lambda, &Q0, None).expect("contracts");
                 let err = col
                     .state
                     .iter()
@@ -773,15 +755,15 @@ mod tests {
             // A coarse grid: the discrete map differs from the flow, its
             // derivative must still be exact.
             let grid = CollocationGrid::new(&p, size(2));
-            let col = collocate(&Coupled, &p, &grid, &lambda, &Q0, None).expect("contracts");
-            let j = collocation_adjoint(&Coupled, &grid, &col, &rows, None).expect("contracts");
+            let col = collocate(&Curved, &p, &grid, &lambda, &Q0, None).expect("contracts");
+            let j = collocation_adjoint(&Curved, &grid, &col, &rows, None).expect("contracts");
             let step = 1e-6;
             for k in 0..p.n_params() {
                 let mut l = lambda.clone();
                 l[k] += step;
-                let plus = collocate(&Coupled, &p, &grid, &l, &Q0, None).expect("contracts");
+                let plus = collocate(&Curved, &p, &grid, &l, &Q0, None).expect("contracts");
                 l[k] -= 2.0 * step;
-                let minus = collocate(&Coupled, &p, &grid, &l, &Q0, None).expect("contracts");
+                let minus = collocate(&Curved, &p, &grid, &l, &Q0, None).expect("contracts");
                 for r in 0..2 {
                     let fd: f64 = (0..3)
                         .map(|c| rows[(r, c)] * (plus.state[c] - minus.state[c]) / (2.0 * step))
@@ -795,10 +777,10 @@ mod tests {
             }
             // On a fine grid it is the flow's Jacobian too.
             let grid = CollocationGrid::new(&p, size(8));
-            let col = collocate(&Coupled, &p, &grid, &lambda, &Q0, None).expect("contracts");
-            let j = collocation_adjoint(&Coupled, &grid, &col, &DMatrix::identity(3, 3), None)
+            let col = collocate(&Curved, &p, &grid, &lambda, &Q0, None).expect("contracts");
+            let j = collocation_adjoint(&Curved, &grid, &col, &DMatrix::identity(3, 3), None)
                 .expect("contracts");
-            let forward = flow(&Coupled, &p, &lambda, &Q0, Mode::Sensitivity, &tight())
+            let forward = flow(&Curved, &p, &lambda, &Q0, Mode::Sensitivity, &tight())
                 .expect("integrates")
                 .jacobian
                 .expect("sensitivities");

@@ -222,7 +222,7 @@ fn sample_times_end_exactly_at_the_horizon() {
 
 /// A nonlinear system with drift and state-dependent inputs: every term of
 /// the second-order sensitivity equation is non-zero.
-struct Curved;
+pub(super) struct Curved;
 impl ControlAffine for Curved {
     fn nx(&self) -> usize {
         3
