@@ -34,8 +34,8 @@
 //! [`crate::plan::EndpointMethod::Collocation`]).
 //!
 //! Measured (lackey instructions per feasibility plan, `bench/collocation.md`):
-//! SRC T01–T12 median 4.48 M by DOP853, 2.70 M by collocation; the chained
-//! form 19.2 → 9.7 M.
+//! SRC T01–T12 median 4.48 M by DOP853, 2.10 M by collocation; the chained
+//! form 19.2 → 7.5 M.
 
 use nalgebra::DMatrix;
 
@@ -97,13 +97,57 @@ impl Gauss {
     }
 }
 
+/// Most stages per panel ([`GridSize::stages`] is clamped to 1..=8).
+pub const MAX_STAGES: usize = 8;
+
+/// One value per stage of a panel, zero-padded to [`MAX_STAGES`]: the
+/// sweeps' sums over the stages are then fixed-width dot products the
+/// compiler unrolls. On SRC T05 (n = 3, 8 stages) the loops over the
+/// stages with the coordinates innermost spent ~800 instructions per stage
+/// evaluation in loop overhead (callgrind), more than the fields.
+type Lane = [f64; MAX_STAGES];
+
+/// Σₖ xₖyₖ over a lane, summed pairwise.
+#[inline(always)]
+fn dot(x: &Lane, y: &Lane) -> f64 {
+    let p: [f64; MAX_STAGES] = std::array::from_fn(|k| x[k] * y[k]);
+    ((p[0] + p[4]) + (p[1] + p[5])) + ((p[2] + p[6]) + (p[3] + p[7]))
+}
+
+/// A [`Gauss`] tableau in lanes: `rows[i][j]` = aᵢⱼ, `cols[i][l]` = aₗᵢ.
+#[derive(Debug, Clone)]
+struct Lanes {
+    s: usize,
+    rows: [Lane; MAX_STAGES],
+    cols: [Lane; MAX_STAGES],
+    b: Lane,
+    tail: Lane,
+}
+
+impl Lanes {
+    /// The tableau of `g` (g.s ≤ [`MAX_STAGES`]; larger entries are cut).
+    fn new(g: &Gauss) -> Self {
+        let s = g.s.min(MAX_STAGES);
+        let lane = |f: &dyn Fn(usize) -> f64| -> Lane {
+            std::array::from_fn(|k| if k < s { f(k) } else { 0.0 })
+        };
+        Self {
+            s,
+            rows: std::array::from_fn(|i| lane(&|j| if i < s { g.a[i * g.s + j] } else { 0.0 })),
+            cols: std::array::from_fn(|i| lane(&|l| if i < s { g.a[l * g.s + i] } else { 0.0 })),
+            b: lane(&|i| g.b[i]),
+            tail: lane(&|i| g.tail[i]),
+        }
+    }
+}
+
 /// The size of a collocation grid: panels per smooth piece of the basis and
 /// stages per panel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct GridSize {
     /// Panels per smooth piece.
     pub panels: usize,
-    /// Gauss stages per panel.
+    /// Gauss stages per panel (1 to [`MAX_STAGES`]).
     pub stages: usize,
 }
 
@@ -130,9 +174,9 @@ impl GridSize {
 /// the basis values at every stage time tabulated.
 #[derive(Debug, Clone)]
 pub struct CollocationGrid {
-    /// Its size.
+    /// Its size (the stages clamped to 1..=[`MAX_STAGES`]).
     pub size: GridSize,
-    gauss: Gauss,
+    gauss: Lanes,
     /// The panels (t₀, h), in order.
     panels: Vec<(f64, f64)>,
     /// φₖ(tᵢ) at the stage times, panel-major, one row of the basis length
@@ -144,7 +188,12 @@ pub struct CollocationGrid {
 impl CollocationGrid {
     /// The grid of `size` for `param`'s basis.
     pub fn new(param: &Parametrization, size: GridSize) -> Self {
-        let gauss = Gauss::new(size.stages.max(1));
+        let size = GridSize {
+            stages: size.stages.clamp(1, MAX_STAGES),
+            ..size
+        };
+        let full = Gauss::new(size.stages);
+        let gauss = Lanes::new(&full);
         let pb = param.basis().len();
         let grid = super::segment_grid(param);
         let mut panels = Vec::new();
@@ -157,7 +206,7 @@ impl CollocationGrid {
         let s = gauss.s;
         let mut phi = vec![0.0; panels.len() * s * pb];
         for (p, (t0, h)) in panels.iter().enumerate() {
-            for (i, ci) in gauss.c.iter().enumerate() {
+            for (i, ci) in full.c.iter().enumerate() {
                 let row = (p * s + i) * pb;
                 param.basis().eval(t0 + ci * h, &mut phi[row..row + pb]);
             }
@@ -395,7 +444,8 @@ pub fn collocate<M: ControlAffine + ?Sized>(
     let stages = grid.len();
     let mut y = vec![0.0; stages * n];
     let mut u = vec![0.0; stages * m];
-    let mut k = vec![0.0; s * n];
+    // The stage derivatives Kᵢ, one lane per coordinate.
+    let mut k = vec![[0.0; MAX_STAGES]; n];
     let mut y0 = q0.to_vec();
     let mut yi = vec![0.0; n];
     let mut ki = vec![0.0; n];
@@ -408,7 +458,7 @@ pub fn collocate<M: ControlAffine + ?Sized>(
             inputs_from(phi, lambda, &mut u[(base + i) * m..(base + i + 1) * m]);
         }
         // Start from Kᵢ = F(tᵢ, y₀) (the first sweep with k = 0).
-        k.iter_mut().for_each(|v| *v = 0.0);
+        k.iter_mut().for_each(|v| *v = [0.0; MAX_STAGES]);
         let scale = y0.iter().fold(1.0f64, |a, v| a.max(v.abs()));
         let mut sweeps = Sweeps::new(depth, SWEEP_TOL * scale, t0);
         let mut converged = false;
@@ -416,15 +466,14 @@ pub fn collocate<M: ControlAffine + ?Sized>(
             let mut change: f64 = 0.0;
             for i in 0..s {
                 // Yᵢ = y₀ + h Σⱼ aᵢⱼ Kⱼ, with the Kⱼ of this sweep for j < i.
-                yi.iter_mut().for_each(|v| *v = 0.0);
-                for (aij, kj) in g.a[i * s..(i + 1) * s].iter().zip(k.chunks_exact(n)) {
-                    yi.iter_mut().zip(kj).for_each(|(v, kc)| *v += aij * kc);
+                let row = &g.rows[i];
+                for ((v, kc), y) in yi.iter_mut().zip(&k).zip(&y0) {
+                    *v = y + h * dot(row, kc);
                 }
-                yi.iter_mut().zip(&y0).for_each(|(v, y)| *v = y + h * *v);
                 ev.velocity(&yi, &u[(base + i) * m..(base + i + 1) * m], &mut ki, None);
-                for (old, new) in k[i * n..(i + 1) * n].iter_mut().zip(&ki) {
-                    change = change.max((new - *old).abs());
-                    *old = *new;
+                for (kc, new) in k.iter_mut().zip(&ki) {
+                    change = change.max((new - kc[i]).abs());
+                    kc[i] = *new;
                 }
                 y[(base + i) * n..(base + i + 1) * n].copy_from_slice(&yi);
             }
@@ -438,15 +487,10 @@ pub fn collocate<M: ControlAffine + ?Sized>(
             return Err(not_contracting(t0));
         }
         let mut panel_estimate: f64 = 0.0;
-        for c in 0..n {
-            let (mut sum, mut tail, mut square) = (0.0, 0.0, 0.0);
-            for i in 0..s {
-                let kc = k[i * n + c];
-                sum += g.b[i] * kc;
-                tail += g.tail[i] * kc;
-                square += g.b[i] * kc * kc;
-            }
-            y0[c] += h * sum;
+        for (y, kc) in y0.iter_mut().zip(&k) {
+            let square: Lane = std::array::from_fn(|i| kc[i] * kc[i]);
+            let (tail, square) = (dot(&g.tail, kc), dot(&g.b, &square));
+            *y += h * dot(&g.b, kc);
             if square > 0.0 {
                 panel_estimate = panel_estimate.max(h * tail * tail / square.sqrt());
             }
@@ -495,12 +539,12 @@ pub fn collocation_adjoint<M: ControlAffine + ?Sized>(
         .collect();
     // ∂L/∂λ, input-major then basis function, one row per output.
     let mut jac = vec![0.0; kr * m * pb];
-    let mut a_full = vec![0.0; n * n];
     // Aₗ on the dependent columns, row-major n × nd, per stage.
     let mut a_st = vec![0.0; s * n * nd];
     let mut g_st = vec![0.0; s * n * m];
-    // Ȳₗ on the dependent columns, k × nd per stage.
-    let mut ybar_st = vec![0.0; s * kr * nd];
+    // Ȳₗ on the dependent columns: one lane over the stages l per entry
+    // of the k × nd block.
+    let mut ybar_st = vec![[0.0; MAX_STAGES]; kr * nd];
     // k̄ᵢ, k × n per stage, from the last sweep.
     let mut kbar_st = vec![0.0; s * kr * n];
     for (p, &(t0, h)) in grid.panels.iter().enumerate().rev() {
@@ -508,22 +552,15 @@ pub fn collocation_adjoint<M: ControlAffine + ?Sized>(
         for i in 0..s {
             let yi = &col.y[(base + i) * n..(base + i + 1) * n];
             let ui = &col.u[(base + i) * m..(base + i + 1) * m];
-            ev.velocity_and_jacobian(
+            ev.dependent_jacobian(
                 yi,
                 ui,
-                None,
-                Some(&mut g_st[i * n * m..(i + 1) * n * m]),
-                &mut a_full,
+                &mut g_st[i * n * m..(i + 1) * n * m],
+                &mut a_st[i * n * nd..(i + 1) * n * nd],
             );
-            let ai = &mut a_st[i * n * nd..(i + 1) * n * nd];
-            for d in 0..n {
-                for (cd, &c) in dep.iter().enumerate() {
-                    ai[d * nd + cd] = a_full[d * n + c];
-                }
-            }
         }
         // Start from Ȳ = 0 (the first sweep gives k̄ᵢ = h bᵢ ȳ₁).
-        ybar_st.iter_mut().for_each(|v| *v = 0.0);
+        ybar_st.iter_mut().for_each(|v| *v = [0.0; MAX_STAGES]);
         let scale = ybar.iter().fold(f64::MIN_POSITIVE, |a, v| a.max(v.abs()));
         let mut sweeps = Sweeps::new(depth, SWEEP_TOL * scale, t0);
         // Fields that read no coordinate: k̄ᵢ = h bᵢ ȳ₁, no sweeps.
@@ -534,18 +571,17 @@ pub fn collocation_adjoint<M: ControlAffine + ?Sized>(
             for i in 0..s {
                 // k̄ᵢ = h (bᵢ ȳ₁ + Σₗ aₗᵢ Ȳₗ), then Ȳᵢ = k̄ᵢ Aᵢ (Gauss–Seidel).
                 let kbar = &mut kbar_st[i * kr * n..(i + 1) * kr * n];
-                adjoint_stage(g, i, h, &ybar, &ybar_st, &dep, kr, kbar);
+                adjoint_stage(g, i, h, n, &ybar, &ybar_st, &dep, kbar);
                 let ai = &a_st[i * n * nd..(i + 1) * n * nd];
-                let yb = &mut ybar_st[i * kr * nd..(i + 1) * kr * nd];
-                for (kb, ybr) in kbar.chunks_exact(n).zip(yb.chunks_exact_mut(nd)) {
-                    for (cd, old) in ybr.iter_mut().enumerate() {
+                for (kb, ybr) in kbar.chunks_exact(n).zip(ybar_st.chunks_exact_mut(nd)) {
+                    for (cd, lane) in ybr.iter_mut().enumerate() {
                         let acc: f64 = kb
                             .iter()
-                            .zip(ai.iter().skip(cd).step_by(nd))
-                            .map(|(k, a)| k * a)
+                            .zip(ai.chunks_exact(nd))
+                            .map(|(k, a)| k * a[cd])
                             .sum();
-                        change = change.max((acc - *old).abs());
-                        *old = acc;
+                        change = change.max((acc - lane[i]).abs());
+                        lane[i] = acc;
                     }
                 }
             }
@@ -560,7 +596,7 @@ pub fn collocation_adjoint<M: ControlAffine + ?Sized>(
         if nd == 0 {
             for i in 0..s {
                 let kbar = &mut kbar_st[i * kr * n..(i + 1) * kr * n];
-                adjoint_stage(g, i, h, &ybar, &ybar_st, &dep, kr, kbar);
+                adjoint_stage(g, i, h, n, &ybar, &ybar_st, &dep, kbar);
             }
         }
         // ∂L/∂λ += Σᵢ (k̄ᵢ Gᵢ) ⊗ φ(tᵢ), with the k̄ᵢ of the last sweep
@@ -581,60 +617,43 @@ pub fn collocation_adjoint<M: ControlAffine + ?Sized>(
                 }
             }
         }
-        for l in 0..s {
-            let yb = &ybar_st[l * kr * nd..(l + 1) * kr * nd];
-            for r in 0..kr {
-                for (cd, &c) in dep.iter().enumerate() {
-                    ybar[r * n + c] += yb[r * nd + cd];
-                }
+        for (row, lanes) in ybar
+            .chunks_exact_mut(n)
+            .zip(ybar_st.chunks_exact(nd.max(1)))
+        {
+            for (&c, lane) in dep.iter().zip(lanes) {
+                row[c] += lane.iter().sum::<f64>();
             }
         }
     }
     Ok(DMatrix::from_row_slice(kr, m * pb, &jac))
 }
 
-/// k̄ᵢ = h (bᵢ ȳ₁ + Σₗ aₗᵢ Ȳₗ) into `kbar` (k × n), Ȳ on the `dep` columns.
+/// k̄ᵢ = h (bᵢ ȳ₁ + Σₗ aₗᵢ Ȳₗ) into `kbar` (k × `n`), Ȳ on the `dep`
+/// columns (one lane per entry of the k × nd block).
 #[allow(clippy::too_many_arguments)]
 fn adjoint_stage(
-    g: &Gauss,
+    g: &Lanes,
     i: usize,
     h: f64,
+    n: usize,
     ybar: &[f64],
-    ybar_st: &[f64],
+    ybar_st: &[Lane],
     dep: &[usize],
-    kr: usize,
     kbar: &mut [f64],
 ) {
-    let (s, nd) = (g.s, dep.len());
     let hb = h * g.b[i];
     kbar.iter_mut().zip(ybar).for_each(|(k, y)| *k = hb * y);
-    if nd == 0 {
+    if dep.is_empty() {
         return;
     }
-    // Σₗ aₗᵢ Ȳₗ on the dependent columns, k × nd.
-    let mut acc = [0.0; 64];
-    let width = kr * nd;
-    if width <= acc.len() {
-        let acc = &mut acc[..width];
-        for (l, yl) in ybar_st.chunks_exact(width).enumerate().take(s) {
-            let w = g.a[l * s + i];
-            acc.iter_mut().zip(yl).for_each(|(a, y)| *a += w * y);
-        }
-        let n = ybar.len() / kr;
-        for (row, ar) in kbar.chunks_exact_mut(n).zip(acc.chunks_exact(nd)) {
-            for (&c, a) in dep.iter().zip(ar) {
-                row[c] += h * a;
-            }
-        }
-        return;
-    }
-    let n = ybar.len() / kr;
-    for (l, yl) in ybar_st.chunks_exact(width).enumerate().take(s) {
-        let w = h * g.a[l * s + i];
-        for (row, yr) in kbar.chunks_exact_mut(n).zip(yl.chunks_exact(nd)) {
-            for (&c, y) in dep.iter().zip(yr) {
-                row[c] += w * y;
-            }
+    let col = &g.cols[i];
+    for (row, lanes) in kbar
+        .chunks_exact_mut(n)
+        .zip(ybar_st.chunks_exact(dep.len()))
+    {
+        for (&c, lane) in dep.iter().zip(lanes) {
+            row[c] += h * dot(col, lane);
         }
     }
 }

@@ -116,6 +116,28 @@ impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
         g_out: Option<&mut [f64]>,
         a: &mut [f64],
     ) {
+        let n = self.n;
+        // The columns of the coordinates the fields do not read stay zero.
+        a.iter_mut().for_each(|v| *v = 0.0);
+        let have_values = self.passes(q, u, |i, _, k, d| a[i * n + k] = d);
+        self.finish(q, u, have_values, v_out, g_out);
+    }
+
+    /// G (row-major, into `g_out`) and the columns of A = ∂(f + G u)/∂q of
+    /// the coordinates the fields read ([`ControlAffine::depends_on`], in
+    /// order) into `a` (row-major n × their count): what an adjoint sweep
+    /// needs, without the zero columns.
+    pub fn dependent_jacobian(&self, q: &[f64], u: &[f64], g_out: &mut [f64], a: &mut [f64]) {
+        let nd = self.dependent.len();
+        let have_values = self.passes(q, u, |i, kd, _, d| a[i * nd + kd] = d);
+        self.finish(q, u, have_values, None, Some(g_out));
+    }
+
+    /// The forward-mode passes over the dependent coordinates: `put(i, kd,
+    /// k, ∂vᵢ/∂q_k)` for every entry (k = dependent[kd]), f and G into the scratch;
+    /// whether there was a pass (whose real parts are f and G).
+    #[inline(always)]
+    fn passes(&self, q: &[f64], u: &[f64], mut put: impl FnMut(usize, usize, usize, f64)) -> bool {
         let (n, m) = (self.n, self.m);
         let mut s = self.scratch.borrow_mut();
         let Scratch {
@@ -129,10 +151,8 @@ impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
             gv,
         } = &mut *s;
         let mut have_values = false;
-        // The columns of the coordinates the fields do not read stay zero.
-        a.iter_mut().for_each(|v| *v = 0.0);
         if self.dependent.len() >= VECTOR_FROM {
-            for chunk in self.dependent.chunks(LANES) {
+            for (c, chunk) in self.dependent.chunks(LANES).enumerate() {
                 for (v, x) in qv.iter_mut().zip(q) {
                     *v = Lanes::from_re(*x);
                 }
@@ -150,7 +170,7 @@ impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
                         }
                     }
                     for (lane, &k) in chunk.iter().enumerate() {
-                        a[i * n + k] = d[lane];
+                        put(i, c * LANES + lane, k, d[lane]);
                     }
                 }
                 if !have_values {
@@ -160,7 +180,7 @@ impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
                 }
             }
         } else {
-            for &k in &self.dependent {
+            for (kd, &k) in self.dependent.iter().enumerate() {
                 for (i, v) in qd.iter_mut().enumerate() {
                     *v = Dual64::new(q[i], if i == k { 1.0 } else { 0.0 });
                 }
@@ -170,7 +190,7 @@ impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
                     for j in 0..m {
                         d += gd[i * m + j].eps * u[j];
                     }
-                    a[i * n + k] = d;
+                    put(i, kd, k, d);
                 }
                 if !have_values {
                     f.iter_mut().zip(fd.iter()).for_each(|(x, d)| *x = d.re);
@@ -179,9 +199,26 @@ impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
                 }
             }
         }
+        have_values
+    }
+
+    /// v = f + G u into `v_out` and G into `g_out` from the scratch (after
+    /// the passes; evaluated in `f64` when there was none).
+    #[inline(always)]
+    fn finish(
+        &self,
+        q: &[f64],
+        u: &[f64],
+        have_values: bool,
+        v_out: Option<&mut [f64]>,
+        g_out: Option<&mut [f64]>,
+    ) {
         if v_out.is_none() && g_out.is_none() {
             return;
         }
+        let m = self.m;
+        let mut s = self.scratch.borrow_mut();
+        let Scratch { f, g, .. } = &mut *s;
         if !have_values {
             self.sys.fields(q, f, g);
         }
@@ -374,5 +411,50 @@ mod tests {
                 "entry {k}: {x} vs {y}"
             );
         }
+    }
+
+    /// The dependent columns alone are the full Jacobian's columns of the
+    /// coordinates the fields read, with the same G (vector-dual passes and
+    /// one `Dual64` pass per coordinate).
+    #[test]
+    fn dependent_jacobian_is_the_full_one_on_the_read_coordinates() {
+        /// Fields that read coordinates 1 and 4 only (one `Dual64` pass each).
+        struct Two;
+        impl ControlAffine for Two {
+            fn nx(&self) -> usize {
+                3 + 2
+            }
+            fn nu(&self) -> usize {
+                1
+            }
+            fn fields<S: Scalar>(&self, q: &[S], f: &mut [S], g: &mut [S]) {
+                f.iter_mut().for_each(|v| *v = q[1].sin() * q[4]);
+                g.iter_mut().for_each(|v| *v = q[4].cos() + q[1]);
+            }
+            fn depends_on(&self, i: usize) -> bool {
+                i == 1 || i == 4
+            }
+        }
+        fn check<M: ControlAffine>(sys: &M, q: &[f64], u: &[f64]) {
+            let (n, m) = (sys.nx(), sys.nu());
+            let dep: Vec<usize> = (0..n).filter(|&k| sys.depends_on(k)).collect();
+            let ev = Evaluator::new(sys);
+            let (mut a, mut g) = (vec![0.0; n * n], vec![0.0; n * m]);
+            ev.velocity_and_jacobian(q, u, None, Some(&mut g), &mut a);
+            let (mut ad, mut gd) = (vec![f64::NAN; n * dep.len()], vec![f64::NAN; n * m]);
+            ev.dependent_jacobian(q, u, &mut gd, &mut ad);
+            assert_eq!(g, gd);
+            for i in 0..n {
+                for (kd, &k) in dep.iter().enumerate() {
+                    assert_eq!(ad[i * dep.len() + kd], a[i * n + k], "A[{i}][{k}]");
+                }
+            }
+        }
+        check(
+            &Coupled,
+            &[0.3, -0.7, 1.1, 0.4, -0.2, 0.9, 1.7],
+            &[0.8, -1.3],
+        );
+        check(&Two, &[0.3, -0.7, 1.1, 0.4, -0.2], &[0.8]);
     }
 }
