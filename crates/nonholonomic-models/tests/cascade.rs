@@ -272,6 +272,9 @@ fn a_wrong_quadrature_is_never_reported_converged() {
     assert_eq!(r.status, PlanStatus::Converged, "{}", r.message);
     let v = r.verification.expect("verified");
     assert!(v.rtol <= 1e-12);
+    // The quadrature's own end point, against the verification's (the
+    // reported end point is the verification's).
+    assert!(v.discrepancy.is_some_and(|d| d <= opts.tol), "{v:?}");
     let check = EndpointMap::new(&m, &p, &q0, tight())
         .expect("map")
         .eval(&r.lambda)

@@ -1511,6 +1511,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             error: lin.c.clone(),
             rtol: self.map.options().rtol,
             verified: false,
+            discrepancy: None,
         }
     }
 

@@ -451,9 +451,11 @@ fn f64_nan() -> f64 {
 pub struct Verification {
     /// Relative tolerance of that integration.
     pub rtol: f64,
-    /// ‖K_iteration − K_verification‖, the integration error of the
-    /// iteration, when the iterate was also integrated at the working
-    /// tolerance (not when the last trial was checked at the tight one directly).
+    /// ‖K_iteration − K_verification‖, the error of the iteration's end
+    /// point: when the iterate was also integrated at the working
+    /// tolerance, or its end point taken by a fixed rule (quadrature,
+    /// collocation) too; `None` when the last trial was integrated at the
+    /// tight tolerance directly.
     pub discrepancy: Option<f64>,
 }
 

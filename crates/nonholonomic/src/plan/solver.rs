@@ -34,6 +34,10 @@ pub(crate) struct Iterate {
     pub rtol: f64,
     /// Whether `endpoint` comes from the verification integration already.
     pub verified: bool,
+    /// With `verified`: ‖K_map − K_verification‖ when the map's own end
+    /// point at λ is known too (a fixed-rule map's, computed beside the
+    /// verification).
+    pub discrepancy: Option<f64>,
 }
 
 impl Iterate {
@@ -88,6 +92,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
                 self.map.options().rtol
             },
             verified: false,
+            discrepancy: None,
         })
     }
 
@@ -148,19 +153,22 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         };
         self.map.set_options(work);
         let (endpoint, error) = state.ok()?;
+        let mut discrepancy = None;
         if self.opts.verify && self.map.is_fixed_rule() {
             // The quadrature end point must agree with the integrator's to
             // well within the goal tolerance, or the rule is too coarse for
             // this control: go on with the integrator.
             let quadrature = self.map.eval(&lambda).ok()?;
-            if norm(&state_error(
+            let d = norm(&state_error(
                 self.map.system(),
                 &quadrature,
                 &endpoint,
                 true,
-            )) > 0.1 * self.opts.tol
-            {
+            ));
+            if d > 0.1 * self.opts.tol {
                 self.map.fall_back_to_integrator();
+            } else {
+                discrepancy = Some(d);
             }
         }
         let en = norm(&error);
@@ -191,6 +199,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             error,
             rtol: check.rtol,
             verified: self.opts.verify,
+            discrepancy,
         })
     }
 
@@ -252,7 +261,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
         if it.verified {
             self.verification = Some(Verification {
                 rtol: it.rtol,
-                discrepancy: None,
+                discrepancy: it.discrepancy,
             });
             return Ok(true);
         }

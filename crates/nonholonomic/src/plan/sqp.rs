@@ -702,6 +702,7 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             error: pt.c,
             rtol: self.map.options().rtol,
             verified: false,
+            discrepancy: None,
         };
         let summary = EnergyRefinement {
             energy_before,

@@ -480,6 +480,17 @@ fn collocation_plans_converge_where_the_integrators_do_and_verify() {
             let err = independent_error(&sys, &p, &r.lambda, &t);
             assert!(err <= 1e-10, "k {k}: {err:e}");
             assert!(r.verification.as_ref().is_some_and(|v| v.rtol <= 1e-12));
+            if r.endpoint_method == EndpointMethod::Collocation {
+                // The fixed rule's end point against the verification's.
+                assert!(
+                    r.verification
+                        .as_ref()
+                        .and_then(|v| v.discrepancy)
+                        .is_some_and(|d| d <= 0.1 * opts.tol),
+                    "k {k}: {:?}",
+                    r.verification
+                );
+            }
             if refine_energy {
                 let (e, ei) = (r.control_energy, ri.control_energy);
                 assert!((e - ei).abs() <= 1e-8 * ei, "k {k}: {e} vs {ei}");
@@ -496,7 +507,11 @@ fn collocation_plans_converge_where_the_integrators_do_and_verify() {
     let r = plan(&Riccati, &t, &fourier(1), &opts).expect("valid");
     assert_eq!(r.status, PlanStatus::Converged, "{}", r.message);
     assert_eq!(r.endpoint_method, EndpointMethod::Collocation);
-    assert!(r.verification.as_ref().is_some_and(|v| v.rtol <= 1e-12));
+    assert!(
+        r.verification
+            .as_ref()
+            .is_some_and(|v| v.rtol <= 1e-12 && v.discrepancy.is_some_and(|d| d <= 0.1 * opts.tol))
+    );
     let err = independent_error(&Riccati, &fourier(1), &r.lambda, &t);
     assert!(err <= 1e-10, "{err:e}");
 }
