@@ -20,7 +20,10 @@ fn fourier(nh: usize, t: f64, nu: usize) -> Parametrization {
 }
 
 /// Classical fixed-step RK4 with `steps` steps: an integrator independent of
-/// the library's adaptive DOP853, for re-checking end points.
+/// the library's adaptive DOP853, for re-checking end points. The control
+/// is evaluated just inside each step at its ends (one-sided limits), so a
+/// piecewise basis whose breakpoints fall on steps is integrated piece by
+/// piece.
 fn rk4_endpoint<M: ControlAffine>(
     m: &M,
     p: &Parametrization,
@@ -45,9 +48,10 @@ fn rk4_endpoint<M: ControlAffine>(
         vec![0.0; n],
         vec![0.0; n],
     );
+    let inside = 1e-9 * h;
     for s in 0..steps {
         let t = s as f64 * h;
-        f(t, &q, &mut k1);
+        f(t + inside, &q, &mut k1);
         tmp.iter_mut()
             .enumerate()
             .for_each(|(i, v)| *v = q[i] + 0.5 * h * k1[i]);
@@ -59,7 +63,7 @@ fn rk4_endpoint<M: ControlAffine>(
         tmp.iter_mut()
             .enumerate()
             .for_each(|(i, v)| *v = q[i] + h * k3[i]);
-        f(t + h, &tmp, &mut k4);
+        f(t + h - inside, &tmp, &mut k4);
         for i in 0..n {
             q[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
         }
@@ -566,4 +570,58 @@ fn sqp_finds_the_brockett_circle_and_reports_its_degeneracy() {
     assert!(lmin.abs() < 1e-6, "smallest reduced eigenvalue {lmin:e}");
     assert_eq!(f.reduced_hessian_pd, Some(false), "{}", f.message);
     assert!(f.message.contains("singular"), "{}", f.message);
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(32))]
+    /// `auto` (quadrature, collocation or the integrator, by the fields'
+    /// structure) and a forced `collocation` plan wherever the integrator
+    /// does: random starts and goals on every planar built-in model with
+    /// every basis. A fixed rule that cannot resolve a control gives way to
+    /// the integrator instead of failing, and every converged plan reaches
+    /// the goal by an independent fixed-step RK4 integration.
+    #[test]
+    fn fixed_rule_maps_plan_wherever_the_integrator_does(
+        model in 0usize..7,
+        basis in 0usize..5,
+        scale in proptest::prop_oneof![proptest::strategy::Just(0.3), proptest::strategy::Just(1.0)],
+        start in proptest::collection::vec(-1.0..1.0f64, 4),
+        goal in proptest::collection::vec(-1.0..1.0f64, 4),
+    ) {
+        use nonholonomic::plan::{EndpointMethod, Task};
+        let name = ["src-manipulator", "src-manipulator-29", "src-manipulator-30", "unicycle",
+            "kinematic-car", "brockett", "chained-form"][model];
+        let spec = [
+            BasisSpec::Fourier { harmonics: 2 },
+            BasisSpec::Fourier { harmonics: 4 },
+            BasisSpec::Legendre { degree: 4 },
+            BasisSpec::PiecewiseLinear { segments: 6 },
+            BasisSpec::PiecewiseConstant { segments: 8 },
+        ][basis];
+        let m = build(name, &[]).expect("model");
+        let n = m.nx();
+        // The car's steering angle stays well inside (−π/2, π/2).
+        let point = |v: &[f64]| -> Vec<f64> {
+            (0..n).map(|i| if name == "kinematic-car" && i == 3 { 0.4 * v[i] } else { scale * v[i] }).collect()
+        };
+        let task = Task { name: "random".into(), start: point(&start), goal: point(&goal), horizon: 1.0 };
+        let p = Parametrization::new(spec.build(1.0).expect("basis"), m.nu());
+        let run = |endpoint| {
+            let opts = PlannerOptions { endpoint, ..PlannerOptions::default() };
+            plan(&m, &task, &p, &opts).expect("valid")
+        };
+        let reference = run(EndpointMethod::Integrator);
+        if reference.status != PlanStatus::Converged {
+            return Ok(());
+        }
+        for endpoint in [EndpointMethod::Auto, EndpointMethod::Collocation] {
+            let r = run(endpoint);
+            proptest::prop_assert_eq!(r.status, PlanStatus::Converged, "{} {:?} {:?}: {}", name, spec, endpoint, r.message);
+            proptest::prop_assert!(r.endpoint_error <= 1e-10);
+            // 24 000 steps: the breakpoints of 6 and 8 pieces fall on steps.
+            let k = rk4_endpoint(&m, &p, &r.lambda, &task.start, 24_000);
+            let e = norm(&state_error(&m, &k, &task.goal, false));
+            proptest::prop_assert!(e <= 1e-8, "{} {:?} {:?}: RK4 re-check {:e}", name, spec, endpoint, e);
+        }
+    }
 }
