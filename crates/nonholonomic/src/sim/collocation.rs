@@ -19,6 +19,8 @@
 //! derivative of the discrete end point K_h (the same matrix the method's
 //! forward sensitivities would give, at k rows instead of m·p columns).
 //!
+//! The first sweep of a panel starts from K = 0 with every Yᵢ = y₀, so it
+//! takes one field evaluation (Kᵢ = f(y₀) + G(y₀)u(tᵢ)) instead of s.
 //! On a cascade (fields strictly triangular in the state, such as SRC form
 //! (27), the unicycle or the chained forms) the sweeps are exact after as
 //! many sweeps as levels; otherwise they contract geometrically, and a
@@ -34,8 +36,8 @@
 //! [`crate::plan::EndpointMethod::Collocation`]).
 //!
 //! Measured (lackey instructions per feasibility plan, `bench/collocation.md`):
-//! SRC T01–T12 median 4.48 M by DOP853, 2.10 M by collocation; the chained
-//! form 19.2 → 7.5 M.
+//! SRC T01–T12 median 4.48 M by DOP853, 2.03 M by collocation; the chained
+//! form 19.2 → 7.2 M.
 
 use nalgebra::DMatrix;
 
@@ -449,6 +451,7 @@ pub fn collocate<M: ControlAffine + ?Sized>(
     let mut y0 = q0.to_vec();
     let mut yi = vec![0.0; n];
     let mut ki = vec![0.0; n];
+    let mut g0 = vec![0.0; n * m];
     let mut evaluations = 0u64;
     let mut estimate = 0.0;
     for (p, &(t0, h)) in grid.panels.iter().enumerate() {
@@ -457,27 +460,48 @@ pub fn collocate<M: ControlAffine + ?Sized>(
             let phi = &grid.phi[(base + i) * pb..(base + i + 1) * pb];
             inputs_from(phi, lambda, &mut u[(base + i) * m..(base + i + 1) * m]);
         }
-        // Start from Kᵢ = F(tᵢ, y₀) (the first sweep with k = 0).
-        k.iter_mut().for_each(|v| *v = [0.0; MAX_STAGES]);
         let scale = y0.iter().fold(1.0f64, |a, v| a.max(v.abs()));
         let mut sweeps = Sweeps::new(depth, SWEEP_TOL * scale, t0);
         let mut converged = false;
         for sweep in 0..MAX_SWEEPS {
             let mut change: f64 = 0.0;
-            for i in 0..s {
-                // Yᵢ = y₀ + h Σⱼ aᵢⱼ Kⱼ, with the Kⱼ of this sweep for j < i.
-                let row = &g.rows[i];
-                for ((v, kc), y) in yi.iter_mut().zip(&k).zip(&y0) {
-                    *v = y + h * dot(row, kc);
+            if sweep == 0 {
+                // The first sweep from K = 0, Jacobi-style: every Yᵢ = y₀, so
+                // Kᵢ = f(y₀) + G(y₀)uᵢ from one field evaluation (control
+                // affine) instead of s. It leaves the rows of the first level
+                // of triangular fields exact, as a Gauss–Seidel sweep would.
+                let u0 = &u[base * m..(base + 1) * m];
+                ev.velocity(&y0, u0, &mut ki, Some(&mut g0));
+                for i in 0..s {
+                    let ui = &u[(base + i) * m..(base + i + 1) * m];
+                    for (c, kc) in k.iter_mut().enumerate() {
+                        let du: f64 = g0[c * m..(c + 1) * m]
+                            .iter()
+                            .zip(ui.iter().zip(u0))
+                            .map(|(g, (a, b))| g * (a - b))
+                            .sum();
+                        kc[i] = ki[c] + du;
+                        change = change.max(kc[i].abs());
+                    }
+                    y[(base + i) * n..(base + i + 1) * n].copy_from_slice(&y0);
                 }
-                ev.velocity(&yi, &u[(base + i) * m..(base + i + 1) * m], &mut ki, None);
-                for (kc, new) in k.iter_mut().zip(&ki) {
-                    change = change.max((new - kc[i]).abs());
-                    kc[i] = *new;
+                evaluations += 1;
+            } else {
+                for i in 0..s {
+                    // Yᵢ = y₀ + h Σⱼ aᵢⱼ Kⱼ, with the Kⱼ of this sweep for j < i.
+                    let row = &g.rows[i];
+                    for ((v, kc), y) in yi.iter_mut().zip(&k).zip(&y0) {
+                        *v = y + h * dot(row, kc);
+                    }
+                    ev.velocity(&yi, &u[(base + i) * m..(base + i + 1) * m], &mut ki, None);
+                    for (kc, new) in k.iter_mut().zip(&ki) {
+                        change = change.max((new - kc[i]).abs());
+                        kc[i] = *new;
+                    }
+                    y[(base + i) * n..(base + i + 1) * n].copy_from_slice(&yi);
                 }
-                y[(base + i) * n..(base + i + 1) * n].copy_from_slice(&yi);
+                evaluations += s as u64;
             }
-            evaluations += s as u64;
             if sweeps.converged(sweep, h * change)? {
                 converged = true;
                 break;
@@ -833,7 +857,8 @@ mod tests {
         let grid = CollocationGrid::new(&p, size(6));
         let full = collocate(&Chained, &p, &grid, &lambda, &q0, None).expect("contracts");
         let exact = collocate(&Chained, &p, &grid, &lambda, &q0, depth).expect("sweeps");
-        assert_eq!(exact.evaluations, 3 * grid.len() as u64);
+        // One evaluation for the first sweep of a panel, s for the others.
+        assert_eq!(exact.evaluations, (1 + 2 * 8) * 6);
         assert!(full.evaluations > exact.evaluations);
         for (a, b) in full.state.iter().zip(&exact.state) {
             assert!((a - b).abs() < 1e-14, "{a} vs {b}");
