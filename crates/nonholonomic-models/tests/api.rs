@@ -353,3 +353,46 @@ fn the_catalog_lists_every_model_with_its_states() {
     let v = serde_json::to_value(&c).expect("json");
     assert_eq!(v["tasks"][6]["params"]["p3"], 0.2);
 }
+
+/// The exact planner's summary of the final state comes from its verified
+/// end point when no samples are asked for, and from a simulation at the
+/// same tolerance when they are: the same numbers.
+#[test]
+fn the_exact_maneuver_summary_is_the_simulated_one() {
+    let sphere = Model::new("chaplygin-sphere", &[]).expect("sphere");
+    let run = |trajectory| {
+        let outcome = sphere
+            .plan(&PlanRequest {
+                method: PlanMethod::Jacobian,
+                trajectory,
+                ..PlanRequest::default()
+            })
+            .expect("plans");
+        assert!(outcome.converged());
+        assert_eq!(outcome.sampled().is_some(), trajectory);
+        serde_json::to_value(&outcome).expect("json")
+    };
+    let (bare, sampled) = (run(false), run(true));
+    for key in [
+        "omega_final_inf",
+        "rdot_final_inf",
+        "configuration_error",
+        "output_error",
+    ] {
+        let (a, b) = (
+            bare[key].as_f64().expect(key),
+            sampled[key].as_f64().expect(key),
+        );
+        assert!((a - b).abs() <= 1e-12, "{key}: {a} vs {b}");
+    }
+    for key in ["z_final", "x_final"] {
+        let (a, b) = (
+            bare[key].as_array().expect(key),
+            sampled[key].as_array().expect(key),
+        );
+        for (x, y) in a.iter().zip(b) {
+            let (x, y) = (x.as_f64().expect(key), y.as_f64().expect(key));
+            assert!((x - y).abs() <= 1e-12, "{key}: {x} vs {y}");
+        }
+    }
+}

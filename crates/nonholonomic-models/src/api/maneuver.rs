@@ -23,8 +23,8 @@ use super::simulate::SampleTimes;
 use super::{ApiError, Model, Params, Result, positive};
 use crate::chaplygin::exact::{ExactOptions, InitialControl, plan_exact_within, torque_basis};
 use crate::chaplygin::perturbation::{
-    Family, ManeuverResult, PerturbationOptions, PerturbativePlan, maneuver_result,
-    plan_perturbative, simulate_plan, simulate_plan_at,
+    Family, ManeuverResult, PerturbationOptions, PerturbativePlan, final_state_result,
+    maneuver_result, plan_perturbative, simulate_plan, simulate_plan_at,
 };
 use crate::chaplygin::{ChaplyginRobot, OMEGA, POS, SHAPE};
 
@@ -765,26 +765,43 @@ pub(crate) fn plan(
     let wall = before + times[times.len() / 2];
     let rep = &ex.report;
     let param = torque_basis(robot, horizon, harmonics)?;
-    let mut q0 = vec![0.0; robot.nx()];
-    q0[0] = 1.0;
-    let tr = sim::simulate(
-        robot,
-        &param,
-        &rep.lambda,
-        &q0,
-        samples,
-        &integ.tightened(1e-2),
-    )?;
-    let r = maneuver_result(robot, &tr, &mopts.start, &mopts.zf, &mopts.xf, &tr.u);
-    let sampled = req.trajectory.then(|| {
-        paper_sampled(
+    // The summary from the verified end point (integrated at 100× the
+    // working tolerance already), or from a simulation at that tolerance
+    // when the samples are asked for or nothing was verified (11 % of the
+    // sphere rotation's command, callgrind).
+    let (r, sampled) = if req.trajectory || rep.verification.is_none() {
+        let mut q0 = vec![0.0; robot.nx()];
+        q0[0] = 1.0;
+        let tr = sim::simulate(
             robot,
-            &tr,
-            format!("{name} — exact plan ({:?}), T = {horizon:.4} s", rep.status),
-            Some((&mopts.zf, &mopts.xf)),
-        )
-        .with_limits(&limits)
-    });
+            &param,
+            &rep.lambda,
+            &q0,
+            samples,
+            &integ.tightened(1e-2),
+        )?;
+        let r = maneuver_result(robot, &tr, &mopts.start, &mopts.zf, &mopts.xf, &tr.u);
+        let sampled = req.trajectory.then(|| {
+            paper_sampled(
+                robot,
+                &tr,
+                format!("{name} — exact plan ({:?}), T = {horizon:.4} s", rep.status),
+                Some((&mopts.zf, &mopts.xf)),
+            )
+            .with_limits(&limits)
+        });
+        (r, sampled)
+    } else {
+        let r = final_state_result(
+            robot,
+            &rep.final_state,
+            &mopts.start,
+            &mopts.zf,
+            &mopts.xf,
+            rep.control_energy,
+        );
+        (r, None)
+    };
     let (z_final, x_final, omega_final_inf, rdot_final_inf, configuration_error, output_error) =
         result_fields(&r);
     Ok(ManeuverPlan {

@@ -753,7 +753,28 @@ pub fn maneuver_result(
     xf: &[f64; 2],
     torques: &[Vec<f64>],
 ) -> ManeuverResult {
-    let q = tr.final_state();
+    let energy =
+        tr.t.windows(2)
+            .zip(torques.windows(2))
+            .map(|(t, u)| {
+                let e0: f64 = u[0].iter().map(|v| v * v).sum();
+                let e1: f64 = u[1].iter().map(|v| v * v).sum();
+                0.5 * (t[1] - t[0]) * (e0 + e1)
+            })
+            .sum();
+    final_state_result(robot, tr.final_state(), start, zf, xf, energy)
+}
+
+/// [`maneuver_result`] from the final state `q` of a maneuver from rest at
+/// `start` alone, with its control energy given.
+pub fn final_state_result(
+    robot: &ChaplyginRobot,
+    q: &[f64],
+    start: &[f64; 4],
+    zf: &[f64; 3],
+    xf: &[f64; 2],
+    control_energy: f64,
+) -> ManeuverResult {
     let n = robot.actuators();
     let z = robot.exponential_coordinates(q, start);
     let x = [q[super::POS], q[super::POS + 1]];
@@ -765,15 +786,6 @@ pub fn maneuver_result(
         .map(|(a, b)| (a - b) * (a - b))
         .sum::<f64>()
         .sqrt();
-    let energy =
-        tr.t.windows(2)
-            .zip(torques.windows(2))
-            .map(|(t, u)| {
-                let e0: f64 = u[0].iter().map(|v| v * v).sum();
-                let e1: f64 = u[1].iter().map(|v| v * v).sum();
-                0.5 * (t[1] - t[0]) * (e0 + e1)
-            })
-            .sum();
     ManeuverResult {
         z_final: z,
         x_final: x,
@@ -787,7 +799,7 @@ pub fn maneuver_result(
                 .map(|v| v * v)
                 .sum::<f64>())
         .sqrt(),
-        control_energy: energy,
+        control_energy,
     }
 }
 
