@@ -12,7 +12,7 @@ use crate::sim::cascade::{
     cascade_flows_masked,
 };
 use crate::sim::collocation::{
-    Collocated, CollocationGrid, GridSize, MAX_PANELS, collocate, collocation_adjoint,
+    Collocated, CollocationGrid, GridSize, MAX_PANELS, collocate_with, collocation_adjoint,
 };
 use crate::sim::{self, IntegratorOptions, Mode};
 use crate::system::{Cascade, ControlAffine, detect_cascade, triangular_depth};
@@ -331,7 +331,14 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
     /// grid did not bring the estimate within the limit (halving it at
     /// least at each refinement, with at most [`MAX_PANELS`] panels), the
     /// map gives up collocating and integrates from now on.
-    fn collocation_at(&self, lambda: &[f64]) -> Option<(Arc<CollocationGrid>, Arc<Collocated>)> {
+    /// The collocation at λ (the last one when λ and the tolerance are the
+    /// same); `linearize`: with the stage Jacobians of its last sweep, for
+    /// the adjoint (triangular fields).
+    fn collocation_at(
+        &self,
+        lambda: &[f64],
+        linearize: bool,
+    ) -> Option<(Arc<CollocationGrid>, Arc<Collocated>)> {
         let c = self.collocation_grid_state()?;
         if lambda.len() != self.param.n_params() {
             return None;
@@ -341,6 +348,7 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             && l.as_slice() == lambda
             && *r == rtol
         {
+            // (Without the stage Jacobians, the adjoint evaluates them.)
             return Some((grid.clone(), col.clone()));
         }
         let u_max = c.base.max_input(lambda, self.param.nu());
@@ -366,7 +374,9 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
                     || ((), shared_grid(self.param, size)),
                 )
             };
-            let Ok(col) = collocate(self.sys, self.param, &grid, lambda, &self.q0, c.depth) else {
+            let Ok(col) = collocate_with(
+                self.sys, self.param, &grid, lambda, &self.q0, c.depth, linearize,
+            ) else {
                 c.failed.store(true, Ordering::Relaxed);
                 return None;
             };
@@ -398,7 +408,7 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
         lambda: &[f64],
         rows: impl FnOnce(&[f64]) -> Option<DMatrix<f64>>,
     ) -> Option<(Vec<f64>, DMatrix<f64>)> {
-        let (grid, col) = self.collocation_at(lambda)?;
+        let (grid, col) = self.collocation_at(lambda, true)?;
         let c = rows(&col.state).unwrap_or_else(|| DMatrix::identity(self.sys.nx(), self.sys.nx()));
         let depth = self.collocation.as_ref().and_then(|c| c.depth);
         match collocation_adjoint(self.sys, &grid, &col, &c, depth) {
@@ -663,7 +673,7 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
         if let Some(r) = self.quadrature_eval(lambda, Order::Value) {
             return r.map(|f| f.state);
         }
-        if let Some((_, col)) = self.collocation_at(lambda) {
+        if let Some((_, col)) = self.collocation_at(lambda, false) {
             return Ok(col.state.clone());
         }
         sim::endpoint(self.sys, self.param, lambda, &self.q0, &self.opts)

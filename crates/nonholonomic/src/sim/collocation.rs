@@ -36,8 +36,8 @@
 //! [`crate::plan::EndpointMethod::Collocation`]).
 //!
 //! Measured (lackey instructions per feasibility plan, `bench/collocation.md`):
-//! SRC T01–T12 median 4.48 M by DOP853, 2.03 M by collocation; the chained
-//! form 19.2 → 7.2 M.
+//! SRC T01–T12 median 4.48 M by DOP853, 1.97 M by collocation; the chained
+//! form 19.2 → 7.0 M.
 
 use nalgebra::DMatrix;
 
@@ -340,6 +340,10 @@ pub struct Collocated {
     /// the Gauss method's error is of the order of the square of the
     /// last one's relative size.
     pub estimate: f64,
+    /// The stage Jacobians (A on the read coordinates, n × nd, and G,
+    /// n × m, per stage) from the last sweep, when it was known to be the
+    /// last (triangular fields) and they were asked for.
+    lin: Option<(Vec<f64>, Vec<f64>)>,
 }
 
 /// Why a collocation could not be used: its stage equations did not
@@ -438,6 +442,22 @@ pub fn collocate<M: ControlAffine + ?Sized>(
     q0: &[f64],
     depth: Option<usize>,
 ) -> Result<Collocated> {
+    collocate_with(sys, param, grid, lambda, q0, depth, false)
+}
+
+/// [`collocate`]; with `linearize` and triangular fields of two or more
+/// levels, the last sweep's evaluations also give the stage Jacobians
+/// [`collocation_adjoint`] needs (one AD pass per stage instead of a value
+/// pass here and an AD pass there).
+pub(crate) fn collocate_with<M: ControlAffine + ?Sized>(
+    sys: &M,
+    param: &Parametrization,
+    grid: &CollocationGrid,
+    lambda: &[f64],
+    q0: &[f64],
+    depth: Option<usize>,
+    linearize: bool,
+) -> Result<Collocated> {
     let (n, m, pb) = (sys.nx(), sys.nu(), grid.pb);
     let g = &grid.gauss;
     let s = g.s;
@@ -452,6 +472,9 @@ pub fn collocate<M: ControlAffine + ?Sized>(
     let mut yi = vec![0.0; n];
     let mut ki = vec![0.0; n];
     let mut g0 = vec![0.0; n * m];
+    let last = depth.filter(|&d| linearize && d >= 2);
+    let nd = (0..n).filter(|&c| sys.depends_on(c)).count();
+    let mut lin = last.map(|_| (vec![0.0; stages * n * nd], vec![0.0; stages * n * m]));
     let mut evaluations = 0u64;
     let mut estimate = 0.0;
     for (p, &(t0, h)) in grid.panels.iter().enumerate() {
@@ -493,7 +516,20 @@ pub fn collocate<M: ControlAffine + ?Sized>(
                     for ((v, kc), y) in yi.iter_mut().zip(&k).zip(&y0) {
                         *v = y + h * dot(row, kc);
                     }
-                    ev.velocity(&yi, &u[(base + i) * m..(base + i + 1) * m], &mut ki, None);
+                    let ui = &u[(base + i) * m..(base + i + 1) * m];
+                    match &mut lin {
+                        Some((a, g)) if last == Some(sweep + 1) => {
+                            let st = base + i;
+                            ev.dependent_jacobian(
+                                &yi,
+                                ui,
+                                Some(&mut ki),
+                                &mut g[st * n * m..(st + 1) * n * m],
+                                &mut a[st * n * nd..(st + 1) * n * nd],
+                            );
+                        }
+                        _ => ev.velocity(&yi, ui, &mut ki, None),
+                    }
                     for (kc, new) in k.iter_mut().zip(&ki) {
                         change = change.max((new - kc[i]).abs());
                         kc[i] = *new;
@@ -533,6 +569,7 @@ pub fn collocate<M: ControlAffine + ?Sized>(
         state: y0,
         evaluations,
         estimate,
+        lin,
     })
 }
 
@@ -563,9 +600,10 @@ pub fn collocation_adjoint<M: ControlAffine + ?Sized>(
         .collect();
     // ∂L/∂λ, input-major then basis function, one row per output.
     let mut jac = vec![0.0; kr * m * pb];
-    // Aₗ on the dependent columns, row-major n × nd, per stage.
-    let mut a_st = vec![0.0; s * n * nd];
-    let mut g_st = vec![0.0; s * n * m];
+    // Aₗ on the dependent columns, row-major n × nd, and Gₗ, per stage of
+    // a panel (when the collocation did not record them).
+    let mut a_panel = vec![0.0; s * n * nd];
+    let mut g_panel = vec![0.0; s * n * m];
     // Ȳₗ on the dependent columns: one lane over the stages l per entry
     // of the k × nd block.
     let mut ybar_st = vec![[0.0; MAX_STAGES]; kr * nd];
@@ -573,16 +611,26 @@ pub fn collocation_adjoint<M: ControlAffine + ?Sized>(
     let mut kbar_st = vec![0.0; s * kr * n];
     for (p, &(t0, h)) in grid.panels.iter().enumerate().rev() {
         let base = p * s;
-        for i in 0..s {
-            let yi = &col.y[(base + i) * n..(base + i + 1) * n];
-            let ui = &col.u[(base + i) * m..(base + i + 1) * m];
-            ev.dependent_jacobian(
-                yi,
-                ui,
-                &mut g_st[i * n * m..(i + 1) * n * m],
-                &mut a_st[i * n * nd..(i + 1) * n * nd],
-            );
-        }
+        let (a_st, g_st): (&[f64], &[f64]) = match &col.lin {
+            Some((a, g)) if a.len() == col.y.len() * nd => (
+                &a[base * n * nd..(base + s) * n * nd],
+                &g[base * n * m..(base + s) * n * m],
+            ),
+            _ => {
+                for i in 0..s {
+                    let yi = &col.y[(base + i) * n..(base + i + 1) * n];
+                    let ui = &col.u[(base + i) * m..(base + i + 1) * m];
+                    ev.dependent_jacobian(
+                        yi,
+                        ui,
+                        None,
+                        &mut g_panel[i * n * m..(i + 1) * n * m],
+                        &mut a_panel[i * n * nd..(i + 1) * n * nd],
+                    );
+                }
+                (&a_panel, &g_panel)
+            }
+        };
         // Start from Ȳ = 0 (the first sweep gives k̄ᵢ = h bᵢ ȳ₁).
         ybar_st.iter_mut().for_each(|v| *v = [0.0; MAX_STAGES]);
         let scale = ybar.iter().fold(f64::MIN_POSITIVE, |a, v| a.max(v.abs()));
@@ -867,6 +915,16 @@ mod tests {
         let j_full = collocation_adjoint(&Chained, &grid, &full, &rows, None).expect("contracts");
         let j = collocation_adjoint(&Chained, &grid, &exact, &rows, depth).expect("sweeps");
         assert!((&j - &j_full).abs().max() < 1e-13);
+        // The stage Jacobians recorded by the last sweep give the same
+        // adjoint as those the adjoint evaluates itself.
+        let lin = collocate_with(&Chained, &p, &grid, &lambda, &q0, depth, true).expect("sweeps");
+        assert!(lin.lin.is_some() && exact.lin.is_none());
+        for (a, b) in lin.state.iter().zip(&exact.state) {
+            assert!((a - b).abs() < 1e-15, "{a} vs {b}");
+        }
+        assert_eq!(lin.evaluations, exact.evaluations);
+        let j_lin = collocation_adjoint(&Chained, &grid, &lin, &rows, depth).expect("sweeps");
+        assert!((&j_lin - &j).abs().max() < 1e-14, "{j_lin} vs {j}");
         let forward = flow(&Chained, &p, &lambda, &q0, Mode::Sensitivity, &tight())
             .expect("integrates")
             .jacobian

@@ -123,14 +123,22 @@ impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
         self.finish(q, u, have_values, v_out, g_out);
     }
 
-    /// G (row-major, into `g_out`) and the columns of A = ∂(f + G u)/∂q of
-    /// the coordinates the fields read ([`ControlAffine::depends_on`], in
-    /// order) into `a` (row-major n × their count): what an adjoint sweep
-    /// needs, without the zero columns.
-    pub fn dependent_jacobian(&self, q: &[f64], u: &[f64], g_out: &mut [f64], a: &mut [f64]) {
+    /// The velocity f + G u (into `v_out`, when given), G (row-major, into
+    /// `g_out`) and the columns of A = ∂(f + G u)/∂q of the coordinates the
+    /// fields read ([`ControlAffine::depends_on`], in order) into `a`
+    /// (row-major n × their count): what an adjoint sweep needs, without
+    /// the zero columns.
+    pub fn dependent_jacobian(
+        &self,
+        q: &[f64],
+        u: &[f64],
+        v_out: Option<&mut [f64]>,
+        g_out: &mut [f64],
+        a: &mut [f64],
+    ) {
         let nd = self.dependent.len();
         let have_values = self.passes(q, u, |i, kd, _, d| a[i * nd + kd] = d);
-        self.finish(q, u, have_values, None, Some(g_out));
+        self.finish(q, u, have_values, v_out, Some(g_out));
     }
 
     /// The forward-mode passes over the dependent coordinates: `put(i, kd,
@@ -442,8 +450,13 @@ mod tests {
             let (mut a, mut g) = (vec![0.0; n * n], vec![0.0; n * m]);
             ev.velocity_and_jacobian(q, u, None, Some(&mut g), &mut a);
             let (mut ad, mut gd) = (vec![f64::NAN; n * dep.len()], vec![f64::NAN; n * m]);
-            ev.dependent_jacobian(q, u, &mut gd, &mut ad);
+            let (mut v, mut vd) = (vec![0.0; n], vec![f64::NAN; n]);
+            ev.velocity(q, u, &mut v, None);
+            ev.dependent_jacobian(q, u, Some(&mut vd), &mut gd, &mut ad);
             assert_eq!(g, gd);
+            for (a, b) in v.iter().zip(&vd) {
+                assert!((a - b).abs() <= 1e-15 * a.abs().max(1.0), "{a} vs {b}");
+            }
             for i in 0..n {
                 for (kd, &k) in dep.iter().enumerate() {
                     assert_eq!(ad[i * dep.len() + kd], a[i * n + k], "A[{i}][{k}]");
