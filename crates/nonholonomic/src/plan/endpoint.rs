@@ -330,10 +330,10 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
     /// collocate; when the collocation did not contract, or refining the
     /// grid did not bring the estimate within the limit (halving it at
     /// least at each refinement, with at most [`MAX_PANELS`] panels), the
-    /// map gives up collocating and integrates from now on.
-    /// The collocation at λ (the last one when λ and the tolerance are the
-    /// same); `linearize`: with the stage Jacobians of its last sweep, for
-    /// the adjoint (triangular fields).
+    /// map gives up collocating and integrates from now on. The last
+    /// collocation is returned again for the same λ and tolerance. With
+    /// `linearize` (for the adjoint, on triangular fields) a new
+    /// collocation also records the stage Jacobians of its last sweep.
     fn collocation_at(
         &self,
         lambda: &[f64],

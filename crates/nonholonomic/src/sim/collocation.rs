@@ -473,7 +473,7 @@ pub(crate) fn collocate_with<M: ControlAffine + ?Sized>(
     let mut ki = vec![0.0; n];
     let mut g0 = vec![0.0; n * m];
     let last = depth.filter(|&d| linearize && d >= 2);
-    let nd = (0..n).filter(|&c| sys.depends_on(c)).count();
+    let nd = ev.dependent().len();
     let mut lin = last.map(|_| (vec![0.0; stages * n * nd], vec![0.0; stages * n * m]));
     let mut evaluations = 0u64;
     let mut estimate = 0.0;
@@ -590,9 +590,9 @@ pub fn collocation_adjoint<M: ControlAffine + ?Sized>(
     let g = &grid.gauss;
     let s = g.s;
     let kr = rows.nrows();
-    let dep: Vec<usize> = (0..n).filter(|&c| sys.depends_on(c)).collect();
-    let nd = dep.len();
     let ev = Evaluator::new(sys);
+    let dep = ev.dependent();
+    let nd = dep.len();
     // ȳ, row-major k × n.
     let mut ybar: Vec<f64> = (0..kr)
         .flat_map(|r| (0..n).map(move |c| (r, c)))
@@ -643,7 +643,7 @@ pub fn collocation_adjoint<M: ControlAffine + ?Sized>(
             for i in 0..s {
                 // k̄ᵢ = h (bᵢ ȳ₁ + Σₗ aₗᵢ Ȳₗ), then Ȳᵢ = k̄ᵢ Aᵢ (Gauss–Seidel).
                 let kbar = &mut kbar_st[i * kr * n..(i + 1) * kr * n];
-                adjoint_stage(g, i, h, n, &ybar, &ybar_st, &dep, kbar);
+                adjoint_stage(g, i, h, n, &ybar, &ybar_st, dep, kbar);
                 let ai = &a_st[i * n * nd..(i + 1) * n * nd];
                 for (kb, ybr) in kbar.chunks_exact(n).zip(ybar_st.chunks_exact_mut(nd)) {
                     for (cd, lane) in ybr.iter_mut().enumerate() {
@@ -668,7 +668,7 @@ pub fn collocation_adjoint<M: ControlAffine + ?Sized>(
         if nd == 0 {
             for i in 0..s {
                 let kbar = &mut kbar_st[i * kr * n..(i + 1) * kr * n];
-                adjoint_stage(g, i, h, n, &ybar, &ybar_st, &dep, kbar);
+                adjoint_stage(g, i, h, n, &ybar, &ybar_st, dep, kbar);
             }
         }
         // ∂L/∂λ += Σᵢ (k̄ᵢ Gᵢ) ⊗ φ(tᵢ), with the k̄ᵢ of the last sweep

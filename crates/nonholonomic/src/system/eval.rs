@@ -80,6 +80,12 @@ impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
         self.m
     }
 
+    /// The coordinates the fields read ([`ControlAffine::depends_on`]), in
+    /// order: the columns of A that can be nonzero.
+    pub fn dependent(&self) -> &[usize] {
+        &self.dependent
+    }
+
     /// q' = f(q) + G(q) u into `out`; also returns G(q) (row-major) in `g_out`
     /// when given.
     pub fn velocity(&self, q: &[f64], u: &[f64], out: &mut [f64], g_out: Option<&mut [f64]>) {
