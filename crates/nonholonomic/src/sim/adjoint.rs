@@ -62,8 +62,9 @@ pub(crate) struct OutputSensitivity {
 }
 
 /// The recording of the forward pass: per accepted step its size h and, for
-/// each of its [`STAGES`] stages, φ(tₛ), Aₛ (n × n, row-major) and Gₛ
-/// (n × m, row-major). The step being attempted is an open region of
+/// each of its [`STAGES`] stages, φ(tₛ), the columns of Aₛ of the
+/// coordinates the fields read (n × nd, row-major: the other columns of A
+/// are zero) and Gₛ (n × m, row-major). The step being attempted is an open region of
 /// [`STAGES`] records at the end of `steps`, written in place by the
 /// evaluations (a rejected attempt's stages are overwritten by the next
 /// attempt's); its slot 0 is stage 1 (the start, or the last accepted
@@ -73,6 +74,8 @@ struct Recording {
     pb: usize,
     n: usize,
     m: usize,
+    /// The coordinates the fields read (A's recorded columns).
+    dependent: Vec<usize>,
     steps: Vec<f64>,
     sizes: Vec<f64>,
     /// Most entries of `steps`.
@@ -81,8 +84,8 @@ struct Recording {
 }
 
 impl Recording {
-    fn new(n: usize, m: usize, pb: usize, limit: usize) -> Self {
-        let record = pb + n * n + n * m;
+    fn new(n: usize, m: usize, pb: usize, dependent: Vec<usize>, limit: usize) -> Self {
+        let record = pb + n * dependent.len() + n * m;
         let mut steps = Vec::with_capacity(64 * STAGES * record);
         steps.resize(STAGES * record, 0.0);
         Self {
@@ -90,6 +93,7 @@ impl Recording {
             pb,
             n,
             m,
+            dependent,
             steps,
             sizes: Vec::new(),
             limit,
@@ -99,10 +103,10 @@ impl Recording {
 
     /// The (φ, A, G) buffers of stage s of the open step.
     fn slot(&mut self, s: usize) -> (&mut [f64], &mut [f64], &mut [f64]) {
-        let (r, pb, n) = (self.record, self.pb, self.n);
+        let (r, pb, na) = (self.record, self.pb, self.n * self.dependent.len());
         let open = self.sizes.len() * STAGES * r;
         let (phi, rest) = self.steps[open + s * r..open + (s + 1) * r].split_at_mut(pb);
-        let (a, g) = rest.split_at_mut(n * n);
+        let (a, g) = rest.split_at_mut(na);
         (phi, a, g)
     }
 
@@ -140,7 +144,7 @@ where
     validate(sys, param, lambda, q0)?;
     let (n, m, pb) = (sys.nx(), sys.nu(), param.basis().len());
     let aug = Augmented::new(sys, param, lambda, Mode::State);
-    let mut rec = Recording::new(n, m, pb, limit);
+    let mut rec = Recording::new(n, m, pb, aug.dependent().to_vec(), limit);
     // The state, and z' = φ(t): the sensitivities' source term G·φ is not
     // seen by the state's error control (at rest under a zero control the
     // state is constant and DOP853 would cross the horizon in one step), so
@@ -201,15 +205,21 @@ where
 /// recorded steps: C·∂K_h/∂λ (k × m·pb).
 ///
 /// The adjoints are k × n row-major, i.e. their transposes n × k
-/// column-major, so that Ȳₛᵀ = Aₛᵀ k̄ₛᵀ and (k̄ₛGₛ)ᵀ = Gₛᵀ k̄ₛᵀ are plain
-/// matrix products of column-major views of the recorded row-major Aₛ, Gₛ.
+/// column-major, so that Ȳₛᵀ = Aₛᵀ k̄ₛᵀ (on the read coordinates) and
+/// (k̄ₛGₛ)ᵀ = Gₛᵀ k̄ₛᵀ are plain matrix products of column-major views of
+/// the recorded row-major Aₛ, Gₛ.
 fn sweep(rec: &Recording, c: &DMatrix<f64>) -> DMatrix<f64> {
     use nalgebra::{DMatrixView, DMatrixViewMut};
     let (n, m, pb, record) = (rec.n, rec.m, rec.pb, rec.record);
+    let dep = &rec.dependent;
+    let nd = dep.len();
     let k = c.nrows();
     let kn = k * n;
     let mut ybar = c.transpose().as_slice().to_vec();
+    // Ȳₛᵀ (n × k): only the rows of the coordinates the fields read are
+    // ever nonzero; they are computed into `yd` (nd × k) and scattered.
     let mut stage_bar = vec![0.0; STAGES * kn];
+    let mut yd = DMatrix::<f64>::zeros(nd, k);
     let mut kbar = vec![0.0; kn];
     // wᵀ = Gₛᵀ k̄ₛᵀ (m × k) and the gradient's transpose (m·pb × k).
     let mut w = DMatrix::<f64>::zeros(m, k);
@@ -224,7 +234,7 @@ fn sweep(rec: &Recording, c: &DMatrix<f64>) -> DMatrix<f64> {
         for s in (0..STAGES).rev() {
             let data = &step[s * record..(s + 1) * record];
             let (phi, rest) = data.split_at(pb);
-            let (a, g) = rest.split_at(n * n);
+            let (a, g) = rest.split_at(n * nd);
             // k̄ₛ = h (bₛ ȳ₁ + Σ_{l>s} aₗₛ Ȳₗ)
             let hb = h * B[s];
             for (kb, yb) in kbar.iter_mut().zip(&ybar) {
@@ -237,9 +247,13 @@ fn sweep(rec: &Recording, c: &DMatrix<f64>) -> DMatrix<f64> {
                 }
             }
             let kt = DMatrixView::from_slice(&kbar, n, k);
-            // Ȳₛᵀ = Aₛᵀ k̄ₛᵀ.
+            // Ȳₛᵀ = Aₛᵀ k̄ₛᵀ on the read coordinates (the recorded n × nd
+            // row-major Aₛ is Aₛᵀ column-major), scattered to their rows.
+            yd.gemm(1.0, &DMatrixView::from_slice(a, nd, n), &kt, 0.0);
             let mut ys = DMatrixViewMut::from_slice(&mut stage_bar[s * kn..(s + 1) * kn], n, k);
-            ys.gemm(1.0, &DMatrixView::from_slice(a, n, n), &kt, 0.0);
+            for (r, &kd) in dep.iter().enumerate() {
+                ys.row_mut(kd).copy_from(&yd.row(r));
+            }
             // The control's share: block j of the gradient gets
             // φ(tₛ) (k̄ₛGₛ)[:, j]ᵀ.
             w.gemm(1.0, &DMatrixView::from_slice(g, m, n), &kt, 0.0);
@@ -290,27 +304,55 @@ mod tests {
         }
     }
 
+    /// The unicycle after an odometer d' = v + xθ, a coordinate the fields
+    /// never read (A's first column is zero and is not recorded, so the
+    /// recorded columns are not the first ones).
+    struct Odometer;
+    impl ControlAffine for Odometer {
+        fn nx(&self) -> usize {
+            4
+        }
+        fn nu(&self) -> usize {
+            2
+        }
+        fn fields<S: crate::system::Scalar>(&self, q: &[S], f: &mut [S], g: &mut [S]) {
+            Unicycle.fields(&q[1..], &mut f[1..], &mut g[2..]);
+            f[0] = q[1] * q[3];
+            g[0] = S::from(1.0);
+            g[1] = S::from(0.0);
+        }
+        fn depends_on(&self, i: usize) -> bool {
+            i > 0
+        }
+    }
+
     fn check(spec: BasisSpec) {
+        let c = DMatrix::from_row_slice(2, 3, &[1.0, -2.0, 0.5, 0.0, 1.0, 3.0]);
+        check_on(&Unicycle, spec, &[0.1, -0.2, 0.3], c);
+        let c = DMatrix::from_row_slice(2, 4, &[1.0, -2.0, 0.5, 0.7, 0.0, 1.0, 3.0, -1.1]);
+        check_on(&Odometer, spec, &[0.05, 0.1, -0.2, 0.3], c);
+    }
+
+    fn check_on<M: ControlAffine>(sys: &M, spec: BasisSpec, q0: &[f64], c: DMatrix<f64>) {
         let param = Parametrization::new(spec.build(2.0).expect("basis"), 2);
         let p = param.n_params();
+        let n = q0.len();
         let lambda: Vec<f64> = (0..p).map(|i| 0.7 * ((i as f64) * 1.3).sin()).collect();
-        let q0 = [0.1, -0.2, 0.3];
         let opts = IntegratorOptions::default();
-        let c = DMatrix::from_row_slice(2, 3, &[1.0, -2.0, 0.5, 0.0, 1.0, 3.0]);
         let adj = output_sensitivity(
-            &Unicycle,
+            sys,
             &param,
             &lambda,
-            &q0,
+            q0,
             &opts,
             |_| Some(c.clone()),
             MAX_RECORDING,
         )
         .expect("adjoint")
         .expect("recorded");
-        let fwd = flow(&Unicycle, &param, &lambda, &q0, Mode::Sensitivity, &opts).expect("flow");
-        let state = flow(&Unicycle, &param, &lambda, &q0, Mode::State, &opts).expect("flow");
-        assert!((0..3).all(|i| (adj.state[i] - state.state[i]).abs() < 1e-11));
+        let fwd = flow(sys, &param, &lambda, q0, Mode::Sensitivity, &opts).expect("flow");
+        let state = flow(sys, &param, &lambda, q0, Mode::State, &opts).expect("flow");
+        assert!((0..n).all(|i| (adj.state[i] - state.state[i]).abs() < 1e-11));
         let cj = &c * fwd.jacobian.expect("jacobian");
         let diff = (&adj.jacobian - &cj).abs().max();
         assert!(
@@ -328,11 +370,11 @@ mod tests {
         for col in [0, p / 2, p - 1] {
             let mut l = lambda.clone();
             l[col] += h;
-            let kp = flow(&Unicycle, &param, &l, &q0, Mode::State, &tight).expect("flow");
+            let kp = flow(sys, &param, &l, q0, Mode::State, &tight).expect("flow");
             l[col] -= 2.0 * h;
-            let km = flow(&Unicycle, &param, &l, &q0, Mode::State, &tight).expect("flow");
+            let km = flow(sys, &param, &l, q0, Mode::State, &tight).expect("flow");
             for r in 0..2 {
-                let fd: f64 = (0..3)
+                let fd: f64 = (0..n)
                     .map(|i| c[(r, i)] * (kp.state[i] - km.state[i]) / (2.0 * h))
                     .sum();
                 assert!(

@@ -111,7 +111,9 @@ impl<M: ControlAffine + ?Sized> Augmented<'_, M> {
 
     /// The state's right-hand side q' = f + G u at (t, q) into `dq`, with
     /// what the discrete adjoint needs of it: the basis values φ(t) (the
-    /// control's derivative ∂uⱼ/∂λ on block j), A = ∂(f + Gu)/∂q and G.
+    /// control's derivative ∂uⱼ/∂λ on block j), the columns of
+    /// A = ∂(f + Gu)/∂q of the coordinates the fields read
+    /// ([`Augmented::dependent`]; n × their count, row-major) and G.
     pub(super) fn rhs_linearized(
         &self,
         t: f64,
@@ -124,7 +126,13 @@ impl<M: ControlAffine + ?Sized> Augmented<'_, M> {
         let mut s = self.scratch.borrow_mut();
         let u = &mut s.u;
         self.param.eval(self.control_time(t), self.lambda, phi, u);
-        self.ev.velocity_and_jacobian(q, u, Some(dq), Some(g), a);
+        self.ev.dependent_jacobian(q, u, Some(dq), g, a);
+    }
+
+    /// The coordinates the fields read: the columns of the A of
+    /// [`Augmented::rhs_linearized`].
+    pub(super) fn dependent(&self) -> &[usize] {
+        self.ev.dependent()
     }
 
     /// φ(t) and u(t) of the last [`Augmented::rhs`] evaluation into `phi`

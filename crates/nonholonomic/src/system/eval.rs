@@ -12,6 +12,13 @@ use crate::error::{Result, check_positive, check_vector};
 const LANES: usize = 5;
 /// A dual number carrying [`LANES`] directional derivatives.
 type Lanes = DualSVec64<LANES>;
+/// Directions per pass where the fields read more than [`LANES`]
+/// coordinates: one pass for the Chaplygin robots' ten instead of two, whose
+/// real parts (the whole model, in `f64`) were computed twice: the sphere's
+/// translation from zero 329 → 303 M instructions, the top's 186 → 174 M.
+const WIDE: usize = 10;
+/// A dual number carrying [`WIDE`] directional derivatives.
+type Wide = DualSVec64<WIDE>;
 /// From this many coordinates the fields depend on, the Jacobian takes
 /// vector-dual passes ([`LANES`] directions each, the real parts computed
 /// once per pass) instead of one `Dual64` pass per coordinate.
@@ -41,17 +48,23 @@ struct Scratch {
     qv: Vec<Lanes>,
     fv: Vec<Lanes>,
     gv: Vec<Lanes>,
+    /// Empty unless the fields read more than [`LANES`] coordinates.
+    qw: Vec<Wide>,
+    fw: Vec<Wide>,
+    gw: Vec<Wide>,
 }
 
 impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
     /// New evaluator for `sys`.
     pub fn new(sys: &'a M) -> Self {
         let (n, m) = (sys.nx(), sys.nu());
+        let dependent: Vec<usize> = (0..n).filter(|&k| sys.depends_on(k)).collect();
+        let wide = if dependent.len() > LANES { n } else { 0 };
         Self {
             sys,
             n,
             m,
-            dependent: (0..n).filter(|&k| sys.depends_on(k)).collect(),
+            dependent,
             scratch: RefCell::new(Scratch {
                 f: vec![0.0; n],
                 g: vec![0.0; n * m],
@@ -61,6 +74,9 @@ impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
                 qv: vec![Lanes::from(0.0); n],
                 fv: vec![Lanes::from(0.0); n],
                 gv: vec![Lanes::from(0.0); n * m],
+                qw: vec![Wide::from(0.0); wide],
+                fw: vec![Wide::from(0.0); wide],
+                gw: vec![Wide::from(0.0); wide * m],
             }),
         }
     }
@@ -109,11 +125,13 @@ impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
     /// q' = f + G u, G and A = ∂(f + G u)/∂q in one sweep: forward-mode
     /// passes over the coordinates the fields depend on
     /// ([`ControlAffine::depends_on`]), whose real parts also give the
-    /// velocity. With three or more such coordinates the passes carry five
-    /// directions each (`DualSVec64<5>`), so that the real part of every
-    /// operation is computed once per five derivatives instead of once per
-    /// derivative: the exact Chaplygin planner (10 coordinates, two passes
-    /// instead of ten) went from 313 to 233 M instructions, 24 → 16 ms.
+    /// velocity. With three to five such coordinates the passes carry five
+    /// directions each (`DualSVec64<5>`), with more ten (`DualSVec64<10>`),
+    /// so that the real part of every operation is computed once per pass
+    /// instead of once per derivative: the exact Chaplygin planner
+    /// (10 coordinates) went from 313 to 233 M instructions with two 5-wide
+    /// passes instead of ten, and its four maneuvers from zero a further
+    /// 7 % with one 10-wide pass.
     pub fn velocity_and_jacobian(
         &self,
         q: &[f64],
@@ -163,36 +181,15 @@ impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
             qv,
             fv,
             gv,
+            qw,
+            fw,
+            gw,
         } = &mut *s;
         let mut have_values = false;
-        if self.dependent.len() >= VECTOR_FROM {
-            for (c, chunk) in self.dependent.chunks(LANES).enumerate() {
-                for (v, x) in qv.iter_mut().zip(q) {
-                    *v = Lanes::from_re(*x);
-                }
-                for (lane, &k) in chunk.iter().enumerate() {
-                    let mut e = SVector::<f64, LANES>::zeros();
-                    e[lane] = 1.0;
-                    qv[k].eps = Derivative::some(e);
-                }
-                self.sys.fields(qv, fv, gv);
-                for i in 0..n {
-                    let mut d = fv[i].eps.0.unwrap_or_else(SVector::zeros);
-                    for j in 0..m {
-                        if let Some(e) = &gv[i * m + j].eps.0 {
-                            d += e * u[j];
-                        }
-                    }
-                    for (lane, &k) in chunk.iter().enumerate() {
-                        put(i, c * LANES + lane, k, d[lane]);
-                    }
-                }
-                if !have_values {
-                    f.iter_mut().zip(fv.iter()).for_each(|(x, d)| *x = d.re);
-                    g.iter_mut().zip(gv.iter()).for_each(|(x, d)| *x = d.re);
-                    have_values = true;
-                }
-            }
+        if self.dependent.len() > LANES {
+            have_values = self.vector_passes(q, u, (qw, fw, gw), (f, g), put);
+        } else if self.dependent.len() >= VECTOR_FROM {
+            have_values = self.vector_passes(q, u, (qv, fv, gv), (f, g), put);
         } else {
             for (kd, &k) in self.dependent.iter().enumerate() {
                 for (i, v) in qd.iter_mut().enumerate() {
@@ -211,6 +208,54 @@ impl<'a, M: ControlAffine + ?Sized> Evaluator<'a, M> {
                     g.iter_mut().zip(gd.iter()).for_each(|(x, d)| *x = d.re);
                     have_values = true;
                 }
+            }
+        }
+        have_values
+    }
+
+    /// Forward-mode passes of `L` directions each over the `dependent`
+    /// coordinates (see [`Evaluator::passes`]); the real parts of the first
+    /// give f and G.
+    #[inline(always)]
+    fn vector_passes<const L: usize>(
+        &self,
+        q: &[f64],
+        u: &[f64],
+        (qv, fv, gv): (
+            &mut [DualSVec64<L>],
+            &mut [DualSVec64<L>],
+            &mut [DualSVec64<L>],
+        ),
+        (f, g): (&mut [f64], &mut [f64]),
+        mut put: impl FnMut(usize, usize, usize, f64),
+    ) -> bool {
+        let (n, m) = (self.n, self.m);
+        let mut have_values = false;
+        for (c, chunk) in self.dependent.chunks(L).enumerate() {
+            for (v, x) in qv.iter_mut().zip(q) {
+                *v = DualSVec64::<L>::from_re(*x);
+            }
+            for (lane, &k) in chunk.iter().enumerate() {
+                let mut e = SVector::<f64, L>::zeros();
+                e[lane] = 1.0;
+                qv[k].eps = Derivative::some(e);
+            }
+            self.sys.fields(qv, fv, gv);
+            for i in 0..n {
+                let mut d = fv[i].eps.0.unwrap_or_else(SVector::zeros);
+                for j in 0..m {
+                    if let Some(e) = &gv[i * m + j].eps.0 {
+                        d += e * u[j];
+                    }
+                }
+                for (lane, &k) in chunk.iter().enumerate() {
+                    put(i, c * L + lane, k, d[lane]);
+                }
+            }
+            if !have_values {
+                f.iter_mut().zip(fv.iter()).for_each(|(x, d)| *x = d.re);
+                g.iter_mut().zip(gv.iter()).for_each(|(x, d)| *x = d.re);
+                have_values = true;
             }
         }
         have_values
@@ -341,12 +386,12 @@ fn row_major(m: &DMatrix<f64>) -> Vec<f64> {
 mod tests {
     use num_dual::Dual64;
 
-    use super::{Evaluator, LANES, VECTOR_FROM, velocity_jacobian_fd};
+    use super::{Evaluator, LANES, VECTOR_FROM, WIDE, velocity_jacobian_fd};
     use crate::system::{ControlAffine, Scalar};
 
-    /// Seven coupled states, six of them read by the fields (two vector-dual
-    /// passes of [`LANES`] directions, the second partly filled), with the
-    /// elementary functions a model uses.
+    /// Seven coupled states, six of them read by the fields (one pass of
+    /// [`WIDE`] directions, partly filled), with the elementary functions a
+    /// model uses.
     struct Coupled;
 
     impl ControlAffine for Coupled {
@@ -381,7 +426,7 @@ mod tests {
     /// with central differences.
     #[test]
     fn vector_dual_jacobian_matches_scalar_duals_and_differences() {
-        const { assert!(LANES < 6 && VECTOR_FROM <= 6, "the test needs two passes") };
+        const { assert!(LANES < 6 && WIDE >= 6, "the test needs a wide pass") };
         let sys = Coupled;
         let (n, m) = (7, 2);
         let q = [0.3, -0.7, 1.1, 0.4, -0.2, 0.9, 1.7];
@@ -424,6 +469,58 @@ mod tests {
                 (x - y).abs() < 1e-7 * (1.0 + y.abs()),
                 "entry {k}: {x} vs {y}"
             );
+        }
+    }
+
+    /// n states, each read by the fields (whose entries couple neighbours).
+    struct Ring(usize);
+
+    impl ControlAffine for Ring {
+        fn nx(&self) -> usize {
+            self.0
+        }
+        fn nu(&self) -> usize {
+            1
+        }
+        fn fields<S: Scalar>(&self, q: &[S], f: &mut [S], g: &mut [S]) {
+            let n = self.0;
+            for i in 0..n {
+                let (a, b) = (q[(i + 1) % n], q[(i + 3) % n]);
+                f[i] = a.sin() * q[i] + b * b;
+                g[i] = (a * b * S::from(0.5)).tanh() + q[i];
+            }
+        }
+    }
+
+    /// Every pass width — a `Dual64` pass per coordinate, [`LANES`]-wide
+    /// passes, one partly filled [`WIDE`] pass, and two (the second partly
+    /// filled) — gives the Jacobian of one `Dual64` pass per coordinate.
+    #[test]
+    fn every_pass_width_gives_the_same_jacobian() {
+        const { assert!(VECTOR_FROM > 2 && LANES >= 4 && WIDE < 13) };
+        for n in [2, 4, 7, 13] {
+            let sys = Ring(n);
+            let q: Vec<f64> = (0..n).map(|i| 0.3 + 0.17 * i as f64).collect();
+            let u = [0.7];
+            let mut a = vec![0.0; n * n];
+            let mut v = vec![0.0; n];
+            Evaluator::new(&sys).velocity_and_jacobian(&q, &u, Some(&mut v), None, &mut a);
+            let (mut fd, mut gd) = (vec![Dual64::from(0.0); n], vec![Dual64::from(0.0); n]);
+            for k in 0..n {
+                let qd: Vec<Dual64> = (0..n)
+                    .map(|i| Dual64::new(q[i], if i == k { 1.0 } else { 0.0 }))
+                    .collect();
+                sys.fields(&qd, &mut fd, &mut gd);
+                for i in 0..n {
+                    let want = fd[i].eps + gd[i].eps * u[0];
+                    let got = a[i * n + k];
+                    assert!(
+                        (got - want).abs() <= 1e-15 * (1.0 + want.abs()),
+                        "n = {n}, A[{i}][{k}]: {got} vs {want}"
+                    );
+                    assert_eq!(v[i], fd[i].re + gd[i].re * u[0], "n = {n}, v[{i}]");
+                }
+            }
         }
     }
 
