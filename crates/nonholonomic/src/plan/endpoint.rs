@@ -713,12 +713,7 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
             self.note_jacobian(DerivativeMethod::Collocation);
             return Ok(kj);
         }
-        let adjoint = match self.jacobian {
-            JacobianMethod::Forward => false,
-            JacobianMethod::Adjoint => true,
-            JacobianMethod::Auto => adjoint_pays(self.sys.nx(), goal.dim(), self.param.n_params()),
-        };
-        if adjoint && self.quadrature.is_none() {
+        if self.adjoint_for(goal) && self.quadrature.is_none() {
             let recorded = sim::adjoint::output_sensitivity(
                 self.sys,
                 self.param,
@@ -741,6 +736,22 @@ impl<'a, M: ControlAffine + ?Sized> EndpointMap<'a, M> {
         let (k, j) = self.eval_jacobian(lambda)?;
         let j = output_jacobian(goal, &k, j);
         Ok((k, j))
+    }
+    /// Whether J for `goal` is to be taken by the discrete adjoint of the
+    /// integrator (the option, or for `Auto` [`adjoint_pays`]).
+    fn adjoint_for(&self, goal: &dyn Goal) -> bool {
+        match self.jacobian {
+            JacobianMethod::Forward => false,
+            JacobianMethod::Adjoint => true,
+            JacobianMethod::Auto => adjoint_pays(self.sys.nx(), goal.dim(), self.param.n_params()),
+        }
+    }
+    /// Whether [`EndpointMap::eval_output_jacobian`] takes J for `goal` by
+    /// the discrete adjoint of the integrator, whose forward pass records
+    /// every stage's state Jacobian: a K + J evaluation then costs several
+    /// state-only integrations (the exact Chaplygin planner).
+    pub(crate) fn output_jacobian_by_adjoint(&self, goal: &dyn Goal) -> bool {
+        self.method() == EndpointMethod::Integrator && self.adjoint_for(goal)
     }
     /// K(λ), J(λ) and the Hessians ∇²Kᵢ(λ) (p × p each) by forward-over-
     /// forward sensitivities ([`sim::second_order`]): what the SQP

@@ -145,9 +145,24 @@ impl<M: ControlAffine + ?Sized> Solver<'_, M> {
             }
             let gamma = self.opts.gamma;
             // At full accuracy, and when the observed quadratic rate predicts
-            // e_next ≈ C e² ≤ tol/10 (C = e/e_prev²), the trial is likely the last.
+            // e_next ≈ C e² ≤ tol/10 (C = e/e_prev²), the trial is likely the
+            // last: it is evaluated as a final trial (a state-only check at
+            // the verification accuracy first, J only for the report). That
+            // saves a K + J integration when the trial converges and costs
+            // the check when it does not. Where J comes from the adjoint
+            // (several state-only integrations' worth) a prediction within
+            // tol itself is enough: the Chaplygin sphere's translation from
+            // zero, predicted 2.2e-11 against tol 1e-10 and landing there,
+            // 300 → 240 M instructions. With forward sensitivities that
+            // margin did not pay: SRC T02 and T03 +23 % (predicted 5×
+            // optimistic), T04, T06, T07 −26 to −30 %.
             let predicted = prev_en.map_or(f64::INFINITY, |p: f64| en / (p * p) * en * en);
-            let final_phase = work.rtol <= self.base.rtol && predicted <= 0.1 * tol;
+            let margin = if self.map.output_jacobian_by_adjoint(self.goal) {
+                1.0
+            } else {
+                0.1
+            };
+            let final_phase = work.rtol <= self.base.rtol && predicted <= margin * tol;
             let try_step = |solver: &mut Self,
                             mu: f64,
                             frac: f64,
