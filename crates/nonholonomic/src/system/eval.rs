@@ -389,6 +389,49 @@ mod tests {
     use super::{Evaluator, LANES, VECTOR_FROM, WIDE, velocity_jacobian_fd};
     use crate::system::{ControlAffine, Scalar};
 
+    /// The reference of the Evaluator's passes: A = ∂(f + Gu)/∂q (n × n,
+    /// row-major) by one `Dual64` pass per coordinate, zero in the columns
+    /// of the coordinates the fields do not read, and v = f + Gu and G
+    /// from those passes' real parts.
+    fn scalar_dual_reference<M: ControlAffine>(
+        sys: &M,
+        q: &[f64],
+        u: &[f64],
+    ) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let (n, m) = (sys.nx(), sys.nu());
+        let (mut fd, mut gd) = (vec![Dual64::from(0.0); n], vec![Dual64::from(0.0); n * m]);
+        let mut a = vec![0.0; n * n];
+        for k in 0..n {
+            let qd: Vec<Dual64> = (0..n)
+                .map(|i| Dual64::new(q[i], if i == k { 1.0 } else { 0.0 }))
+                .collect();
+            sys.fields(&qd, &mut fd, &mut gd);
+            if sys.depends_on(k) {
+                for i in 0..n {
+                    a[i * n + k] =
+                        fd[i].eps + (0..m).map(|j| gd[i * m + j].eps * u[j]).sum::<f64>();
+                }
+            }
+        }
+        let v = (0..n)
+            .map(|i| fd[i].re + (0..m).map(|j| gd[i * m + j].re * u[j]).sum::<f64>())
+            .collect();
+        (a, v, gd.iter().map(|d| d.re).collect())
+    }
+
+    /// A equals the reference to rounding (the same arithmetic, lane by
+    /// lane).
+    fn assert_same_jacobian(got: &[f64], want: &[f64], n: usize, what: &str) {
+        for (e, (g, w)) in got.iter().zip(want).enumerate() {
+            assert!(
+                (g - w).abs() <= 1e-15 * (1.0 + w.abs()),
+                "{what}A[{}][{}]: {g} vs {w}",
+                e / n,
+                e % n
+            );
+        }
+    }
+
     /// Seven coupled states, six of them read by the fields (one pass of
     /// [`WIDE`] directions, partly filled), with the elementary functions a
     /// model uses.
@@ -435,34 +478,10 @@ mod tests {
         let mut v = vec![0.0; n];
         let mut g = vec![0.0; n * m];
         Evaluator::new(&sys).velocity_and_jacobian(&q, &u, Some(&mut v), Some(&mut g), &mut a);
-        let (mut fd, mut gd) = (vec![Dual64::from(0.0); n], vec![Dual64::from(0.0); n * m]);
-        for k in 0..n {
-            let qd: Vec<Dual64> = (0..n)
-                .map(|i| Dual64::new(q[i], if i == k { 1.0 } else { 0.0 }))
-                .collect();
-            sys.fields(&qd, &mut fd, &mut gd);
-            for i in 0..n {
-                let want = if sys.depends_on(k) {
-                    fd[i].eps + (0..m).map(|j| gd[i * m + j].eps * u[j]).sum::<f64>()
-                } else {
-                    0.0
-                };
-                let got = a[i * n + k];
-                assert!(
-                    (got - want).abs() <= 1e-15 * (1.0 + want.abs()),
-                    "A[{i}][{k}]: {got} vs {want}"
-                );
-            }
-            if k == 0 {
-                for i in 0..n {
-                    let vi = fd[i].re + (0..m).map(|j| gd[i * m + j].re * u[j]).sum::<f64>();
-                    assert_eq!(v[i], vi);
-                    for j in 0..m {
-                        assert_eq!(g[i * m + j], gd[i * m + j].re);
-                    }
-                }
-            }
-        }
+        let (want_a, want_v, want_g) = scalar_dual_reference(&sys, &q, &u);
+        assert_same_jacobian(&a, &want_a, n, "");
+        assert_eq!(v, want_v);
+        assert_eq!(g, want_g);
         let fdiff = velocity_jacobian_fd(&sys, &q, &u, 1e-6);
         for (k, (x, y)) in a.iter().zip(&fdiff).enumerate() {
             assert!(
@@ -505,22 +524,9 @@ mod tests {
             let mut a = vec![0.0; n * n];
             let mut v = vec![0.0; n];
             Evaluator::new(&sys).velocity_and_jacobian(&q, &u, Some(&mut v), None, &mut a);
-            let (mut fd, mut gd) = (vec![Dual64::from(0.0); n], vec![Dual64::from(0.0); n]);
-            for k in 0..n {
-                let qd: Vec<Dual64> = (0..n)
-                    .map(|i| Dual64::new(q[i], if i == k { 1.0 } else { 0.0 }))
-                    .collect();
-                sys.fields(&qd, &mut fd, &mut gd);
-                for i in 0..n {
-                    let want = fd[i].eps + gd[i].eps * u[0];
-                    let got = a[i * n + k];
-                    assert!(
-                        (got - want).abs() <= 1e-15 * (1.0 + want.abs()),
-                        "n = {n}, A[{i}][{k}]: {got} vs {want}"
-                    );
-                    assert_eq!(v[i], fd[i].re + gd[i].re * u[0], "n = {n}, v[{i}]");
-                }
-            }
+            let (want_a, want_v, _) = scalar_dual_reference(&sys, &q, &u);
+            assert_same_jacobian(&a, &want_a, n, &format!("n = {n}, "));
+            assert_eq!(v, want_v, "n = {n}");
         }
     }
 
